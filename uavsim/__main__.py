@@ -1,0 +1,5 @@
+import sys
+
+from uavsim.cli import main
+
+sys.exit(main())
