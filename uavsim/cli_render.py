@@ -1,0 +1,253 @@
+"""``uavsim record``, ``uavsim plot`` and ``uavsim scenario preview``.
+
+Heavy libraries (pygame, imageio, matplotlib, torch) are imported inside the commands.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+VIDEO_SUFFIXES = (".gif", ".mp4")
+
+
+def register(groups) -> None:
+    p = groups.add_parser(
+        "record",
+        help="record episodes to a GIF or MP4 (plus a PNG of each final frame)",
+        description="Fly a policy in a scenario and record it. Give a CHECKPOINT (a training run's "
+        "checkpoint.pt or an exported actor), or --policy random|pursuit to look at a map before "
+        "any training. Writes OUT (.gif or .mp4) and a PNG of each episode's final frame, with "
+        "the whole path, next to it.",
+    )
+    p.add_argument("checkpoint", nargs="?", metavar="CHECKPOINT", help="policy file for agents.load_policy")
+    p.add_argument("--policy", choices=("random", "pursuit"),
+                   help="fly without a checkpoint: random actions, or a scripted pursuit "
+                   "(turn toward the evader at full speed)")
+    p.add_argument("--scenario", default="simple", help="bundled name or JSON path (default: simple)")
+    p.add_argument("--out", required=True, type=Path, help="output file, .gif or .mp4")
+    p.add_argument("--episodes", type=int, default=1, help="episodes to record, concatenated (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first reset (default 0)")
+    p.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20)")
+    p.add_argument("--size", type=int, default=600, help="frame width in pixels (default 600)")
+    p.add_argument("--hold", type=float, default=1.0,
+                   help="seconds to hold each episode's final frame (default 1)")
+    p.add_argument("--noise", action="store_true", help="lidar noise on (Sec. 5.2)")
+    p.add_argument("--max-steps", type=int, default=None, help="override the episode step limit")
+    p.set_defaults(func=cmd_record)
+
+    p = groups.add_parser(
+        "plot",
+        help="training curves of one or more runs (reward, steps, success rate)",
+        description="Plot cumulative reward, steps per episode and success rate against episode "
+        "from each RUN_DIR/metrics.csv, runs overlaid (like the paper's Figs. 6 and 7).",
+    )
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", type=Path)
+    p.add_argument("--out", type=Path, default=Path("curves.png"), help="output PNG (default curves.png)")
+    p.add_argument("--window", type=int, default=50, help="moving-average window in episodes (default 50)")
+    p.set_defaults(func=cmd_plot)
+
+    p = groups.scenario().add_parser(
+        "preview",
+        help="draw a scenario's map to a PNG",
+        description="Draw the map: arena, obstacles, the no-spawn zone, fixed spawns, and the lidar "
+        "range and capture radius to scale. For a per-episode generator, one sample layout.",
+    )
+    p.add_argument("file", metavar="FILE", help="scenario JSON file or bundled name")
+    p.add_argument("--out", type=Path, default=Path("map.png"), help="output PNG (default map.png)")
+    p.add_argument("--size", type=int, default=900, help="picture width in pixels (default 900)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sample layout for a per-episode generator")
+    p.set_defaults(func=cmd_preview)
+
+
+def _fail(command: str, message: str) -> int:
+    print(f"uavsim {command}: error: {message}", file=sys.stderr)
+    return 2
+
+
+# ---------------------------------------------------------------------------- record
+def pursuit_policy(dtheta_max: float):
+    """A scripted pursuer from the observation alone: turn toward the evader, full throttle.
+
+    o20 = alpha / pi is the signed angle from the heading to the line of sight (SPEC), so the
+    turn command that removes it in one step is alpha / dtheta_max, clipped to [-1, 1].
+    """
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        alpha = float(obs[19]) * np.pi
+        return np.array([np.clip(alpha / dtheta_max, -1.0, 1.0), 1.0], dtype=np.float32)
+
+    return act
+
+
+def _pad_even(frame: np.ndarray) -> np.ndarray:
+    """yuv420p needs even dimensions: pad one row/column by repeating the edge (never resize)."""
+    h, w = frame.shape[:2]
+    if h % 2 == 0 and w % 2 == 0:
+        return frame
+    return np.pad(frame, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
+
+
+def png_paths(out: Path, episodes: int) -> list[Path]:
+    """Where the final-frame PNGs go: OUT with .png, or OUT_ep1.png ... for several episodes."""
+    if episodes == 1:
+        return [out.with_suffix(".png")]
+    return [out.with_name(f"{out.stem}_ep{i + 1}.png") for i in range(episodes)]
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    out: Path = args.out
+    suffix = out.suffix.lower()
+    if suffix not in VIDEO_SUFFIXES:
+        return _fail("record", f"--out must end in .gif or .mp4, got {str(out)!r}")
+    if (args.checkpoint is None) == (args.policy is None):
+        return _fail("record", "give either a CHECKPOINT or --policy random|pursuit (not both)")
+    if args.episodes < 1:
+        return _fail("record", f"--episodes must be >= 1, got {args.episodes}")
+    if not args.fps > 0:
+        return _fail("record", f"--fps must be > 0, got {args.fps}")
+    if args.hold < 0:
+        return _fail("record", f"--hold must be >= 0, got {args.hold}")
+
+    import gymnasium as gym
+    import imageio.v2 as iio2
+    import imageio.v3 as iio
+
+    import uavsim  # noqa: F401  (registers the env)
+
+    overrides = {}
+    if args.noise:
+        overrides["noise"] = True
+    if args.max_steps is not None:
+        overrides["max_steps"] = args.max_steps
+    try:
+        env = gym.make(uavsim.ENV_ID, scenario=args.scenario, render_mode="rgb_array",
+                       render_size=args.size, **overrides)
+    except (ValueError, OSError) as exc:
+        return _fail("record", str(exc))
+
+    if args.checkpoint is not None:
+        try:
+            from agents import load_policy
+
+            policy = load_policy(args.checkpoint)
+        except (ValueError, OSError) as exc:
+            env.close()
+            return _fail("record", f"{args.checkpoint}: {exc}")
+        name = str(args.checkpoint)
+    elif args.policy == "random":
+        env.action_space.seed(args.seed)
+        policy = lambda obs: env.action_space.sample()  # noqa: E731
+        name = "random actions"
+    else:
+        policy = pursuit_policy(env.unwrapped.scenario.pursuer.dtheta_max)
+        name = "scripted pursuit"
+
+    frame_ms = 1000.0 / args.fps
+    hold_frames = int(round(args.hold * args.fps))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    pngs = png_paths(out, args.episodes)
+    gif_frames: list[np.ndarray] = []
+    gif_durations: list[float] = []
+    mp4 = None
+    if suffix == ".mp4":
+        # macro_block_size=1 with even dims: ffmpeg gets the frame as drawn, no silent resize.
+        mp4 = iio2.get_writer(out, format="FFMPEG", mode="I", fps=args.fps, codec="libx264",
+                              pixelformat="yuv420p", macro_block_size=1, ffmpeg_log_level="error")
+    results = []
+    try:
+        for ep in range(args.episodes):
+            obs, info = env.reset(seed=args.seed if ep == 0 else None)
+            frames_this = 0
+
+            def emit(frame, duration=frame_ms):
+                if mp4 is not None:
+                    mp4.append_data(_pad_even(frame))
+                else:
+                    gif_frames.append(frame)
+                    gif_durations.append(duration)
+
+            frame = env.render()
+            emit(frame)
+            frames_this += 1
+            steps, outcome, total = 0, None, 0.0
+            while True:
+                obs, reward, terminated, truncated, info = env.step(policy(obs))
+                steps += 1
+                total += float(reward)
+                frame = env.render()
+                if terminated or truncated:
+                    outcome = info.get("outcome")
+                    break
+                emit(frame)
+                frames_this += 1
+            # the final frame, held: in a GIF one frame shown longer (Pillow would merge
+            # identical frames anyway), in an MP4 the frame repeated
+            if mp4 is not None:
+                for _ in range(1 + hold_frames):
+                    mp4.append_data(_pad_even(frame))
+            else:
+                emit(frame, frame_ms * (1 + hold_frames))
+            iio.imwrite(pngs[ep], frame)
+            results.append((ep + 1, outcome, steps, total))
+    finally:
+        if mp4 is not None:
+            mp4.close()
+        env.close()
+    if mp4 is None:
+        # Pillow's GIF timing is in centiseconds: round each duration to 10 ms
+        durations = [max(20, int(round(d / 10.0)) * 10) for d in gif_durations]
+        iio.imwrite(out, np.stack(gif_frames), plugin="pillow", duration=durations, loop=0)
+
+    h, w = frame.shape[:2]
+    print(f"recorded {len(results)} episode(s) of {name} in {args.scenario!s} -> {out} ({w}x{h})")
+    for ep, outcome, steps, total in results:
+        print(f"  episode {ep}: {outcome} after {steps} steps, return {total:.2f}")
+    for p in pngs:
+        print(f"final frame -> {p}")
+    return 0
+
+
+# ---------------------------------------------------------------------------- plot
+def cmd_plot(args: argparse.Namespace) -> int:
+    from uavsim.plotting import plot_curves
+
+    try:
+        out = plot_curves(args.run_dirs, args.out, window=args.window)
+    except ValueError as exc:
+        return _fail("plot", str(exc))
+    print(f"training curves of {len(args.run_dirs)} run(s) -> {out}")
+    return 0
+
+
+# ---------------------------------------------------------------------------- scenario preview
+def cmd_preview(args: argparse.Namespace) -> int:
+    from uavsim.plotting import preview_scenario
+    from uavsim.scenario import load_scenario
+
+    try:
+        scenario = load_scenario(args.file)
+    except (ValueError, OSError) as exc:
+        return _fail("scenario preview", str(exc))
+    obstacles, note = None, None
+    gen = scenario.generator
+    if gen is not None and gen.per_episode:
+        rng = np.random.default_rng(args.seed)
+        try:
+            from uavsim.scenario import episode_obstacles
+        except ImportError:  # the contract's draw_obstacles(generator, rng)
+            from uavsim.scenario import draw_obstacles
+
+            obstacles = draw_obstacles(gen, rng)
+        else:
+            obstacles = episode_obstacles(scenario, rng)
+        note = f"one sample layout (seed {args.seed}): obstacles are redrawn every episode"
+    try:
+        out = preview_scenario(scenario, args.out, size=args.size, obstacles=obstacles, note=note)
+    except ValueError as exc:
+        return _fail("scenario preview", str(exc))
+    n = len(obstacles) if obstacles is not None else len(scenario.obstacles)
+    print(f"{scenario.name}: {n} obstacles -> {args.out}" + (f" ({note})" if note else ""))
+    return 0
