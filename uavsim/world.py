@@ -1,0 +1,174 @@
+"""The Pymunk world: static obstacle circles, the arena walls, and the two kinematic UAVs.
+
+Everything geometric the simulation asks (contacts, swept paths, distances to obstacle
+surfaces, lidar rays) is answered by Pymunk here. The world keeps no episode logic: the env
+and ``uavsim.dynamics`` decide where the bodies go; this module moves them and reports what
+they touched.
+
+Filter categories (every shape gets explicit ones, see the Pymunk notes: a shape left at the
+default filter belongs to *all* categories and would be seen by an obstacle-only ray):
+
+==============  ========  =========================================
+shape           category  collides with (mask)
+==============  ========  =========================================
+obstacle        OBSTACLE  everything (static: only the pursuer/probe)
+wall            WALL      nothing (only lidar rays with detect_walls)
+pursuer         PURSUER   OBSTACLE
+evader          EVADER    nothing (it avoids obstacles by Eq. 9)
+swept probe     PROBE     OBSTACLE
+==============  ========  =========================================
+"""
+from __future__ import annotations
+
+import numpy as np
+import pymunk
+from pymunk import ShapeFilter
+
+CAT_PURSUER = 0b00001
+CAT_EVADER = 0b00010
+CAT_OBSTACLE = 0b00100
+CAT_WALL = 0b01000
+CAT_PROBE = 0b10000
+
+CT_PURSUER = 1
+CT_OBSTACLE = 2
+
+OBSTACLE_FILTER = ShapeFilter(mask=CAT_OBSTACLE)
+"""Queries that must see obstacles only (never a UAV, never a wall)."""
+OBSTACLE_AND_WALL_FILTER = ShapeFilter(mask=CAT_OBSTACLE | CAT_WALL)
+
+_CLEARANCE_EPS = 1e-7
+"""Slack subtracted per move from a clearance bound, far above float rounding of positions."""
+
+
+def _on_pursuer_hits_obstacle(arbiter: pymunk.Arbiter, space: pymunk.Space, data: dict) -> None:
+    """``begin`` callback (module level so the space stays picklable): flag the contact."""
+    data["pursuer_hit"] = True
+
+
+def obstacles_array(obstacles) -> np.ndarray:
+    """(N, 3) float64 array x, y, r from an (N, 3) array or a sequence of ``params.Obstacle``."""
+    if isinstance(obstacles, np.ndarray):
+        arr = np.array(obstacles, dtype=np.float64).reshape(-1, 3)
+    else:
+        arr = np.array([(o.x, o.y, o.radius) for o in obstacles], dtype=np.float64).reshape(-1, 3)
+    arr.flags.writeable = False
+    return arr
+
+
+class World:
+    """A Pymunk space holding one obstacle layout and the pursuer and evader bodies.
+
+    Build a new ``World`` only when the obstacle layout changes; between episodes on the same
+    layout call ``place`` (teleport + ``reindex_shapes_for_body``).
+    """
+
+    def __init__(self, obstacles: np.ndarray, width: float, height: float,
+                 pursuer_radius: float, evader_radius: float) -> None:
+        self.obstacles = obstacles_array(obstacles)
+        self.width = float(width)
+        self.height = float(height)
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        static = space.static_body
+
+        shapes = []
+        for x, y, r in self.obstacles.tolist():  # list order = insertion order (determinism)
+            c = pymunk.Circle(static, r, offset=(x, y))
+            c.filter = ShapeFilter(categories=CAT_OBSTACLE)
+            c.collision_type = CT_OBSTACLE
+            shapes.append(c)
+        w, h = self.width, self.height
+        for a, b in (((0.0, 0.0), (w, 0.0)), ((w, 0.0), (w, h)), ((w, h), (0.0, h)), ((0.0, h), (0.0, 0.0))):
+            seg = pymunk.Segment(static, a, b, 0.0)
+            seg.filter = ShapeFilter(categories=CAT_WALL, mask=0)
+            shapes.append(seg)
+        space.add(*shapes)
+
+        self.pursuer_body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.pursuer_shape = pymunk.Circle(self.pursuer_body, float(pursuer_radius))
+        self.pursuer_shape.filter = ShapeFilter(categories=CAT_PURSUER, mask=CAT_OBSTACLE)
+        self.pursuer_shape.collision_type = CT_PURSUER
+        self.evader_body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.evader_shape = pymunk.Circle(self.evader_body, float(evader_radius))
+        self.evader_shape.filter = ShapeFilter(categories=CAT_EVADER, mask=0)
+        space.add(self.pursuer_body, self.pursuer_shape, self.evader_body, self.evader_shape)
+
+        # The swept probe: a fat segment on a body that is never added to the space
+        # (a shape without a body makes shape_query return [] or segfault; notes section 1.3).
+        self._probe_body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self._probe = pymunk.Segment(self._probe_body, (0.0, 0.0), (1.0, 0.0), float(pursuer_radius))
+        self._probe.filter = ShapeFilter(categories=CAT_PROBE, mask=CAT_OBSTACLE)
+
+        self.contact = {"pursuer_hit": False}
+        space.on_collision(CT_PURSUER, CT_OBSTACLE, begin=_on_pursuer_hits_obstacle, data=self.contact)
+        self.space = space
+
+    def place(self, pursuer_xy, evader_xy) -> None:
+        """Teleport both bodies (episode start); reindex so queries see the new positions."""
+        pb, eb = self.pursuer_body, self.evader_body
+        pb.velocity = (0.0, 0.0)
+        eb.velocity = (0.0, 0.0)
+        pb.position = (float(pursuer_xy[0]), float(pursuer_xy[1]))
+        eb.position = (float(evader_xy[0]), float(evader_xy[1]))
+        self.space.reindex_shapes_for_body(pb)
+        self.space.reindex_shapes_for_body(eb)
+        self.contact["pursuer_hit"] = False
+
+    def move(self, pursuer_v: tuple[float, float], evader_v: tuple[float, float]) -> bool:
+        """Move both bodies one time unit at the given velocities; True if the pursuer's disk
+        began touching an obstacle (reported by the Pymunk ``begin`` handler)."""
+        self.contact["pursuer_hit"] = False
+        self.pursuer_body.velocity = pursuer_v
+        self.evader_body.velocity = evader_v
+        self.space.step(1.0)  # kinematic bodies: position += velocity * 1.0, exactly
+        return self.contact["pursuer_hit"]
+
+    def swept_hit(self, x0: float, y0: float, x1: float, y1: float) -> bool:
+        """Whether the capsule of pursuer radius around the segment p0 -> p1 touches an obstacle."""
+        self._probe.unsafe_set_endpoints((x0, y0), (x1, y1))
+        return bool(self.space.shape_query(self._probe))
+
+    def nearest_surface(self, x: float, y: float, max_distance: float) -> float | None:
+        """Distance from (x, y) to the nearest obstacle surface (negative inside one), or None
+        when no obstacle surface lies within ``max_distance``."""
+        info = self.space.point_query_nearest((x, y), max_distance, OBSTACLE_FILTER)
+        return None if info is None else info.distance
+
+    def obstacles_within(self, x: float, y: float, max_distance: float) -> list[tuple[float, float, float, float]]:
+        """(cx, cy, r, surface distance) of every obstacle whose surface is within ``max_distance``."""
+        out = []
+        for info in self.space.point_query((x, y), max_distance, OBSTACLE_FILTER):
+            shape = info.shape
+            cx, cy = shape.offset
+            out.append((cx, cy, shape.radius, info.distance))
+        return out
+
+
+class Clearance:
+    """A lower bound on the distance from a moving point to the nearest obstacle surface.
+
+    After a Pymunk ``point_query_nearest`` the bound is exact; every move of length ``s``
+    lowers it by ``s`` (triangle inequality). While the bound exceeds what a caller needs to
+    know (e.g. the lidar range), no query is needed at all: this is what keeps a step on an
+    open map cheap without changing a single result.
+    """
+
+    __slots__ = ("world", "horizon", "bound")
+
+    def __init__(self, world: World, horizon: float) -> None:
+        self.world = world
+        self.horizon = float(horizon)
+        """Query radius: the bound after a refresh is at most this."""
+        self.bound = -np.inf
+
+    def invalidate(self) -> None:
+        self.bound = -np.inf
+
+    def moved(self, distance: float) -> None:
+        self.bound -= distance + _CLEARANCE_EPS
+
+    def refresh(self, x: float, y: float) -> float:
+        d = self.world.nearest_surface(x, y, self.horizon)
+        self.bound = self.horizon - _CLEARANCE_EPS if d is None else d
+        return self.bound
