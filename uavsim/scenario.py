@@ -286,8 +286,8 @@ def _describe(error) -> tuple[Path_, str]:
 def _unknown_key_problem(key: str, known: list[str], what: str) -> str:
     lowered = {k.lower(): k for k in known}
     close = difflib.get_close_matches(key.lower(), list(lowered), n=1, cutoff=0.6)
-    hint = f'; did you mean "{lowered[close[0]]}"?' if close else ""
-    return f"unknown {what}{hint} Valid {what}s here: {', '.join(known)}"
+    hint = f'; did you mean "{lowered[close[0]]}"?' if close else "."
+    return f"unknown {what}{hint} Valid {what}s: {', '.join(known)}"
 
 
 def _fmt_path(path: Path_) -> str:
@@ -299,7 +299,7 @@ def _fmt_path(path: Path_) -> str:
 
 def _show(value: Any) -> str:
     if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
-        text = repr(value)
+        text = str(int(value))  # 300.0 reads as 300 in a message
     else:
         try:
             text = json.dumps(value)
@@ -573,7 +573,7 @@ def _check_fixed_pair(s: P.Scenario, label: str) -> None:
     if d < sep:
         raise ScenarioError(
             label, "evader.spawn",
-            f"is {_num(d)} from the pursuer's fixed spawn; must be at least episode.min_spawn_separation = {_show(sep)}",
+            f"({_num(e.x)}, {_num(e.y)}) is {_num(d)} from the pursuer's fixed spawn ({_num(p.x)}, {_num(p.y)}); must be at least episode.min_spawn_separation = {_show(sep)}",
         )
 
 
