@@ -1,0 +1,228 @@
+"""The headless renderer: shape, no display, things drawn where their world coordinates say."""
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from uavsim.params import ArenaParams, Scenario
+from uavsim.render import OBSTACLE, Renderer
+from uavsim.snapshot import Snapshot
+
+ARENA_W, ARENA_H = 300.0, 200.0
+SIZE = 600
+H = 400  # 600 * 200 / 300
+
+
+def scenario() -> Scenario:
+    return Scenario(name="render-test", arena=ArenaParams(ARENA_W, ARENA_H))
+
+
+def expected_pixel(x: float, y: float) -> tuple[int, int]:
+    """(row, col) of world (x, y), computed from the documented mapping, not from the renderer."""
+    col = int(x / ARENA_W * SIZE)
+    row = int(H - y / ARENA_H * H)
+    return row, col
+
+
+def make_snap(pursuer=(250.0, 180.0, 2.0, 0.3), evader=(60.0, 30.0, 0.5, -0.8),
+              obstacles=((150.0, 60.0, 12.0),), lidar=None, outcome=None, step=5) -> Snapshot:
+    angles = pursuer[3] + (np.arange(1, 10) - 5) * 2 * math.pi / 9
+    if lidar is None:
+        lidar = np.full(9, 15.0)
+    ptrail = np.array([[pursuer[0] - 10 * k, pursuer[1] - 3 * k] for k in range(5, -1, -1)])
+    etrail = np.array([[evader[0] - 2 * k, evader[1] + 2 * k] for k in range(5, -1, -1)])
+    return Snapshot(
+        step=step, pursuer=pursuer, evader=evader, lidar=np.asarray(lidar, float),
+        lidar_angles=angles, obstacles=np.asarray(obstacles, float).reshape(-1, 3),
+        pursuer_trail=ptrail, evader_trail=etrail,
+        distance=math.dist(pursuer[:2], evader[:2]), outcome=outcome, reward=None,
+    )
+
+
+@pytest.fixture
+def renderer():
+    r = Renderer(scenario(), size=SIZE)
+    yield r
+    r.close()
+
+
+def test_frame_shape_and_dtype(renderer):
+    frame = renderer.draw(make_snap())
+    assert frame.shape == (H, SIZE, 3)
+    assert frame.dtype == np.uint8
+    assert frame.flags.writeable and frame.flags.c_contiguous
+
+
+def test_renders_with_no_display_and_no_pygame_at_import():
+    code = textwrap.dedent(
+        """
+        import sys
+        import uavsim, uavsim.render
+        assert "pygame" not in sys.modules, "pygame imported at uavsim import time"
+        from tests.test_render import make_snap, scenario
+        r = uavsim.render.Renderer(scenario(), size=600)
+        f = r.draw(make_snap())
+        import pygame
+        assert not pygame.display.get_init()
+        print(f.shape, f.dtype)
+        """
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60,
+                         cwd=os.path.dirname(os.path.dirname(__file__)))
+    assert res.returncode == 0, res.stderr
+    assert "(400, 600, 3) uint8" in res.stdout
+    assert "pygame-ce" not in res.stdout + res.stderr  # the support prompt is hidden
+
+
+def is_blue(px):
+    r, g, b = (int(v) for v in px)
+    return b > 150 and r < 90 and b > g + 60
+
+
+def is_red(px):
+    r, g, b = (int(v) for v in px)
+    return r > 150 and g < 90 and b < 90
+
+
+def is_green(px):
+    r, g, b = (int(v) for v in px)
+    return g > r + 40 and g > b + 40
+
+
+def test_obstacle_and_uavs_drawn_at_their_world_coordinates(renderer):
+    snap = make_snap()
+    frame = renderer.draw(snap)
+    assert is_green(frame[expected_pixel(150, 60)]), frame[expected_pixel(150, 60)]
+    assert is_blue(frame[expected_pixel(250, 180)]), frame[expected_pixel(250, 180)]
+    assert is_red(frame[expected_pixel(60, 30)]), frame[expected_pixel(60, 30)]
+    # y up: the pursuer's blue marker (y = 180 of 200) sits near the top of the frame, the
+    # evader's red one (y = 30) near the bottom
+    f = frame.astype(int)
+    blue = (f[..., 2] > 150) & (f[..., 0] < 90) & (f[..., 2] > f[..., 1] + 60)
+    red = (f[..., 0] > 150) & (f[..., 1] < 90) & (f[..., 2] < 90)
+    blue[:150, :200] = red[:150, :200] = False  # the HUD's legend swatches, top left
+    assert blue.sum() > 20 and red.sum() > 20
+    assert np.nonzero(blue)[0].mean() < 0.2 * H
+    assert np.nonzero(red)[0].mean() > 0.75 * H
+    # and nothing blue or red where the other one would be if y were not flipped
+    assert not is_blue(frame[int(180 / ARENA_H * H), int(250 / ARENA_W * SIZE)])
+    # the obstacle's disk is to scale: 12 units = 24 px; inside at 20 px, outside at 30 px
+    row, col = expected_pixel(150, 60)
+    assert is_green(frame[row, col + 20]) and not is_green(frame[row, col + 30])
+
+
+def test_uav_positions_move_the_pixels(renderer):
+    snap = make_snap(pursuer=(100.0, 100.0, 1.0, 0.0), evader=(200.0, 120.0, 1.0, 0.0), obstacles=())
+    frame = renderer.draw(snap)
+    assert is_blue(frame[expected_pixel(100, 100)])
+    assert is_red(frame[expected_pixel(200, 120)])
+    assert not is_blue(frame[expected_pixel(250, 180)])
+
+
+def test_perception_disk_and_lidar_hits(renderer):
+    lidar = np.full(9, 15.0)
+    lidar[4] = 6.0  # the forward ray hits something 6 units ahead
+    pursuer = (150.0, 100.0, 1.0, 0.0)
+    frame = renderer.draw(make_snap(pursuer=pursuer, lidar=lidar, obstacles=()))
+    hit = frame[expected_pixel(156, 100)]
+    assert hit[0] > 200 and 90 < hit[1] < 180 and hit[2] < 80, hit  # orange hit marker
+    # between two rays, inside the disk: background tinted cyan; outside the disk: background
+    a = 2 * math.pi / 9 * 1.5
+    inside = frame[expected_pixel(150 + 11 * math.cos(a), 100 + 11 * math.sin(a))].astype(int)
+    outside = frame[expected_pixel(150 + 19 * math.cos(a), 100 + 19 * math.sin(a))].astype(int)
+    assert inside[0] < outside[0] - 30 and inside[2] >= outside[2] - 5, (inside, outside)
+
+
+def test_obstacles_change_between_episodes(renderer):
+    f1 = renderer.draw(make_snap(obstacles=((150.0, 60.0, 12.0),)))
+    f2 = renderer.draw(make_snap(obstacles=((100.0, 120.0, 12.0),)))
+    assert is_green(f1[expected_pixel(150, 60)]) and not is_green(f2[expected_pixel(150, 60)])
+    assert is_green(f2[expected_pixel(100, 120)])
+
+
+def test_outcome_shown_and_frames_differ(renderer):
+    running = renderer.draw(make_snap())
+    ended = renderer.draw(make_snap(outcome="captured"))
+    assert not np.array_equal(running, ended)
+
+
+def test_close_is_idempotent_and_draw_after_close_works():
+    r = Renderer(scenario(), size=SIZE)
+    r.close()  # before any drawing
+    r.draw(make_snap())
+    r.close()
+    r.close()
+    assert r.draw(make_snap()).shape == (H, SIZE, 3)
+    r.close()
+
+
+def test_size_and_aspect():
+    assert Renderer(Scenario(arena=ArenaParams(300, 300)), size=450).draw(make_snap()).shape == (450, 450, 3)
+    assert Renderer(scenario(), size=301).draw(make_snap()).shape == (201, 301, 3)
+    with pytest.raises(ValueError, match="render size"):
+        Renderer(scenario(), size=10)
+
+
+def test_show_without_display_is_a_clear_error():
+    code = textwrap.dedent(
+        """
+        import numpy as np
+        from uavsim.params import Scenario
+        from uavsim.render import Renderer
+        r = Renderer(Scenario())
+        try:
+            r.show(np.zeros((600, 600, 3), np.uint8))
+        except RuntimeError as exc:
+            print("ERR", exc)
+        r.close(); r.close()
+        """
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert "ERR" in res.stdout and "rgb_array" in res.stdout
+
+
+def test_show_with_dummy_video_driver():
+    code = textwrap.dedent(
+        """
+        from uavsim.params import Scenario
+        from uavsim.render import Renderer
+        from tests.test_render import make_snap
+        r = Renderer(Scenario(), fps=1000)
+        for _ in range(3):
+            r.show(r.draw(make_snap()))
+        r.close(); r.close()
+        print("OK")
+        """
+    )
+    env = dict(os.environ, SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy")
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60,
+                         cwd=os.path.dirname(os.path.dirname(__file__)))
+    assert res.returncode == 0, res.stderr
+    assert "OK" in res.stdout
+
+
+def test_frame_time_with_20_obstacles():
+    rng = np.random.default_rng(0)
+    obstacles = np.column_stack([rng.uniform(20, 280, 20), rng.uniform(20, 180, 20), rng.uniform(4, 14, 20)])
+    lidar = np.full(9, 15.0)
+    lidar[[1, 4, 7]] = [5.0, 8.0, 12.0]
+    r = Renderer(Scenario(arena=ArenaParams(300, 300)), size=600)
+    snaps = [make_snap(obstacles=obstacles, lidar=lidar, step=k) for k in range(30)]
+    r.draw(snaps[0])
+    t0 = time.perf_counter()
+    for s in snaps:
+        r.draw(s)
+    ms = (time.perf_counter() - t0) / len(snaps) * 1e3
+    r.close()
+    print(f"render: {ms:.2f} ms/frame at 600x600, 20 obstacles")
+    assert ms < 50  # ~2 ms here; generous for a loaded CI machine
