@@ -1,0 +1,238 @@
+"""Checkpoint files: atomic writes, safe loads (``torch.load(weights_only=True)``), one clear error.
+
+A training checkpoint (``checkpoint.pt``) holds::
+
+    format, format_version, kind="checkpoint", algo, config (dict), spaces (obs_dim, action bounds),
+    run (the trainer's run config: env id, scenario, seed, ...), agent (networks, optimizers,
+    RNG states, update count), progress (episode, total_steps, wall_time, ...), env_rng (the
+    env's np_random state or None), versions (python, torch, numpy, gymnasium, uavsim),
+    replay_file (name of the replay npz beside it or None), replay_id
+
+The replay (``replay.npz``, numpy arrays only, ``allow_pickle=False``) is written first and
+carries the same ``replay_id``, so a checkpoint and a replay from different saves are detected.
+An actor file (``export_actor``) holds kind="actor", algo, config, spaces, run, actor, versions.
+
+Any unreadable, truncated, foreign or architecture-mismatched file raises ``CheckpointError``
+naming the file; loading builds fresh objects, so nothing is ever loaded partially.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import platform
+import secrets
+import tempfile
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+
+from agents.config import config_to_dict, make_config
+from agents.mptd3 import agent_class
+from agents.td3 import TD3
+
+FORMAT = "uavsim.agents"
+FORMAT_VERSION = 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint or actor file that cannot be used: ``"<path>: <what is wrong>"``."""
+
+    def __init__(self, path: str | os.PathLike, problem: str) -> None:
+        super().__init__(f"{path}: {problem}")
+        self.path = str(path)
+        self.problem = problem
+
+
+def package_versions() -> dict[str, str]:
+    import gymnasium
+
+    versions = {"python": platform.python_version(), "torch": str(torch.__version__),
+                "numpy": str(np.__version__), "gymnasium": str(gymnasium.__version__)}
+    try:
+        import uavsim
+
+        versions["uavsim"] = str(uavsim.__version__)
+    except ImportError:  # agents do not need uavsim
+        pass
+    return versions
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[Any], None]) -> None:
+    """Call ``write(binary_file)`` on a temp file in ``path``'s directory, then os.replace it in."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    atomic_write(path, lambda f: f.write(text.encode()))
+
+
+def _spaces(agent: TD3) -> dict[str, Any]:
+    return {"obs_dim": agent.obs_dim, "act_dim": agent.act_dim,
+            "action_low": agent.action_low.tolist(), "action_high": agent.action_high.tolist()}
+
+
+def _boxes(spaces: dict[str, Any]):
+    import gymnasium as gym
+
+    obs = gym.spaces.Box(-np.inf, np.inf, (int(spaces["obs_dim"]),), np.float32)
+    act = gym.spaces.Box(np.asarray(spaces["action_low"], np.float32), np.asarray(spaces["action_high"], np.float32))
+    if act.shape != (int(spaces["act_dim"]),):
+        raise ValueError(f"spaces: action bounds of shape {act.shape} for act_dim {spaces['act_dim']}")
+    return obs, act
+
+
+def save_checkpoint(path: str | os.PathLike, agent: TD3, *, progress: dict[str, Any] | None = None,
+                    run: dict[str, Any] | None = None, env_rng: dict[str, Any] | None = None,
+                    save_replay: bool = True) -> None:
+    """Write ``path`` (and, with ``save_replay``, ``replay.npz`` beside it), each atomically."""
+    path = Path(path)
+    replay_id = secrets.token_hex(8)
+    replay_file = None
+    if save_replay:
+        replay_file = "replay.npz"
+        arrays = agent.replay.state_arrays()
+        arrays["replay_id"] = np.array(replay_id)
+        atomic_write(path.parent / replay_file, lambda f: np.savez(f, **arrays))
+    payload = {
+        "format": FORMAT, "format_version": FORMAT_VERSION, "kind": "checkpoint",
+        "algo": agent.algo, "config": config_to_dict(agent.config), "spaces": _spaces(agent),
+        "seed": agent.seed, "run": dict(run or {}), "agent": agent.state_dict(),
+        "progress": dict(progress or {}), "env_rng": env_rng, "versions": package_versions(),
+        "replay_file": replay_file, "replay_id": replay_id,
+    }
+    atomic_write(path, lambda f: torch.save(payload, f))
+
+
+def export_actor(checkpoint: str | os.PathLike, path: str | os.PathLike) -> None:
+    """Write a small actor-only file (config + actor weights) from a training checkpoint."""
+    data = read_file(checkpoint)
+    agent = _build_agent(checkpoint, data)  # validates the architecture
+    payload = {
+        "format": FORMAT, "format_version": FORMAT_VERSION, "kind": "actor", "algo": data["algo"],
+        "config": data["config"], "spaces": data["spaces"], "run": data.get("run", {}),
+        "actor": agent.actor.state_dict(), "versions": package_versions(),
+    }
+    atomic_write(path, lambda f: torch.save(payload, f))
+
+
+def read_file(path: str | os.PathLike) -> dict[str, Any]:
+    """torch.load(weights_only=True) with every failure turned into a CheckpointError."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise CheckpointError(path, f"cannot read: {exc.strerror or exc}") from None
+    try:
+        data = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
+    except Exception as exc:  # truncated zip, random bytes, pickled code: all unreadable
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise CheckpointError(path, f"not a readable checkpoint (truncated or corrupt?): {reason[:200]}") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise CheckpointError(path, f"not a {FORMAT} checkpoint or actor file")
+    if data.get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(path, f"format version {data.get('format_version')!r}, this code reads {FORMAT_VERSION}")
+    for key in ("kind", "algo", "config", "spaces"):
+        if key not in data:
+            raise CheckpointError(path, f"missing {key!r}")
+    return data
+
+
+def _build_agent(path: str | os.PathLike, data: dict[str, Any]) -> TD3:
+    try:
+        config = make_config(data["algo"], data["config"])
+        obs_space, act_space = _boxes(data["spaces"])
+        return agent_class(data["algo"])(obs_space, act_space, config, seed=int(data.get("seed", 0)))
+    except (ValueError, KeyError, TypeError) as exc:
+        raise CheckpointError(path, f"invalid agent description: {exc}") from None
+
+
+def load_checkpoint(path: str | os.PathLike, *, load_replay: bool = True) -> tuple[TD3, dict[str, Any]]:
+    """A fresh agent restored from a training checkpoint (+ its replay), and the file's dict.
+
+    Raises CheckpointError if anything does not fit; the returned agent is complete or not at all.
+    """
+    path = Path(path)
+    data = read_file(path)
+    if data["kind"] != "checkpoint":
+        raise CheckpointError(path, f"is an {data['kind']} file, not a training checkpoint")
+    agent = _build_agent(path, data)
+    try:
+        agent.load_state_dict(data["agent"])
+    except (RuntimeError, KeyError, ValueError, TypeError, IndexError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise CheckpointError(path, f"weights do not match the architecture in its config: {first[:300]}") from None
+    if load_replay and data.get("replay_file"):
+        replay_path = path.parent / data["replay_file"]
+        try:
+            with np.load(replay_path, allow_pickle=False) as npz:
+                arrays = {k: npz[k] for k in npz.files}
+        except Exception as exc:
+            raise CheckpointError(replay_path, f"not a readable replay file (truncated or corrupt?): {exc}") from None
+        if str(arrays.get("replay_id", "")) != data["replay_id"]:
+            raise CheckpointError(replay_path, f"belongs to another save than {path.name} (replay_id mismatch)")
+        try:
+            agent.replay.load_state_arrays(arrays)
+        except (KeyError, ValueError) as exc:
+            raise CheckpointError(replay_path, f"does not fit the agent: {exc}") from None
+    return agent, data
+
+
+class Policy:
+    """The deterministic policy pi(o) of a trained actor: ``Policy(obs) -> action``.
+
+    The action is in the env's action units (the trainer's Box; [-1, 1]^2 for the UAV env);
+    ``obs`` may be one observation (obs_dim,) or a batch (N, obs_dim).
+    """
+
+    def __init__(self, actor: torch.nn.Module, action_low: np.ndarray, action_high: np.ndarray,
+                 algo: str, config: dict[str, Any], run: dict[str, Any]) -> None:
+        self.actor = actor.eval().requires_grad_(False)
+        self.action_low = np.asarray(action_low, np.float32)
+        self.action_high = np.asarray(action_high, np.float32)
+        self.algo, self.config, self.run = algo, config, run
+
+    @torch.inference_mode()
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = torch.as_tensor(np.asarray(obs, np.float32))
+        a = self.actor(x.unsqueeze(0) if x.ndim == 1 else x).numpy()
+        a = (self.action_high + self.action_low) / 2 + (self.action_high - self.action_low) / 2 * a
+        return a[0] if x.ndim == 1 else a
+
+
+def load_policy(path: str | os.PathLike) -> Policy:
+    """The deterministic policy of a training checkpoint or of an exported actor file."""
+    data = read_file(path)
+    if data["kind"] == "checkpoint":
+        state = data.get("agent", {}).get("actor") if isinstance(data.get("agent"), dict) else None
+    elif data["kind"] == "actor":
+        state = data.get("actor")
+    else:
+        raise CheckpointError(path, f"unknown file kind {data['kind']!r}")
+    if state is None:
+        raise CheckpointError(path, "holds no actor weights")
+    from agents.networks import Actor
+
+    try:
+        config = make_config(data["algo"], data["config"])
+        spaces = data["spaces"]
+        actor = Actor(int(spaces["obs_dim"]), int(spaces["act_dim"]), config.hidden_sizes)
+        actor.load_state_dict(state, strict=True)
+    except (RuntimeError, ValueError, KeyError, TypeError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise CheckpointError(path, f"actor weights do not match the architecture in its config: {first[:300]}") from None
+    return Policy(actor, spaces["action_low"], spaces["action_high"], data["algo"], data["config"], data.get("run", {}))

@@ -1,0 +1,199 @@
+"""Hyperparameters of TD3 and MPTD3 as frozen dataclasses (defaults: the paper's Table 1).
+
+Config is data: load it from JSON (``load_config``), override single fields with
+``key=value`` strings (``apply_overrides``, what ``uavsim train --set`` uses). Unknown keys and
+values of the wrong type are rejected with a ``ValueError`` naming the key.
+
+Action units: the agents work in normalised actions, the env's Box mapped to [-1, 1]; all
+noise levels below are in those units.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import typing
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class TD3Config:
+    """TD3 (Fujimoto et al. 2018), the paper's baseline: one replay pool, no gradient clipping."""
+
+    learning_rate: float = 3e-4
+    """lr: Adam step size of the actor and the critics (Table 1)."""
+    batch_size: int = 256
+    """B: transitions per gradient step (Table 1)."""
+    gamma: float = 0.99
+    """Discount factor (Table 1)."""
+    tau: float = 0.005
+    """Soft target update rate: target <- tau * online + (1 - tau) * target (Table 1)."""
+    policy_delay: int = 2
+    """d: one actor and target update every d critic updates (Table 1)."""
+    exploration_noise: float = 0.1
+    """sigma: std of the Gaussian noise added to the actor's action while training (Table 1)."""
+    target_noise: float = 0.2
+    """sigma~: std of the target policy smoothing noise (Table 1)."""
+    target_noise_clip: float = 0.5
+    """c: the smoothing noise is clipped to [-c, c] (Table 1)."""
+    hidden_sizes: tuple[int, ...] = (400, 300)
+    """Hidden layer widths of the actor and of each critic, ReLU between (Sec. 4.3)."""
+    buffer_size: int = 1_000_000
+    """Replay capacity in transitions (TD3 only; MPTD3 uses the pool sizes below)."""
+    learning_starts: int = 2000
+    """Warm-up: env steps with uniformly random actions and no updates before the first
+    gradient step (D; the paper is silent; 2000 = four full 500-step episodes)."""
+    gradient_steps: int = 1
+    """Gradient steps per env step (SPEC: one)."""
+    grad_clip: float | None = None
+    """g_clip: clip actor and critic gradients at this bound; None = no clipping (TD3)."""
+    grad_clip_mode: str = "norm"
+    """How grad_clip applies: "norm" (total L2 norm, default D) or "value" (each element)."""
+    bf16: bool = False
+    """Run the update's forward passes under torch.autocast("cpu", bfloat16) (speed option;
+    see docs/BENCHMARK_TRAIN.md). Acting and the weights stay float32."""
+
+    def __post_init__(self) -> None:
+        def need(ok: bool, name: str, what: str) -> None:
+            if not ok:
+                raise ValueError(f"{name}: {what}, got {getattr(self, name)!r}")
+
+        need(self.learning_rate > 0, "learning_rate", "must be > 0")
+        need(self.batch_size >= 1, "batch_size", "must be >= 1")
+        need(0 <= self.gamma <= 1, "gamma", "must be in [0, 1]")
+        need(0 < self.tau <= 1, "tau", "must be in (0, 1]")
+        need(self.policy_delay >= 1, "policy_delay", "must be >= 1")
+        need(self.exploration_noise >= 0, "exploration_noise", "must be >= 0")
+        need(self.target_noise >= 0, "target_noise", "must be >= 0")
+        need(self.target_noise_clip >= 0, "target_noise_clip", "must be >= 0")
+        need(len(self.hidden_sizes) >= 1 and all(h >= 1 for h in self.hidden_sizes),
+             "hidden_sizes", "must be a non-empty list of positive widths")
+        need(self.buffer_size >= 1, "buffer_size", "must be >= 1")
+        need(self.learning_starts >= 0, "learning_starts", "must be >= 0")
+        need(self.gradient_steps >= 1, "gradient_steps", "must be >= 1")
+        need(self.grad_clip is None or self.grad_clip > 0, "grad_clip", "must be > 0 or null")
+        need(self.grad_clip_mode in ("norm", "value"), "grad_clip_mode", 'must be "norm" or "value"')
+
+
+@dataclass(frozen=True)
+class MPTD3Config(TD3Config):
+    """MPTD3 (Sec. 4): TD3 + temporary/success/failure pools (Eq. 22) + gradient clipping."""
+
+    grad_clip: float | None = 0.5
+    """g_clip: gradient clipping bound (Table 1); norm clipping by default (D)."""
+    temporary_pool_size: int = 200
+    """M_t: FIFO capacity of the temporary pool; its overflow (oldest) goes to the success
+    pool (Table 1)."""
+    success_pool_size: int = 1_000_000
+    """M_s: capacity of the success pool (Table 1)."""
+    failure_pool_size: int = 1_000_000
+    """M_f: capacity of the failure pool (Table 1)."""
+    success_ratio: float = 0.85
+    """beta: share of each batch drawn from the success pool (Eq. 22, Table 1)."""
+    timeout_pool: str = "failure"
+    """Where the temporary pool goes when an episode times out: "failure" (D) or "success"."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("temporary_pool_size", "success_pool_size", "failure_pool_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)!r}")
+        if not 0 <= self.success_ratio <= 1:
+            raise ValueError(f"success_ratio: must be in [0, 1], got {self.success_ratio!r}")
+        if self.timeout_pool not in ("failure", "success"):
+            raise ValueError(f'timeout_pool: must be "failure" or "success", got {self.timeout_pool!r}')
+
+
+CONFIGS: dict[str, type[TD3Config]] = {"td3": TD3Config, "mptd3": MPTD3Config}
+
+
+def config_class(algo: str) -> type[TD3Config]:
+    try:
+        return CONFIGS[algo]
+    except KeyError:
+        raise ValueError(f"algo: must be one of {sorted(CONFIGS)}, got {algo!r}") from None
+
+
+def _coerce(cls: type, name: str, value: Any, where: str) -> Any:
+    """Check ``value`` against the annotated type of field ``name``; ints are accepted as floats."""
+    hint = typing.get_type_hints(cls)[name]
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    allowed = args if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)) else (hint,)
+    if value is None:
+        if type(None) in allowed:
+            return None
+        raise ValueError(f"{where}{name}: must not be null")
+    for t in allowed:
+        if t is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+            if not math.isfinite(value):
+                raise ValueError(f"{where}{name}: must be finite, got {value!r}")
+            return float(value)
+        if t is int and isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if t is int and isinstance(value, float) and value.is_integer():
+            return int(value)  # JSON 1e6
+        if t is bool and isinstance(value, bool):
+            return value
+        if t is str and isinstance(value, str):
+            return value
+        if typing.get_origin(t) is tuple and isinstance(value, (list, tuple)):
+            if all(isinstance(v, int) and not isinstance(v, bool) for v in value):
+                return tuple(value)
+    expected = " or ".join("null" if t is type(None) else "list of int" if typing.get_origin(t) is tuple
+                           else t.__name__ for t in allowed)
+    raise ValueError(f"{where}{name}: expected {expected}, got {value!r}")
+
+
+def make_config(algo: str, values: dict[str, Any] | None = None, *, where: str = "") -> TD3Config:
+    """Build the config of ``algo`` from a dict; unknown keys raise ``ValueError``."""
+    cls = config_class(algo)
+    fields = {f.name for f in dataclasses.fields(cls)}
+    values = dict(values or {})
+    unknown = sorted(set(values) - fields)
+    if unknown:
+        raise ValueError(f"{where}{unknown[0]}: unknown {algo} config key (known: {', '.join(sorted(fields))})")
+    kwargs = {k: _coerce(cls, k, v, where) for k, v in values.items()}
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:
+        raise ValueError(f"{where}{exc}") from None
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``"key=value"`` -> (key, value); the value is read as JSON when it parses, else as a string."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ValueError(f"--set {text!r}: expected key=value")
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw
+    return key, value
+
+
+def load_config(algo: str, path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> TD3Config:
+    """The config of ``algo``: defaults, then the JSON object in ``path``, then ``key=value`` overrides."""
+    values: dict[str, Any] = {}
+    where = ""
+    if path is not None:
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: cannot read config JSON: {exc}") from None
+        if not isinstance(data, dict):
+            raise ValueError(f"{path}: the config must be a JSON object of {algo} config keys")
+        make_config(algo, data, where=f"{path}: ")  # report file errors against the file
+        values.update(data)
+    for text in overrides:
+        key, value = parse_override(text)
+        make_config(algo, {key: value}, where="--set ")
+        values[key] = value
+    return make_config(algo, values, where=where)
+
+
+def config_to_dict(config: TD3Config) -> dict[str, Any]:
+    """JSON-ready dict (tuples become lists)."""
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(config).items()}
