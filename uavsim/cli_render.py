@@ -5,6 +5,7 @@ Heavy libraries (pygame, imageio, matplotlib, torch) are imported inside the com
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -68,16 +69,31 @@ def _fail(command: str, message: str) -> int:
 
 
 # ---------------------------------------------------------------------------- record
-def pursuit_policy(dtheta_max: float):
-    """A scripted pursuer from the observation alone: turn toward the evader, full throttle.
+def pursuit_policy(scenario, avoid_gain: float = 15.0):
+    """A scripted pursuer from the observation alone: steer toward the evader at full speed,
+    pushed away from what the lidar sees (a potential field), braking when the way ahead is short.
 
-    o20 = alpha / pi is the signed angle from the heading to the line of sight (SPEC), so the
-    turn command that removes it in one step is alpha / dtheta_max, clipped to [-1, 1].
+    Observation layout (SPEC): o9.. are the rays d_i / r_cap (ray offsets from
+    ``uavsim.lidar.ray_offsets``), the last entry is alpha / pi, the signed angle from the
+    heading to the line of sight. The turn command alpha' / dtheta_max is clipped to [-1, 1].
     """
+    from uavsim.lidar import ray_offsets
+
+    lidar = scenario.lidar
+    offsets = np.asarray(ray_offsets(lidar), dtype=float)
+    n, r_cap = lidar.n_rays, lidar.range
+    dtheta_max = scenario.pursuer.dtheta_max
+    forward = int(np.argmin(np.abs(offsets)))
 
     def act(obs: np.ndarray) -> np.ndarray:
-        alpha = float(obs[19]) * np.pi
-        return np.array([np.clip(alpha / dtheta_max, -1.0, 1.0), 1.0], dtype=np.float32)
+        alpha = float(obs[-1]) * np.pi
+        d = np.clip(np.asarray(obs[8:8 + n], dtype=float), 0.0, 1.0) * r_cap
+        push = np.where(d < r_cap, 1.0 / np.maximum(d, 0.5) - 1.0 / r_cap, 0.0) * avoid_gain
+        gx = math.cos(alpha) - float(np.sum(push * np.cos(offsets)))
+        gy = math.sin(alpha) - float(np.sum(push * np.sin(offsets)))
+        turn = math.atan2(gy, gx)
+        throttle = 1.0 if d[forward] > 0.4 * r_cap else -1.0
+        return np.array([np.clip(turn / dtheta_max, -1.0, 1.0), throttle], dtype=np.float32)
 
     return act
 
@@ -142,7 +158,7 @@ def cmd_record(args: argparse.Namespace) -> int:
         policy = lambda obs: env.action_space.sample()  # noqa: E731
         name = "random actions"
     else:
-        policy = pursuit_policy(env.unwrapped.scenario.pursuer.dtheta_max)
+        policy = pursuit_policy(env.unwrapped.scenario)
         name = "scripted pursuit"
 
     frame_ms = 1000.0 / args.fps
