@@ -286,6 +286,9 @@ def _describe(error) -> tuple[Path_, str]:
 def _unknown_key_problem(key: str, known: list[str], what: str) -> str:
     lowered = {k.lower(): k for k in known}
     close = difflib.get_close_matches(key.lower(), list(lowered), n=1, cutoff=0.6)
+    if not close:  # an abbreviation such as "r" for "radius"
+        close = [k for k in lowered if k.startswith(key.lower())][:2]
+        close = close if len(close) == 1 else []
     hint = f'; did you mean "{lowered[close[0]]}"?' if close else "."
     return f"unknown {what}{hint} Valid {what}s: {', '.join(known)}"
 
