@@ -89,6 +89,24 @@ def test_record_complex_with_scripted_pursuit(tmp_path, capsys):
     assert (tmp_path / "complex.png").is_file()
 
 
+@requires_env
+def test_record_a_training_checkpoint(tmp_path, capsys):
+    agents = pytest.importorskip("agents")
+    if not hasattr(agents, "load_policy") or importlib.util.find_spec("uavsim.cli_train") is None:
+        pytest.skip("agents.load_policy / uavsim train not written yet")
+    run = tmp_path / "run"
+    assert main(["train", "--algo", "td3", "--episodes", "1", "--max-steps", "40", "--out", str(run),
+                 "--no-progress", "--no-tensorboard", "--threads", "1"]) == 0
+    capsys.readouterr()
+    out = tmp_path / "trained.gif"
+    assert main(["record", str(run / "checkpoint.pt"), "--out", str(out), "--max-steps", "4",
+                 "--size", "200"]) == 0
+    steps = episode_steps(capsys.readouterr().out)
+    assert iio.imread(out, index=None).shape == (steps[0] + 1, 200, 200, 3)
+    assert main(["record", str(tmp_path / "missing.pt"), "--out", str(out)]) == 2
+    assert "missing.pt" in capsys.readouterr().err
+
+
 def test_record_argument_errors(tmp_path, capsys):
     assert main(["record", "--out", str(tmp_path / "x.gif")]) == 2
     assert "CHECKPOINT or --policy" in capsys.readouterr().err

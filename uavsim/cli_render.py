@@ -151,7 +151,8 @@ def cmd_record(args: argparse.Namespace) -> int:
             policy = load_policy(args.checkpoint)
         except (ValueError, OSError) as exc:
             env.close()
-            return _fail("record", f"{args.checkpoint}: {exc}")
+            msg = str(exc)
+            return _fail("record", msg if str(args.checkpoint) in msg else f"{args.checkpoint}: {msg}")
         name = str(args.checkpoint)
     elif args.policy == "random":
         env.action_space.seed(args.seed)
@@ -218,7 +219,10 @@ def cmd_record(args: argparse.Namespace) -> int:
         iio.imwrite(out, np.stack(gif_frames), plugin="pillow", duration=durations, loop=0)
 
     h, w = frame.shape[:2]
-    print(f"recorded {len(results)} episode(s) of {name} in {args.scenario!s} -> {out} ({w}x{h})")
+    dims = f"{w}x{h}"
+    if mp4 is not None and (w % 2 or h % 2):
+        dims += f", padded to {w + w % 2}x{h + h % 2} for yuv420p"
+    print(f"recorded {len(results)} episode(s) of {name} in {args.scenario!s} -> {out} ({dims})")
     for ep, outcome, steps, total in results:
         print(f"  episode {ep}: {outcome} after {steps} steps, return {total:.2f}")
     for p in pngs:
