@@ -297,6 +297,11 @@ def test_malformed_json_gives_line_and_column(tmp_path):
     assert str(err).startswith(f"{file}: line 2, column 26: invalid JSON: ")
 
 
+def test_duplicate_key_is_rejected(tmp_path):
+    file = write(tmp_path, '{"obstacles": [{"x": 1, "y": 2, "radius": 3, "x": 5}]}')
+    assert_error(file, "obstacles[0].x", "key given twice")
+
+
 def test_top_level_must_be_an_object(tmp_path):
     assert_error(write(tmp_path, "[1, 2]"), "", "must be a JSON object", "got a list")
 

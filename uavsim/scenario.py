@@ -49,7 +49,7 @@ PER_EPISODE_TEST_DRAWS = 3
 MAX_CANDIDATES_PER_OBSTACLE = 200
 """Bound on rejection sampling of non-overlapping obstacles: candidates per requested circle."""
 
-Path_ = tuple  # a JSON path: a tuple of keys (str) and list indices (int)
+JsonPath = tuple  # a JSON path: a tuple of keys (str) and list indices (int)
 
 
 class ScenarioError(ValueError):
@@ -186,12 +186,26 @@ def _parse_file(path: Path, label: str) -> Any:
     except OSError as exc:
         raise ScenarioError(label, "", f"cannot read: {exc.strerror or exc}") from None
     try:
-        return json.loads(text)
+        return json.loads(text, object_pairs_hook=_JsonObject.from_pairs)
     except json.JSONDecodeError as exc:
         raise ScenarioError(label, f"line {exc.lineno}, column {exc.colno}", f"invalid JSON: {exc.msg}") from None
 
 
-def _normalise(value: Any, label: str, path: Path_) -> Any:
+class _JsonObject(dict):
+    """A parsed JSON object that remembers keys given twice (json keeps the last silently)."""
+
+    duplicates: tuple[str, ...] = ()
+
+    @classmethod
+    def from_pairs(cls, pairs: list[tuple[str, Any]]) -> "_JsonObject":
+        obj = cls(pairs)
+        if len(obj) < len(pairs):
+            seen: set[str] = set()
+            obj.duplicates = tuple(k for k, _ in pairs if k in seen or seen.add(k))
+        return obj
+
+
+def _normalise(value: Any, label: str, path: JsonPath) -> Any:
     """Plain JSON types (tuples -> lists, numpy -> Python), rejecting NaN/inf with their path."""
     if isinstance(value, np.ndarray):
         value = value.tolist()
@@ -202,6 +216,9 @@ def _normalise(value: Any, label: str, path: Path_) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         shown = "NaN" if math.isnan(value) else ("Infinity" if value > 0 else "-Infinity")
         raise ScenarioError(label, _fmt_path(path), f"must be a finite number, got {shown}")
+    if isinstance(value, _JsonObject) and value.duplicates:
+        key = value.duplicates[0]
+        raise ScenarioError(label, _fmt_path(path + (key,)), "key given twice in the same object; keep one")
     if isinstance(value, Mapping):
         out = {}
         for key, item in value.items():
@@ -260,7 +277,7 @@ _TYPE_WORDS = {
 }
 
 
-def _describe(error) -> tuple[Path_, str]:
+def _describe(error) -> tuple[JsonPath, str]:
     """A jsonschema error -> (JSON path, problem text a person can act on)."""
     path = tuple(error.absolute_path)
     value, kind, limit = error.instance, error.validator, error.validator_value
@@ -293,7 +310,7 @@ def _unknown_key_problem(key: str, known: list[str], what: str) -> str:
     return f"unknown {what}{hint} Valid {what}s: {', '.join(known)}"
 
 
-def _fmt_path(path: Path_) -> str:
+def _fmt_path(path: JsonPath) -> str:
     out = ""
     for part in path:
         out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
@@ -367,8 +384,8 @@ def _apply_overrides(data: dict, overrides: Mapping[str, Any]) -> dict:
     return data
 
 
-def _validate_piece(doc: dict, label: str, prefix: Path_, replacement: Path_) -> None:
-    def map_path(path: Path_) -> Path_:
+def _validate_piece(doc: dict, label: str, prefix: JsonPath, replacement: JsonPath) -> None:
+    def map_path(path: JsonPath) -> JsonPath:
         return replacement + path[len(prefix):] if path[: len(prefix)] == prefix else path
 
     _raise_schema_error(doc, label, map_path)
