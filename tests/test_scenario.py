@@ -173,8 +173,14 @@ def test_overrides_set_each_flat_name():
 def test_every_flat_override_name_maps_to_a_field():
     for key, (section, field) in P.OVERRIDES.items():
         default = getattr(getattr(P.Scenario(), section), field)
-        s = load_scenario({}, **{key: default})
-        assert getattr(getattr(s, section), field) == default
+        if isinstance(default, bool):
+            value = not default
+        elif isinstance(default, int):
+            value = default + 1
+        else:
+            value = default / 2 if key == "fov_deg" else default * 1.5 + 0.25
+        s = load_scenario({}, **{key: value})
+        assert getattr(getattr(s, section), field) == value != default, key
 
 
 def test_obstacle_overrides_accept_tuples_dicts_arrays():
