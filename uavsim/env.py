@@ -16,56 +16,14 @@ from . import reward as _reward
 from .dynamics import EvaderMotion, EvaderState, PursuerState, pursuer_command
 from .lidar import Lidar, forward_index, ray_offsets
 from .params import Scenario
+from .scenario import draw_obstacles, load_scenario
 from .snapshot import Snapshot
+from .spawn import sample_spawns
 from .world import World, obstacles_array
 
 TWO_PI = 2.0 * math.pi
 _NOISE_SEED_BOUND = 2**63
 """Noise generator seeds are drawn from np_random as integers in [0, 2**63)."""
-
-
-def _load_scenario(source, overrides: dict) -> Scenario:
-    try:
-        from .scenario import load_scenario
-    except ImportError:  # TEMPORARY until uavsim.scenario lands
-        if isinstance(source, Scenario) and not overrides:
-            return source
-        raise
-    return load_scenario(source, **overrides)
-
-
-def _sample_spawns(scenario: Scenario, obstacles: np.ndarray, rng):
-    try:
-        from .spawn import sample_spawns
-    except ImportError:  # TEMPORARY until uavsim.spawn lands
-        return _fallback_spawns(scenario, obstacles, rng)
-    return sample_spawns(scenario, obstacles, rng)
-
-
-def _fallback_spawns(scenario, obstacles, rng):  # TEMPORARY
-    ep, w, h = scenario.episode, scenario.arena.width, scenario.arena.height
-    c = ep.spawn_clearance
-
-    def one(fixed):
-        if fixed is not None:
-            return np.array([fixed.x, fixed.y], dtype=float)
-        for _ in range(10000):
-            q = rng.uniform((c, c), (w - c, h - c))
-            if len(obstacles) == 0 or np.all(np.hypot(*(obstacles[:, :2] - q).T) - obstacles[:, 2] >= c):
-                return q
-        raise ValueError("no spawn")
-
-    for _ in range(1000):
-        a, b = one(scenario.pursuer.spawn), one(scenario.evader.spawn)
-        if np.hypot(*(a - b)) >= ep.min_spawn_separation:
-            return a, b
-    raise ValueError("no spawn")
-
-
-def _draw_obstacles(generator, rng) -> np.ndarray:
-    from .scenario import draw_obstacles
-
-    return draw_obstacles(generator, rng)
 
 
 def _wrap_pi(a: float) -> float:
@@ -153,7 +111,7 @@ class PursuitEnv(gym.Env):
                              f"got {render_mode!r}")
         self.render_mode = render_mode
         self.render_size = int(render_size)
-        self.scenario: Scenario = _load_scenario(scenario, overrides)
+        self.scenario: Scenario = load_scenario(scenario, **overrides)
         sc = self.scenario
         self._pp, self._ep, self._lp, self._rp = sc.pursuer, sc.evader, sc.lidar, sc.reward
         self._width, self._height = float(sc.arena.width), float(sc.arena.height)
@@ -204,10 +162,9 @@ class PursuitEnv(gym.Env):
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,) [lambda_theta, lambda_v], got shape "
                              f"{a.shape}: action={action!r}")
-        try:
-            lt, lv = float(a[0]), float(a[1])
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be numeric, got action={action!r}") from None
+        if a.dtype.kind not in "biuf":
+            raise ValueError(f"action must be numeric, got dtype {a.dtype}: action={action!r}")
+        lt, lv = float(a[0]), float(a[1])
         if not (math.isfinite(lt) and math.isfinite(lv)):
             raise ValueError(f"action must be finite (no NaN/inf), got action={action!r}")
         # Gymnasium Box convention: out-of-range actions are clipped
@@ -248,10 +205,10 @@ class PursuitEnv(gym.Env):
         super().reset(seed=seed)
         rng = self.np_random
         if self._per_episode:
-            self._build(_draw_obstacles(self.scenario.generator, rng))
+            self._build(draw_obstacles(self.scenario.generator, self.scenario.arena, rng))
         # Drawn whether or not noise is on, so switching noise leaves the episode unchanged.
         self._noise_rng = np.random.default_rng(int(rng.integers(_NOISE_SEED_BOUND)))
-        pursuer_xy, evader_xy = _sample_spawns(self.scenario, self.obstacles, rng)
+        pursuer_xy, evader_xy = sample_spawns(self.scenario, self.obstacles, rng)
         ps, es = self._pp.spawn, self._ep.spawn
         heading = ps.heading if ps is not None and ps.heading is not None else rng.uniform(0.0, TWO_PI)
         evx = es.vx if es is not None and es.vx is not None else rng.uniform(-self._ep.vx_max, self._ep.vx_max)
@@ -330,6 +287,23 @@ class PursuitEnv(gym.Env):
             self._outcome = "timeout"
         else:
             self._outcome = None
+
+    def set_state(self, pursuer: tuple[float, float, float, float] | None = None,
+                  evader: tuple[float, float, float, float] | None = None) -> None:
+        """Place the UAVs explicitly after ``reset`` (tests, demos): ``pursuer = (x, y, v, theta)``,
+        ``evader = (x, y, vx, vy)``. Restarts the trails; draws nothing from ``np_random``."""
+        p, e = self._pursuer, self._evader
+        if pursuer is not None:
+            p.x, p.y, p.v, p.theta = (float(c) for c in pursuer)
+            p.theta %= TWO_PI
+        if evader is not None:
+            e.x, e.y, e.vx, e.vy = (float(c) for c in evader)
+        self._world.place((p.x, p.y), (e.x, e.y))
+        self._lidar.clearance.refresh(p.x, p.y)
+        self._evader_motion.reset()
+        self._lidar_d = self._lidar.scan(p.x, p.y, p.theta)
+        self._pursuer_trail = [(p.x, p.y)]
+        self._evader_trail = [(e.x, e.y)]
 
     # ------------------------------------------------------------------ rendering & records
     def snapshot(self) -> Snapshot:

@@ -8,15 +8,12 @@ they touched.
 Filter categories (every shape gets explicit ones, see the Pymunk notes: a shape left at the
 default filter belongs to *all* categories and would be seen by an obstacle-only ray):
 
-==============  ========  =========================================
-shape           category  collides with (mask)
-==============  ========  =========================================
-obstacle        OBSTACLE  everything (static: only the pursuer/probe)
-wall            WALL      nothing (only lidar rays with detect_walls)
-pursuer         PURSUER   OBSTACLE
-evader          EVADER    nothing (it avoids obstacles by Eq. 9)
-swept probe     PROBE     OBSTACLE
-==============  ========  =========================================
+- obstacle (category OBSTACLE, default mask): collides in effect with the pursuer and the probe.
+- wall (WALL, default mask): no UAV's mask includes WALL; lidar rays see walls only with
+  ``detect_walls``.
+- pursuer (PURSUER, mask OBSTACLE): contacts with obstacles only.
+- evader (EVADER, mask 0): contacts with nothing (it avoids obstacles by Eq. 9).
+- swept probe (PROBE, mask OBSTACLE).
 """
 from __future__ import annotations
 
@@ -81,7 +78,7 @@ class World:
         w, h = self.width, self.height
         for a, b in (((0.0, 0.0), (w, 0.0)), ((w, 0.0), (w, h)), ((w, h), (0.0, h)), ((0.0, h), (0.0, 0.0))):
             seg = pymunk.Segment(static, a, b, 0.0)
-            seg.filter = ShapeFilter(categories=CAT_WALL, mask=0)
+            seg.filter = ShapeFilter(categories=CAT_WALL)  # the pursuer's mask excludes walls
             shapes.append(seg)
         space.add(*shapes)
 
