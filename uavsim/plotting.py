@@ -126,8 +126,9 @@ def plot_curves(run_dirs: list[str | Path], out: str | Path, window: int = 50) -
         raise ValueError(f"--window must be >= 1, got {window}")
     runs = [(Path(d), load_metrics(d)) for d in run_dirs]
     labels = [run_label(d) for d, _ in runs]
+    counts = {lab: labels.count(lab) for lab in labels}
     for i, lab in enumerate(labels):  # two runs with the same config: tell them apart
-        if labels.count(lab) > 1:
+        if counts[lab] > 1:
             labels[i] = f"{lab} ({runs[i][0].resolve().name})"
 
     from matplotlib.figure import Figure
@@ -146,6 +147,7 @@ def plot_curves(run_dirs: list[str | Path], out: str | Path, window: int = 50) -
             raw = m[col] * scale
             ax.plot(ep, raw, color=colour, alpha=0.22, lw=0.8)
             ax.plot(ep, smooth(raw, window), color=colour, lw=2.0,
+                    marker="o" if len(ep) <= 30 else None, ms=3,  # a short run stays visible
                     label=f"{label}  (n={len(ep)})" if ax is axes[0] else None)
     for ax, (_, title, ylabel, _) in zip(axes, panels):
         ax.set_title(title)
@@ -177,6 +179,7 @@ def preview_scenario(
     per-episode generator); ``note`` is added to the title.
     """
     from matplotlib.figure import Figure
+    from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle, Patch, Rectangle
     from matplotlib.lines import Line2D
     from mpl_toolkits.axes_grid1.anchored_artists import AnchoredAuxTransformBox
@@ -211,10 +214,11 @@ def preview_scenario(
     zone = "#e9d6cc"
     for rect in ((0, 0, w, clear), (0, h - clear, w, clear), (0, 0, clear, h), (w - clear, 0, clear, h)):
         ax.add_patch(Rectangle(rect[:2], rect[2], rect[3], facecolor=zone, edgecolor="none", zorder=1))
-    for x, y, r in obstacles:
-        ax.add_patch(Circle((x, y), r + clear, facecolor=zone, edgecolor="none", zorder=1))
-    for x, y, r in obstacles:
-        ax.add_patch(Circle((x, y), r, facecolor="#56a852", edgecolor="#286e2d", lw=0.8, zorder=2))
+    # collections, not one patch each: a 1000-obstacle map draws in a fraction of a second
+    ax.add_collection(PatchCollection([Circle((x, y), r + clear) for x, y, r in obstacles],
+                                      facecolor=zone, edgecolor="none", zorder=1))
+    ax.add_collection(PatchCollection([Circle((x, y), r) for x, y, r in obstacles],
+                                      facecolor="#56a852", edgecolor="#286e2d", lw=0.8, zorder=2))
 
     handles = [
         Patch(facecolor="#56a852", edgecolor="#286e2d", label=f"obstacle ({len(obstacles)})"),
@@ -261,7 +265,13 @@ def preview_scenario(
              f"to scale:\ncyan: lidar range {lidar_range:g}\nred ring: capture radius {ep.capture_radius:g}",
              fontsize=9, va="bottom")
 
-    kind = "generated" if scenario.generator is not None else "fixed"
+    gen = scenario.generator
+    if gen is None:
+        kind = "fixed"
+    elif gen.per_episode:
+        kind = "generated per episode"
+    else:
+        kind = f"generated, seed {gen.seed}"
     title = f"{scenario.name}: {len(obstacles)} obstacles ({kind})"
     if note:
         title += f"\n{note}"
