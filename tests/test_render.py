@@ -226,3 +226,10 @@ def test_frame_time_with_20_obstacles():
     r.close()
     print(f"render: {ms:.2f} ms/frame at 600x600, 20 obstacles")
     assert ms < 50  # ~2 ms here; generous for a loaded CI machine
+
+
+def test_hud_moves_off_an_obstacle_in_its_corner(renderer):
+    # an obstacle right where the HUD would sit (top left): the HUD goes to an empty corner
+    frame = renderer.draw(make_snap(obstacles=((30.0, 180.0, 15.0),)))
+    r, g, b = (int(v) for v in frame[expected_pixel(30, 180)])
+    assert g > r + 60 and g > b + 60, (r, g, b)  # full green, not under the translucent HUD

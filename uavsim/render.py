@@ -79,6 +79,7 @@ class Renderer:
         self._surface = None
         self._background = None
         self._background_key: bytes | None = None
+        self._hud_corner = (False, False)
         self._perception = None
         self._font = None
         self._legend = None
@@ -169,6 +170,7 @@ class Renderer:
             aacircle(bg, OBSTACLE, c, pr)
             aacircle(bg, OBSTACLE_EDGE, c, pr, width=max(1, self._lw // 2))
         pg.draw.rect(bg, BORDER, bg.get_rect(), width=max(1, self._lw))
+        self._hud_corner = self._emptiest_corner(obstacles)
         self._background, self._background_key = bg, key
         return bg
 
@@ -250,7 +252,36 @@ class Renderer:
             y += ln.get_height()
         box.blit(legend, (0, y))
         pg.draw.rect(box, (160, 160, 160), box.get_rect(), width=1)
-        surf.blit(box, (pad, pad))
+        right, bottom = self._hud_corner
+        surf.blit(box, (self.width - w - pad if right else pad, self.height - h - pad if bottom else pad))
+
+    def _hud_size(self) -> tuple[int, int]:
+        """The HUD box's size with two text lines (its largest)."""
+        line_h = self._font.get_linesize()
+        pad = int(round(6 * self._k)) + 2
+        w = max(self._legend.get_width(), self._font.size("step 0000   d = 000.0")[0] + 2 * pad)
+        return w, 2 * line_h + self._legend.get_height() + pad
+
+    def _emptiest_corner(self, obstacles: np.ndarray) -> tuple[bool, bool]:
+        """(right, bottom) of the corner where the HUD hides the least obstacle area: chosen
+        once per layout, so it does not jump around during an episode. Top left on a tie."""
+        w, h = self._hud_size()
+        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+        if len(obstacles) == 0:
+            return False, False
+        gx, gy = np.meshgrid(np.linspace(0, w, 12), np.linspace(0, h, 8))
+        best, best_cost = (False, False), None
+        for right, bottom in ((False, False), (True, False), (False, True), (True, True)):
+            sx = (self.width - w + gx) if right else gx
+            sy = (self.height - h + gy) if bottom else gy
+            wx, wy = sx.ravel() / self._sx, (self.height - sy.ravel()) / self._sy
+            inside = np.zeros(wx.shape, bool)
+            for ox, oy, r in obstacles:
+                inside |= (wx - ox) ** 2 + (wy - oy) ** 2 <= r * r
+            cost = int(inside.sum())
+            if best_cost is None or cost < best_cost:
+                best, best_cost = (right, bottom), cost
+        return best
 
     # ------------------------------------------------------------------ human mode
     def show(self, frame: np.ndarray) -> None:
