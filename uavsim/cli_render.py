@@ -31,7 +31,7 @@ def register(groups) -> None:
     p.add_argument("--out", required=True, type=Path, help="output file, .gif or .mp4")
     p.add_argument("--episodes", type=int, default=1, help="episodes to record, concatenated (default 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first reset (default 0)")
-    p.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20)")
+    p.add_argument("--fps", type=float, default=20.0, help="frames per second (default 20; a GIF stores 10 ms steps, so 20, 25, 50 are exact)")
     p.add_argument("--size", type=int, default=600, help="frame width in pixels (default 600)")
     p.add_argument("--hold", type=float, default=1.0,
                    help="seconds to hold each episode's final frame (default 1)")
