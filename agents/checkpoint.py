@@ -121,11 +121,11 @@ def save_checkpoint(path: str | os.PathLike, agent: TD3, *, progress: dict[str, 
 def export_actor(checkpoint: str | os.PathLike, path: str | os.PathLike) -> None:
     """Write a small actor-only file (config + actor weights) from a training checkpoint."""
     data = read_file(checkpoint)
-    agent = _build_agent(checkpoint, data)  # validates the architecture
+    policy = load_policy(checkpoint)  # validates the actor against its architecture
     payload = {
         "format": FORMAT, "format_version": FORMAT_VERSION, "kind": "actor", "algo": data["algo"],
         "config": data["config"], "spaces": data["spaces"], "run": data.get("run", {}),
-        "actor": agent.actor.state_dict(), "versions": package_versions(),
+        "actor": policy.actor.state_dict(), "versions": package_versions(),
     }
     atomic_write(path, lambda f: torch.save(payload, f))
 

@@ -1,0 +1,97 @@
+"""`uavsim train` then `uavsim evaluate` end to end with tiny budgets, and clear flag errors."""
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from agents.training import METRICS_HEADER
+from uavsim.cli import main
+
+TINY = ["--set", "hidden_sizes=[32,32]", "--set", "batch_size=32", "--set", "learning_starts=100",
+        "--no-progress", "--no-tensorboard", "--threads", "1"]
+
+
+@pytest.fixture(autouse=True)
+def _restore_threads():
+    before = torch.get_num_threads()
+    yield
+    torch.set_num_threads(before)
+
+
+def _metrics(run):
+    with open(run / "metrics.csv", newline="") as f:
+        return list(csv.reader(f))
+
+
+def test_train_then_evaluate_pendulum(tmp_path, capsys):
+    run = tmp_path / "pend"
+    assert main(["train", "--algo", "td3", "--env", "Pendulum-v1", "--episodes", "2", "--seed", "1",
+                 "--out", str(run), *TINY]) == 0
+    rows = _metrics(run)
+    assert tuple(rows[0]) == METRICS_HEADER and len(rows) == 3 and rows[-1][2] == "400"
+    config = json.loads((run / "config.json").read_text())
+    assert config["algo"] == "td3" and config["env_id"] == "Pendulum-v1" and config["agent_config"]["batch_size"] == 32
+    out = tmp_path / "eval.json"
+    assert main(["evaluate", str(run / "checkpoint.pt"), "--episodes", "2", "--out", str(out), "--threads", "1"]) == 0
+    result = json.loads(out.read_text())
+    assert result["episodes"] == 2 and result["timeout_rate"] == 1.0 and result["mean_steps"] == 200
+    assert result["mean_path_length"] is None
+    assert "success rate" in capsys.readouterr().out
+    assert main(["train", "--resume", str(run), "--episodes", "3", "--no-progress", "--no-tensorboard"]) == 0
+    assert [r[0] for r in _metrics(run)[1:]] == ["1", "2", "3"]
+
+
+def test_train_then_evaluate_pursuit(tmp_path, capsys):
+    pytest.importorskip("uavsim.env", reason="the pursuit env (uavsim.env) is not written yet")
+    run = tmp_path / "uav"
+    assert main(["train", "--algo", "mptd3", "--scenario", "simple", "--episodes", "500", "--max-steps", "300",
+                 "--out", str(run), *TINY]) == 0
+    rows = _metrics(run)
+    assert rows[-1][2] == "300" or int(rows[-1][2]) <= 300
+    assert {r[4] for r in rows[1:]} <= {"captured", "collision", "out_of_bounds", "timeout"}
+    out = tmp_path / "eval.json"
+    assert main(["evaluate", str(run / "checkpoint.pt"), "--scenario", "complex", "--episodes", "3", "--noise",
+                 "--out", str(out), "--threads", "1"]) == 0
+    result = json.loads(out.read_text())
+    rates = result["success_rate"] + result["collision_rate"] + result["out_of_bounds_rate"] + result["timeout_rate"]
+    assert result["episodes"] == 3 and rates == pytest.approx(1.0)
+    assert result["mean_path_length"] is not None and result["meta"]["scenario"] == "complex"
+    assert result["meta"]["noise"] is True
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["train", "--env", "Pendulum-v1", "--set", "lerning_rate=1"], "lerning_rate: unknown"),
+    (["train", "--env", "Pendulum-v1", "--set", "gamma"], "--set 'gamma': expected key=value"),
+    (["train", "--env", "Pendulum-v1", "--episodes", "0"], "--episodes: must be >= 1"),
+    (["train", "--env", "Pendulum-v1", "--threads", "0"], "--threads: must be >= 1"),
+    (["train", "--env", "Pendulum-v1", "--scenario", "simple"], "--scenario/--noise: only for"),
+    (["train", "--env", "NoSuchEnv-v9"], "--env NoSuchEnv-v9"),
+    (["train", "--env", "Pendulum-v1", "--config", "/nonexistent.json"], "/nonexistent.json: cannot read"),
+    (["evaluate", "/nonexistent.pt"], "CHECKPOINT /nonexistent.pt: no such file"),
+])
+def test_bad_flags_name_the_flag(argv, message, capsys, tmp_path):
+    if argv[0] == "train":
+        argv = argv + ["--out", str(tmp_path / "r"), "--no-progress"]
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_resume_errors(tmp_path, capsys):
+    assert main(["train", "--resume", str(tmp_path / "none")]) == 2
+    assert "no checkpoint to resume from" in capsys.readouterr().err
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "checkpoint.pt").write_bytes(b"garbage")
+    assert main(["train", "--resume", str(tmp_path / "bad")]) == 2
+    assert "checkpoint.pt: not a readable checkpoint" in capsys.readouterr().err
+    assert main(["train", "--resume", str(tmp_path / "bad"), "--algo", "td3"]) == 2
+    assert "--algo: cannot be changed when resuming" in capsys.readouterr().err
+
+
+def test_entry_point_help_is_fast_and_lists_commands():
+    out = subprocess.run([sys.executable, "-m", "uavsim", "train", "--help"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "--resume" in out.stdout and "--set" in out.stdout
+    code = "import sys, uavsim.cli_train; print('torch' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "False"
