@@ -9,7 +9,7 @@ import pytest
 from uavsim.env import PursuitEnv
 from uavsim.lidar import Lidar, forward_index, ray_offsets
 from uavsim.params import LidarParams
-from uavsim.world import World
+from uavsim.world import OBSTACLE_FILTER, RAW_QUERIES, World
 
 R_CAP = 15.0
 
@@ -49,6 +49,7 @@ def test_rays_match_analytic_intersection_on_random_layouts(seed):
     obstacles = random_layout(rng, int(rng.integers(1, 60)))
     world = make_world(obstacles)
     lidar = Lidar(world, LidarParams(), 2.0, 1.0)
+    public = Lidar(world, LidarParams(), 2.0, 1.0, raw=False)
     hits = 0
     for _ in range(50):
         # poses near obstacles so that most rays hit something
@@ -61,8 +62,15 @@ def test_rays_match_analytic_intersection_on_random_layouts(seed):
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
         lidar.clearance.refresh(x, y)
         assert lidar.scan(x, y, theta) == got  # the clearance shortcut changes nothing
+        assert public.cast(x, y, theta) == got  # Space.segment_query_first gives the same numbers
+        d = world.space.point_query_nearest((x, y), 40.0, OBSTACLE_FILTER)
+        assert world.nearest_surface(x, y, 40.0) == (None if d is None else d.distance)
         hits += sum(d < R_CAP for d in got)
     assert hits >= 50  # the comparison covered many real hits
+
+
+def test_raw_chipmunk_queries_are_in_use():
+    assert RAW_QUERIES  # else the public API is used: correct, only slower (docs/BENCHMARK_ENV.md)
 
 
 def test_no_hit_reads_exactly_the_range():

@@ -71,9 +71,16 @@ class EvaderMotion:
         # Obstacles that matter this step: sensed ones, and any the move could touch.
         self.query_range = max(self.sense_range, self.speed_max + self.radius)
         self.clearance = Clearance(world, self.query_range + 10.0)
+        # Candidate obstacles are fetched for a slightly larger square and reused until the
+        # evader has moved CANDIDATE_MARGIN: each fetch is a Pymunk bb_query.
+        self._candidates: list[tuple[float, float, float]] | None = None
+        self._candidate_budget = 0.0
+
+    CANDIDATE_MARGIN = 3.0
 
     def reset(self) -> None:
         self.clearance.invalidate()
+        self._candidates = None
 
     def _wall_flip(self, x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
         """Eq. 8 at the arena edges."""
@@ -86,20 +93,23 @@ class EvaderMotion:
         return vx, vy
 
     def _redraw(self, vx: float, vy: float, rng) -> tuple[float, float]:
-        """Eq. 9."""
+        """Eq. 9. ``lo + span * rng.random()`` is bit-identical to ``rng.uniform(lo, lo + span)``
+        (NumPy computes uniform exactly so) at a quarter of the call cost."""
         p = self.params
-        vx = rng.uniform(-p.vx_max, 0.0) if vx > 0 else rng.uniform(0.0, p.vx_max)
-        vy = rng.uniform(-p.vy_max, 0.0) if vy > 0 else rng.uniform(0.0, p.vy_max)
+        random = rng.random
+        vx = -p.vx_max + p.vx_max * random() if vx > 0 else p.vx_max * random()
+        vy = -p.vy_max + p.vy_max * random() if vy > 0 else p.vy_max * random()
         return vx, vy
 
     def _blocked(self, x: float, y: float, vx: float, vy: float, near) -> bool:
-        """Whether the move leaves the arena or its swept disk touches an obstacle in ``near``."""
+        """Whether the move leaves the arena or its swept disk touches an obstacle in ``near``
+        (tuples starting ``cx, cy, r``)."""
         nx, ny = x + vx, y + vy
         if nx < self.x_lo or nx > self.x_hi or ny < self.y_lo or ny > self.y_hi:
             return True
         ss = vx * vx + vy * vy
         r_e = self.radius
-        for cx, cy, r, _ in near:
+        for cx, cy, r, *_ in near:
             # closest point of the segment p -> p + v to the centre c
             t = ((cx - x) * vx + (cy - y) * vy) / ss if ss > 0.0 else 0.0
             t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
@@ -117,14 +127,27 @@ class EvaderMotion:
         if clear.bound <= self.query_range:
             clear.refresh(x, y)
         if clear.bound <= self.query_range:
-            near = self.world.obstacles_within(x, y, self.query_range)
-            sense = self.sense_range
-            for cx, cy, _, dist in near:
-                if dist <= sense and vx * (cx - x) + vy * (cy - y) > 0.0:
-                    vx, vy = self._wall_flip(x, y, *self._redraw(vx, vy, rng))
-                    break
+            if self._candidates is None or self._candidate_budget <= 0.0:
+                sense = self.sense_range
+                self._candidates = [(cx, cy, r, (sense + r) * (sense + r)) for cx, cy, r in
+                                    self.world.obstacle_candidates(x, y, self.query_range + self.CANDIDATE_MARGIN)]
+                self._candidate_budget = self.CANDIDATE_MARGIN
+            reach = max(self.speed_max, abs(vx) + abs(vy)) + self.radius
+            approaching = False
+            close = []  # those a move of at most `reach - radius` could touch
+            # candidates are (cx, cy, r, (sense + r)^2): surface distance <= sense without a sqrt
+            for c in self._candidates:
+                dx, dy = c[0] - x, c[1] - y
+                d2 = dx * dx + dy * dy
+                if d2 <= c[3] and vx * dx + vy * dy > 0.0:
+                    approaching = True
+                touch = reach + c[2]
+                if d2 <= touch * touch:
+                    close.append(c)
+            if approaching:
+                vx, vy = self._wall_flip(x, y, *self._redraw(vx, vy, rng))
             tries = 0
-            while self._blocked(x, y, vx, vy, near):
+            while self._blocked(x, y, vx, vy, close):
                 if tries == self.params.max_redraws:
                     state.vx, state.vy = vx, vy
                     return 0.0, 0.0
@@ -135,5 +158,7 @@ class EvaderMotion:
             state.vx, state.vy = vx, vy
             return 0.0, 0.0
         state.vx, state.vy = vx, vy
-        clear.moved(math.sqrt(vx * vx + vy * vy))
+        travel = math.sqrt(vx * vx + vy * vy)
+        clear.moved(travel)
+        self._candidate_budget -= travel + 1e-7
         return vx, vy

@@ -22,8 +22,9 @@ from .spawn import sample_spawns
 from .world import World, obstacles_array
 
 TWO_PI = 2.0 * math.pi
-_NOISE_SEED_BOUND = 2**63
-"""Noise generator seeds are drawn from np_random as integers in [0, 2**63)."""
+_NOISE_SEED_BOUND = 2**62
+"""Noise generator seeds are drawn from np_random as integers in [0, 2**62) (a bound that fits
+int64 keeps the draw on NumPy's fast path)."""
 
 
 def _wrap_pi(a: float) -> float:
@@ -146,6 +147,8 @@ class PursuitEnv(gym.Env):
         self._pursuer_trail: list[tuple[float, float]] = []
         self._evader_trail: list[tuple[float, float]] = []
         self._noise_rng: np.random.Generator | None = None
+        self._d_t = 0.0
+        self._alpha = 0.0
 
     # ------------------------------------------------------------------ building blocks
     def _build(self, obstacles: np.ndarray) -> None:
@@ -177,7 +180,8 @@ class PursuitEnv(gym.Env):
         w, h = self._width, self._height
         dx, dy = e.x - p.x, e.y - p.y
         beta = math.atan2(dy, dx)
-        alpha = _wrap_pi(beta - p.theta)
+        alpha = self._alpha = _wrap_pi(beta - p.theta)
+        d_t = self._d_t = math.hypot(dx, dy)
         inv_r = 1.0 / self._r_cap
         if self._lp.noise:
             noise = self._noise_rng.normal(0.0, self._lp.noise_sigma, len(self._lidar_d)).tolist()
@@ -189,7 +193,7 @@ class PursuitEnv(gym.Env):
             e.x / w, e.y / h, (math.atan2(e.vy, e.vx) % TWO_PI) / math.pi - 1.0,
             math.hypot(e.vx, e.vy) / self._pp.v_max,
             *rays,
-            beta / math.pi, math.hypot(dx, dy) / self._diag, alpha / math.pi,
+            beta / math.pi, d_t / self._diag, alpha / math.pi,
         ], dtype=np.float32)
         if self._outcome == "out_of_bounds":
             np.clip(obs, self._obs_low, self._obs_high, out=obs)
@@ -207,7 +211,8 @@ class PursuitEnv(gym.Env):
         if self._per_episode:
             self._build(draw_obstacles(self.scenario.generator, self.scenario.arena, rng))
         # Drawn whether or not noise is on, so switching noise leaves the episode unchanged.
-        self._noise_rng = np.random.default_rng(int(rng.integers(_NOISE_SEED_BOUND)))
+        noise_seed = int(rng.integers(_NOISE_SEED_BOUND))
+        self._noise_rng = np.random.default_rng(noise_seed) if self._lp.noise else None
         pursuer_xy, evader_xy = sample_spawns(self.scenario, self.obstacles, rng)
         ps, es = self._pp.spawn, self._ep.spawn
         heading = ps.heading if ps is not None and ps.heading is not None else rng.uniform(0.0, TWO_PI)
@@ -234,14 +239,12 @@ class PursuitEnv(gym.Env):
 
     def step(self, action):
         lambda_theta, lambda_v = self._check_action(action)
-        d_last = math.hypot(self._evader.x - self._pursuer.x, self._evader.y - self._pursuer.y)
+        d_last = self._d_t
         self._simulate(lambda_theta, lambda_v)
         obs = self._observe()
-        p, e = self._pursuer, self._evader
         terms = _reward.reward_terms(
-            self._rp, outcome=self._outcome, d_last=d_last, d_now=math.hypot(e.x - p.x, e.y - p.y),
-            alpha=_wrap_pi(math.atan2(e.y - p.y, e.x - p.x) - p.theta), lidar=self._lidar_d,
-            lidar_range=self._r_cap, forward_ray=self._forward, speed=p.v)
+            self._rp, outcome=self._outcome, d_last=d_last, d_now=self._d_t, alpha=self._alpha,
+            lidar=self._lidar_d, lidar_range=self._r_cap, forward_ray=self._forward, speed=self._pursuer.v)
         reward = float(sum(terms.values()))
         terminated = self._outcome is not None and self._outcome != "timeout"
         truncated = self._outcome == "timeout"
@@ -302,6 +305,7 @@ class PursuitEnv(gym.Env):
         self._lidar.clearance.refresh(p.x, p.y)
         self._evader_motion.reset()
         self._lidar_d = self._lidar.scan(p.x, p.y, p.theta)
+        self._d_t = math.hypot(e.x - p.x, e.y - p.y)
         self._pursuer_trail = [(p.x, p.y)]
         self._evader_trail = [(e.x, e.y)]
 

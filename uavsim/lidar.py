@@ -1,6 +1,7 @@
 """The pursuer's range sensor: ``n_rays`` Pymunk rays of length ``r_cap`` (SPEC "Lidar").
 
-Rays are ``space.segment_query_first`` with radius 0 (a fat ray can miss shapes, Chipmunk
+Rays are ``space.segment_query_first`` (or the same Chipmunk function called directly, see
+``uavsim.world.RAW_QUERIES``) with radius 0 (a fat ray can miss shapes, Chipmunk
 issue #138) and a ``ShapeFilter`` that matches obstacles only, or obstacles and arena walls
 when ``detect_walls``. A ray returns the distance to the first surface it meets, exactly
 ``r_cap`` when it meets none, and 0 when it starts inside an obstacle (Pymunk reports alpha 0).
@@ -37,13 +38,15 @@ def forward_index(params: LidarParams) -> int:
 class Lidar:
     """Casts the rays for one world; ``scan`` returns the true distances in world units."""
 
-    def __init__(self, world: World, params: LidarParams, pursuer_speed_max: float, pursuer_radius: float) -> None:
+    def __init__(self, world: World, params: LidarParams, pursuer_speed_max: float, pursuer_radius: float,
+                 raw: bool | None = None) -> None:
         self.world = world
         self.range = float(params.range)
         self.offsets = ray_offsets(params)
         self.n_rays = len(self.offsets)
         self.detect_walls = bool(params.detect_walls)
         self.filter = OBSTACLE_AND_WALL_FILTER if self.detect_walls else OBSTACLE_FILTER
+        self._ray = world.ray_caster(self.filter, raw)
         self._no_hit = [self.range] * self.n_rays
         # The clearance bound also serves the pursuer's swept collision check, whose need is
         # v' + radius; refresh far enough to cover both and a few steps of travel.
@@ -52,15 +55,14 @@ class Lidar:
     def cast(self, x: float, y: float, theta: float) -> list[float]:
         """Cast every ray from (x, y) with heading ``theta`` (no shortcuts)."""
         r = self.range
-        query = self.world.space.segment_query_first
-        filt = self.filter
+        ray = self._ray
         cos, sin = math.cos, math.sin
         start = (x, y)
         out = []
         for off in self.offsets:
             a = theta + off
-            hit = query(start, (x + r * cos(a), y + r * sin(a)), 0.0, filt)
-            out.append(r if hit is None else hit.alpha * r)
+            alpha = ray(start, (x + r * cos(a), y + r * sin(a)))
+            out.append(r if alpha < 0.0 else alpha * r)
         return out
 
     def scan(self, x: float, y: float, theta: float) -> list[float]:

@@ -34,8 +34,45 @@ OBSTACLE_FILTER = ShapeFilter(mask=CAT_OBSTACLE)
 """Queries that must see obstacles only (never a UAV, never a wall)."""
 OBSTACLE_AND_WALL_FILTER = ShapeFilter(mask=CAT_OBSTACLE | CAT_WALL)
 
+try:  # Pymunk's own cffi binding of Chipmunk, used by the fast query path below
+    from pymunk._chipmunk import ffi as _ffi, lib as _lib
+except ImportError:  # pragma: no cover - a Pymunk build without the cffi module layout
+    _ffi = _lib = None
+
 _CLEARANCE_EPS = 1e-7
 """Slack subtracted per move from a clearance bound, far above float rounding of positions."""
+
+
+def _raw_queries_work() -> bool:
+    """Whether Chipmunk's query functions can be called directly and agree with Pymunk's API."""
+    if _lib is None or not all(hasattr(_lib, f) for f in ("cpSpaceSegmentQueryFirst", "cpSpacePointQueryNearest")):
+        return False
+    try:
+        space = pymunk.Space()
+        c = pymunk.Circle(space.static_body, 2.0, offset=(10.0, 0.0))
+        c.filter = ShapeFilter(categories=CAT_OBSTACLE)
+        space.add(c)
+        seg, pt = _ffi.new("cpSegmentQueryInfo *"), _ffi.new("cpPointQueryInfo *")
+        for start, end in (((0.0, 0.0), (15.0, 0.0)), ((0.0, 0.0), (0.0, 15.0)), ((10.5, 0.0), (20.0, 3.0))):
+            hit = space.segment_query_first(start, end, 0.0, OBSTACLE_FILTER)
+            raw = _lib.cpSpaceSegmentQueryFirst(space._space, start, end, 0.0, OBSTACLE_FILTER, seg)
+            if (hit is None) != (raw == _ffi.NULL) or (hit is not None and hit.alpha != seg.alpha):
+                return False
+            near = space.point_query_nearest(start, 15.0, OBSTACLE_FILTER)
+            raw = _lib.cpSpacePointQueryNearest(space._space, start, 15.0, OBSTACLE_FILTER, pt)
+            if (near is None) != (raw == _ffi.NULL) or (near is not None and near.distance != pt.distance):
+                return False
+        return True
+    except Exception:  # pragma: no cover - any mismatch in the private layout: use the public API
+        return False
+
+
+RAW_QUERIES = _raw_queries_work()
+"""Whether lidar rays and clearance queries call Chipmunk's ``cpSpaceSegmentQueryFirst`` /
+``cpSpacePointQueryNearest`` through Pymunk's cffi binding directly (same function, same result,
+about 3.5x less overhead than ``Space.segment_query_first``, which also builds a
+``SegmentQueryInfo`` with two ``Vec2d`` per call). Checked against the public API at import;
+if the binding's layout ever changes this is False and the public API is used."""
 
 
 def _on_pursuer_hits_obstacle(arbiter: pymunk.Arbiter, space: pymunk.Space, data: dict) -> None:
@@ -74,6 +111,7 @@ class World:
             c = pymunk.Circle(static, r, offset=(x, y))
             c.filter = ShapeFilter(categories=CAT_OBSTACLE)
             c.collision_type = CT_OBSTACLE
+            c.xyr = (x, y, r)  # plain floats: no Vec2d per lookup
             shapes.append(c)
         w, h = self.width, self.height
         for a, b in (((0.0, 0.0), (w, 0.0)), ((w, 0.0), (w, h)), ((w, h), (0.0, h)), ((0.0, h), (0.0, 0.0))):
@@ -97,15 +135,20 @@ class World:
         self._probe = pymunk.Segment(self._probe_body, (0.0, 0.0), (1.0, 0.0), float(pursuer_radius))
         self._probe.filter = ShapeFilter(categories=CAT_PROBE, mask=CAT_OBSTACLE)
 
+        self._evader_v = (0.0, 0.0)
         self.contact = {"pursuer_hit": False}
         space.on_collision(CT_PURSUER, CT_OBSTACLE, begin=_on_pursuer_hits_obstacle, data=self.contact)
         self.space = space
+        self._raw = RAW_QUERIES
+        if self._raw:
+            self._cp_space = space._space
+            self._pq_info = _ffi.new("cpPointQueryInfo *")
 
     def place(self, pursuer_xy, evader_xy) -> None:
         """Teleport both bodies (episode start); reindex so queries see the new positions."""
         pb, eb = self.pursuer_body, self.evader_body
         pb.velocity = (0.0, 0.0)
-        eb.velocity = (0.0, 0.0)
+        eb.velocity = self._evader_v = (0.0, 0.0)
         pb.position = (float(pursuer_xy[0]), float(pursuer_xy[1]))
         eb.position = (float(evader_xy[0]), float(evader_xy[1]))
         self.space.reindex_shapes_for_body(pb)
@@ -117,7 +160,9 @@ class World:
         began touching an obstacle (reported by the Pymunk ``begin`` handler)."""
         self.contact["pursuer_hit"] = False
         self.pursuer_body.velocity = pursuer_v
-        self.evader_body.velocity = evader_v
+        if evader_v != self._evader_v:  # the evader mostly keeps its velocity: skip the setter
+            self.evader_body.velocity = evader_v
+            self._evader_v = evader_v
         self.space.step(1.0)  # kinematic bodies: position += velocity * 1.0, exactly
         return self.contact["pursuer_hit"]
 
@@ -129,17 +174,35 @@ class World:
     def nearest_surface(self, x: float, y: float, max_distance: float) -> float | None:
         """Distance from (x, y) to the nearest obstacle surface (negative inside one), or None
         when no obstacle surface lies within ``max_distance``."""
+        if self._raw:
+            hit = _lib.cpSpacePointQueryNearest(self._cp_space, (x, y), max_distance, OBSTACLE_FILTER, self._pq_info)
+            return None if hit == _ffi.NULL else self._pq_info.distance
         info = self.space.point_query_nearest((x, y), max_distance, OBSTACLE_FILTER)
         return None if info is None else info.distance
 
-    def obstacles_within(self, x: float, y: float, max_distance: float) -> list[tuple[float, float, float, float]]:
-        """(cx, cy, r, surface distance) of every obstacle whose surface is within ``max_distance``."""
-        out = []
-        for info in self.space.point_query((x, y), max_distance, OBSTACLE_FILTER):
-            shape = info.shape
-            cx, cy = shape.offset
-            out.append((cx, cy, shape.radius, info.distance))
-        return out
+    def ray_caster(self, shape_filter: ShapeFilter, raw: bool | None = None):
+        """A function ``(start, end) -> alpha`` of the first shape passing ``shape_filter`` on
+        the radius-0 segment start -> end (alpha in [0, 1]; 0 when starting inside a shape), or
+        -1.0 when none is hit. ``raw`` (default ``RAW_QUERIES``) picks the direct Chipmunk call
+        over ``Space.segment_query_first``; both return the same numbers."""
+        if raw if raw is not None else self._raw:
+            query, cp_space, info, null = _lib.cpSpaceSegmentQueryFirst, self._cp_space, _ffi.new("cpSegmentQueryInfo *"), _ffi.NULL
+
+            def cast(start, end):
+                return -1.0 if query(cp_space, start, end, 0.0, shape_filter, info) == null else info.alpha
+        else:
+            query = self.space.segment_query_first
+
+            def cast(start, end):
+                hit = query(start, end, 0.0, shape_filter)
+                return -1.0 if hit is None else hit.alpha
+        return cast
+
+    def obstacle_candidates(self, x: float, y: float, reach: float) -> list[tuple[float, float, float]]:
+        """(cx, cy, r) of the obstacles whose bounding box meets the square of half-size
+        ``reach`` around (x, y): a superset of those whose surface is within ``reach``."""
+        bb = pymunk.BB(x - reach, y - reach, x + reach, y + reach)
+        return [shape.xyr for shape in self.space.bb_query(bb, OBSTACLE_FILTER)]
 
 
 class Clearance:

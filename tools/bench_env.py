@@ -1,0 +1,87 @@
+"""Env step speed: uavsim on simple, complex and generated-1000 against Gymnasium's Pendulum-v1.
+
+    python tools/bench_env.py [--steps 20000] [--repeats 5]
+
+Every env is built with ``gymnasium.make`` (so the standard wrappers are included), driven by
+random actions sampled beforehand from its own action space (seeded), and reset whenever an
+episode ends (the resets are inside the timing). Each env is timed ``--repeats`` times,
+interleaved round-robin so that load drifts hit all of them alike; the table reports the
+median. Targets (issue 2, part 6): a step on simple costs at most 2.5x a Pendulum-v1 step, and
+a step on generated-1000 at most 2x a step on simple. Prints FAIL and exits 1 if one is missed.
+"""
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import uavsim
+
+TARGET_SIMPLE_VS_PENDULUM = 2.5
+TARGET_1000_VS_SIMPLE = 2.0
+CASES = [("Pendulum-v1", "Pendulum-v1", {}),
+         ("simple", uavsim.ENV_ID, {"scenario": "simple"}),
+         ("complex", uavsim.ENV_ID, {"scenario": "complex"}),
+         ("generated-1000", uavsim.ENV_ID, {"scenario": "generated-1000"})]
+
+
+def make_runner(env_id: str, kwargs: dict, steps: int):
+    env = gym.make(env_id, **kwargs)
+    env.action_space.seed(0)
+    actions = [env.action_space.sample() for _ in range(steps)]
+    env.reset(seed=0)
+    state = {"episodes": 0}
+
+    def run() -> float:
+        step, reset = env.step, env.reset
+        t0 = time.perf_counter()
+        for a in actions:
+            _, _, term, trunc, _ = step(a)
+            if term or trunc:
+                reset()
+                state["episodes"] += 1
+        return (time.perf_counter() - t0) / steps
+
+    return run, state
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=20000, help="steps per timed run")
+    ap.add_argument("--repeats", type=int, default=5, help="timed runs per env (median reported)")
+    args = ap.parse_args(argv)
+
+    runners = {name: make_runner(env_id, kw, args.steps) for name, env_id, kw in CASES}
+    for run, _ in runners.values():  # warm-up (also the passive env checker's first step)
+        run()
+    times: dict[str, list[float]] = {name: [] for name in runners}
+    for _ in range(args.repeats):
+        for name, (run, _) in runners.items():
+            times[name].append(run())
+    med = {name: statistics.median(t) for name, t in times.items()}
+
+    pend, simple = med["Pendulum-v1"], med["simple"]
+    print(f"python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}, "
+          f"{platform.machine()}; {args.steps} steps x {args.repeats} runs per env, median")
+    print(f"{'env':<16}{'us/step':>10}{'steps/s':>11}{'x Pendulum':>12}{'x simple':>10}{'episodes':>10}")
+    for name in runners:
+        t = med[name]
+        print(f"{name:<16}{t * 1e6:>10.2f}{1 / t:>11.0f}{t / pend:>12.2f}{t / simple:>10.2f}"
+              f"{runners[name][1]['episodes']:>10}")
+    ok = True
+    r1, r2 = simple / pend, med["generated-1000"] / simple
+    for label, ratio, target in (("simple / Pendulum-v1", r1, TARGET_SIMPLE_VS_PENDULUM),
+                                 ("generated-1000 / simple", r2, TARGET_1000_VS_SIMPLE)):
+        verdict = "ok" if ratio <= target else "FAIL"
+        ok &= ratio <= target
+        print(f"{label:<26} {ratio:5.2f} (target <= {target}) {verdict}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
