@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from .params import ArenaParams, EvaderParams, PursuerParams
-from .world import Clearance, World
+from .world import World
 
 TWO_PI = 2.0 * math.pi
 
@@ -70,17 +70,33 @@ class EvaderMotion:
         self.speed_max = math.hypot(params.vx_max, params.vy_max)
         # Obstacles that matter this step: sensed ones, and any the move could touch.
         self.query_range = max(self.sense_range, self.speed_max + self.radius)
-        self.clearance = Clearance(world, self.query_range + 10.0)
-        # Candidate obstacles are fetched for a slightly larger square and reused until the
-        # evader has moved CANDIDATE_MARGIN: each fetch is a Pymunk bb_query.
-        self._candidates: list[tuple[float, float, float]] | None = None
-        self._candidate_budget = 0.0
+        self.reach = self.speed_max + self.radius
+        """How close an obstacle surface must be for a move of at most speed_max to touch it."""
+        # Candidates per grid cell: Pymunk bb_queries the first time the evader enters a cell,
+        # reused while the layout (the World) lives.
+        self._cells: dict[tuple[int, int], tuple[list, list]] = {}
 
-    CANDIDATE_MARGIN = 3.0
+    CELL = 5.0
+    """Side of the candidate cache's grid cells, world units."""
 
     def reset(self) -> None:
-        self.clearance.invalidate()
-        self._candidates = None
+        """Nothing to forget between episodes: the cache belongs to the obstacle layout."""
+
+    def _candidates(self, x: float, y: float) -> tuple[list, list]:
+        """For the cell of (x, y): ``(cx, cy, (sense_range + r)^2)`` of every obstacle that may
+        be sensed from a point of the cell, and ``(cx, cy, r)`` of every obstacle a move of at
+        most ``speed_max`` from there may touch (supersets, from the obstacles' bounding boxes)."""
+        g = self.CELL
+        key = (int(x // g), int(y // g))
+        found = self._cells.get(key)
+        if found is None:
+            cx0, cy0 = (key[0] + 0.5) * g, (key[1] + 0.5) * g
+            sense = self.sense_range
+            sensed = [(cx, cy, (sense + r) * (sense + r))
+                      for cx, cy, r in self.world.obstacle_candidates(cx0, cy0, 0.5 * g + sense)]
+            touch = self.world.obstacle_candidates(cx0, cy0, 0.5 * g + self.reach)
+            found = self._cells[key] = (sensed, touch)
+        return found
 
     def _wall_flip(self, x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
         """Eq. 8 at the arena edges."""
@@ -103,13 +119,13 @@ class EvaderMotion:
 
     def _blocked(self, x: float, y: float, vx: float, vy: float, near) -> bool:
         """Whether the move leaves the arena or its swept disk touches an obstacle in ``near``
-        (tuples starting ``cx, cy, r``)."""
+        (``(cx, cy, r)`` tuples)."""
         nx, ny = x + vx, y + vy
         if nx < self.x_lo or nx > self.x_hi or ny < self.y_lo or ny > self.y_hi:
             return True
         ss = vx * vx + vy * vy
         r_e = self.radius
-        for cx, cy, r, *_ in near:
+        for cx, cy, r in near:
             # closest point of the segment p -> p + v to the centre c
             t = ((cx - x) * vx + (cy - y) * vy) / ss if ss > 0.0 else 0.0
             t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
@@ -123,42 +139,22 @@ class EvaderMotion:
         """Update ``state.vx, state.vy`` for this step and return the velocity to move by."""
         x, y = state.x, state.y
         vx, vy = self._wall_flip(x, y, state.vx, state.vy)
-        clear = self.clearance
-        if clear.bound <= self.query_range:
-            clear.refresh(x, y)
-        if clear.bound <= self.query_range:
-            if self._candidates is None or self._candidate_budget <= 0.0:
-                sense = self.sense_range
-                self._candidates = [(cx, cy, r, (sense + r) * (sense + r)) for cx, cy, r in
-                                    self.world.obstacle_candidates(x, y, self.query_range + self.CANDIDATE_MARGIN)]
-                self._candidate_budget = self.CANDIDATE_MARGIN
-            reach = max(self.speed_max, abs(vx) + abs(vy)) + self.radius
-            approaching = False
-            close = []  # those a move of at most `reach - radius` could touch
-            # candidates are (cx, cy, r, (sense + r)^2): surface distance <= sense without a sqrt
-            for c in self._candidates:
-                dx, dy = c[0] - x, c[1] - y
-                d2 = dx * dx + dy * dy
-                if d2 <= c[3] and vx * dx + vy * dy > 0.0:
-                    approaching = True
-                touch = reach + c[2]
-                if d2 <= touch * touch:
-                    close.append(c)
-            if approaching:
+        sensed, close = self._candidates(x, y)
+        if vx * vx + vy * vy > self.speed_max * self.speed_max:
+            # a fixed start velocity beyond (v_ex_max, v_ey_max): look as far as it moves
+            close = self.world.obstacle_candidates(x, y, math.sqrt(vx * vx + vy * vy) + self.radius)
+        for cx, cy, s2 in sensed:
+            dx, dy = cx - x, cy - y
+            if vx * dx + vy * dy > 0.0 and dx * dx + dy * dy <= s2:
+                # Eq. 9: an obstacle within sense range that the evader is not moving away from
                 vx, vy = self._wall_flip(x, y, *self._redraw(vx, vy, rng))
-            tries = 0
-            while self._blocked(x, y, vx, vy, close):
-                if tries == self.params.max_redraws:
-                    state.vx, state.vy = vx, vy
-                    return 0.0, 0.0
-                vx, vy = self._wall_flip(x, y, *self._redraw(vx, vy, rng))
-                tries += 1
-        elif self._blocked(x, y, vx, vy, ()):
-            # Only when the arena is narrower than one step: Eq. 8 cannot keep it inside.
-            state.vx, state.vy = vx, vy
-            return 0.0, 0.0
+                break
+        tries = 0
+        while self._blocked(x, y, vx, vy, close):
+            if tries == self.params.max_redraws:
+                state.vx, state.vy = vx, vy
+                return 0.0, 0.0
+            vx, vy = self._wall_flip(x, y, *self._redraw(vx, vy, rng))
+            tries += 1
         state.vx, state.vy = vx, vy
-        travel = math.sqrt(vx * vx + vy * vy)
-        clear.moved(travel)
-        self._candidate_budget -= travel + 1e-7
         return vx, vy

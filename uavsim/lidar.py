@@ -47,6 +47,7 @@ class Lidar:
         self.detect_walls = bool(params.detect_walls)
         self.filter = OBSTACLE_AND_WALL_FILTER if self.detect_walls else OBSTACLE_FILTER
         self._ray = world.ray_caster(self.filter, raw)
+        self._offset_cs = tuple((math.cos(o), math.sin(o)) for o in self.offsets)
         self._no_hit = [self.range] * self.n_rays
         # The clearance bound also serves the pursuer's swept collision check, whose need is
         # v' + radius; refresh far enough to cover both and a few steps of travel.
@@ -56,12 +57,12 @@ class Lidar:
         """Cast every ray from (x, y) with heading ``theta`` (no shortcuts)."""
         r = self.range
         ray = self._ray
-        cos, sin = math.cos, math.sin
+        c, s = r * math.cos(theta), r * math.sin(theta)
         start = (x, y)
         out = []
-        for off in self.offsets:
-            a = theta + off
-            alpha = ray(start, (x + r * cos(a), y + r * sin(a)))
+        # ray direction = heading rotated by the offset: (c cos o - s sin o, s cos o + c sin o)
+        for co, so in self._offset_cs:
+            alpha = ray(start, (x + c * co - s * so, y + s * co + c * so))
             out.append(r if alpha < 0.0 else alpha * r)
         return out
 

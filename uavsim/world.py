@@ -186,10 +186,13 @@ class World:
         -1.0 when none is hit. ``raw`` (default ``RAW_QUERIES``) picks the direct Chipmunk call
         over ``Space.segment_query_first``; both return the same numbers."""
         if raw if raw is not None else self._raw:
-            query, cp_space, info, null = _lib.cpSpaceSegmentQueryFirst, self._cp_space, _ffi.new("cpSegmentQueryInfo *"), _ffi.NULL
+            query, cp_space, null = _lib.cpSpaceSegmentQueryFirst, self._cp_space, _ffi.NULL
+            info = _ffi.new("cpSegmentQueryInfo *")
+            filter_owner = _ffi.new("cpShapeFilter *", tuple(shape_filter))
+            cp_filter = filter_owner[0]  # a C struct built once instead of per call
 
-            def cast(start, end):
-                return -1.0 if query(cp_space, start, end, 0.0, shape_filter, info) == null else info.alpha
+            def cast(start, end, _keep=filter_owner):
+                return -1.0 if query(cp_space, start, end, 0.0, cp_filter, info) == null else info.alpha
         else:
             query = self.space.segment_query_first
 
