@@ -47,6 +47,7 @@ class Lidar:
         self.detect_walls = bool(params.detect_walls)
         self.filter = OBSTACLE_AND_WALL_FILTER if self.detect_walls else OBSTACLE_FILTER
         self._ray = world.ray_caster(self.filter, raw)
+        self._raw = world.raw_ray_query(self.filter) if raw is not False else None
         self._offset_cs = tuple((math.cos(o), math.sin(o)) for o in self.offsets)
         self._no_hit = [self.range] * self.n_rays
         # The clearance bound also serves the pursuer's swept collision check, whose need is
@@ -56,11 +57,19 @@ class Lidar:
     def cast(self, x: float, y: float, theta: float) -> list[float]:
         """Cast every ray from (x, y) with heading ``theta`` (no shortcuts)."""
         r = self.range
-        ray = self._ray
         c, s = r * math.cos(theta), r * math.sin(theta)
         start = (x, y)
         out = []
         # ray direction = heading rotated by the offset: (c cos o - s sin o, s cos o + c sin o)
+        if self._raw is not None:  # the same Chipmunk call as Space.segment_query_first, inlined
+            query, cp_space, cp_filter, info, null = self._raw
+            for co, so in self._offset_cs:
+                if query(cp_space, start, (x + c * co - s * so, y + s * co + c * so), 0.0, cp_filter, info) == null:
+                    out.append(r)
+                else:
+                    out.append(info.alpha * r)
+            return out
+        ray = self._ray
         for co, so in self._offset_cs:
             alpha = ray(start, (x + c * co - s * so, y + s * co + c * so))
             out.append(r if alpha < 0.0 else alpha * r)

@@ -140,6 +140,7 @@ class World:
         space.on_collision(CT_PURSUER, CT_OBSTACLE, begin=_on_pursuer_hits_obstacle, data=self.contact)
         self.space = space
         self._raw = RAW_QUERIES
+        self._keep: list = []
         if self._raw:
             self._cp_space = space._space
             self._pq_info = _ffi.new("cpPointQueryInfo *")
@@ -185,13 +186,11 @@ class World:
         the radius-0 segment start -> end (alpha in [0, 1]; 0 when starting inside a shape), or
         -1.0 when none is hit. ``raw`` (default ``RAW_QUERIES``) picks the direct Chipmunk call
         over ``Space.segment_query_first``; both return the same numbers."""
-        if raw if raw is not None else self._raw:
-            query, cp_space, null = _lib.cpSpaceSegmentQueryFirst, self._cp_space, _ffi.NULL
-            info = _ffi.new("cpSegmentQueryInfo *")
-            filter_owner = _ffi.new("cpShapeFilter *", tuple(shape_filter))
-            cp_filter = filter_owner[0]  # a C struct built once instead of per call
+        raw_query = self.raw_ray_query(shape_filter) if (raw if raw is not None else self._raw) else None
+        if raw_query is not None:
+            query, cp_space, cp_filter, info, null = raw_query
 
-            def cast(start, end, _keep=filter_owner):
+            def cast(start, end):
                 return -1.0 if query(cp_space, start, end, 0.0, cp_filter, info) == null else info.alpha
         else:
             query = self.space.segment_query_first
@@ -200,6 +199,18 @@ class World:
                 hit = query(start, end, 0.0, shape_filter)
                 return -1.0 if hit is None else hit.alpha
         return cast
+
+    def raw_ray_query(self, shape_filter: ShapeFilter):
+        """``(cpSpaceSegmentQueryFirst, cp_space, cp_filter, info, NULL)`` for inlining the
+        direct Chipmunk ray call ``query(cp_space, start, end, 0.0, cp_filter, info) != NULL``
+        (then the hit's alpha is ``info.alpha``); None when ``RAW_QUERIES`` is off."""
+        if not self._raw:
+            return None
+        owner = _ffi.new("cpShapeFilter *", tuple(shape_filter))
+        self._keep.append(owner)  # cp_filter below is a view into this allocation
+        return (_lib.cpSpaceSegmentQueryFirst, self._cp_space, owner[0],
+                _ffi.new("cpSegmentQueryInfo *"), _ffi.NULL)
+
 
     def obstacle_candidates(self, x: float, y: float, reach: float) -> list[tuple[float, float, float]]:
         """(cx, cy, r) of the obstacles whose bounding box meets the square of half-size
