@@ -302,3 +302,26 @@ def test_stable_baselines3_check_env_is_clean():
         warnings.simplefilter("always")
         sb3_checker.check_env(PursuitEnv("simple"), warn=True)
     assert not caught, [str(w.message) for w in caught]
+
+
+@pytest.mark.parametrize("scenario", ["complex", "generated-1000"])
+def test_collision_outcome_matches_an_analytic_swept_check_along_random_runs(scenario):
+    """Collision iff the capsule of pursuer radius around the step's segment meets an obstacle."""
+    env = PursuitEnv(scenario)
+    env.reset(seed=9)
+    rng = np.random.default_rng(2)
+    collisions = 0
+    for _ in range(1500):
+        x0, y0 = env.unwrapped._pursuer.x, env.unwrapped._pursuer.y
+        _, _, term, trunc, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        x1, y1 = info["pursuer"][:2]
+        obs = env.unwrapped.obstacles
+        sx, sy = x1 - x0, y1 - y0
+        ss = sx * sx + sy * sy
+        t = np.clip(((obs[:, 0] - x0) * sx + (obs[:, 1] - y0) * sy) / ss, 0, 1) if ss > 0 else np.zeros(len(obs))
+        gap = np.hypot(x0 + t * sx - obs[:, 0], y0 + t * sy - obs[:, 1]) - obs[:, 2] - 1.0
+        assert (info["outcome"] == "collision") == bool(gap.min() < 0), (info, gap.min())
+        collisions += info["outcome"] == "collision"
+        if term or trunc:
+            env.reset()
+    assert collisions >= 5

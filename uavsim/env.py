@@ -157,8 +157,6 @@ class PursuitEnv(gym.Env):
         self._world = World(self.obstacles, self._width, self._height, self._pp.radius, self._ep.radius)
         self._lidar = Lidar(self._world, self._lp, self._pp.v_max, self._pp.radius)
         self._evader_motion = EvaderMotion(self._world, self._ep, self.scenario.arena)
-        # Below this clearance the pursuer's step needs rays or the swept check.
-        self._clear_need = max(self._r_cap, self._pp.v_max + self._pp.radius)
 
     def _check_action(self, action) -> tuple[float, float]:
         a = np.asarray(action)
@@ -267,13 +265,17 @@ class PursuitEnv(gym.Env):
         p.x, p.y = x0 + pvx, y0 + pvy  # what Pymunk computed for the kinematic bodies
         e.x, e.y = e.x + evx, e.y + evy
 
+        # Distance bounds from p' to the nearest obstacle surface decide two things: whether
+        # rays can hit anything (distance < r_cap) and whether the swept check is needed
+        # (distance <= v' + radius); Pymunk is asked only when the bounds leave one open.
         clear = self._lidar.clearance
         clear.moved(p.v)
-        if clear.bound <= self._clear_need:
+        reach = p.v + self._pp.radius
+        if clear.bound < self._r_cap <= clear.upper or clear.bound <= reach < clear.upper:
             clear.refresh(p.x, p.y)
         # No tunnelling (D): the whole straight path counts, not only the end point. Skipped
         # only when every obstacle surface is farther from p' than the path's reach.
-        if not contact and clear.bound <= p.v + self._pp.radius:
+        if not contact and clear.bound <= reach:
             contact = world.swept_hit(x0, y0, p.x, p.y)
         self._lidar_d = self._lidar.scan(p.x, p.y, p.theta)
         self._steps += 1

@@ -17,6 +17,8 @@ default filter belongs to *all* categories and would be seen by an obstacle-only
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pymunk
 from pymunk import ShapeFilter
@@ -220,29 +222,37 @@ class World:
 
 
 class Clearance:
-    """A lower bound on the distance from a moving point to the nearest obstacle surface.
+    """Bounds on the distance from a moving point to the nearest obstacle surface.
 
-    After a Pymunk ``point_query_nearest`` the bound is exact; every move of length ``s``
-    lowers it by ``s`` (triangle inequality). While the bound exceeds what a caller needs to
-    know (e.g. the lidar range), no query is needed at all: this is what keeps a step on an
-    open map cheap without changing a single result.
+    After a Pymunk ``point_query_nearest`` both bounds equal the exact distance; every move of
+    length ``s`` lowers ``bound`` and raises ``upper`` by ``s`` (triangle inequality). A caller
+    that only needs to know whether the distance is below some threshold (the lidar range, the
+    reach of a swept move) queries Pymunk only when the threshold lies between the bounds: on
+    an open map most steps need no query at all, and no result changes.
     """
 
-    __slots__ = ("world", "horizon", "bound")
+    __slots__ = ("world", "horizon", "bound", "upper")
 
     def __init__(self, world: World, horizon: float) -> None:
         self.world = world
         self.horizon = float(horizon)
-        """Query radius: the bound after a refresh is at most this."""
-        self.bound = -np.inf
+        """Query radius: the lower bound after a refresh is at most this."""
+        self.bound = -math.inf
+        """Lower bound."""
+        self.upper = math.inf
+        """Upper bound."""
 
     def invalidate(self) -> None:
-        self.bound = -np.inf
+        self.bound, self.upper = -math.inf, math.inf
 
     def moved(self, distance: float) -> None:
         self.bound -= distance + _CLEARANCE_EPS
+        self.upper += distance + _CLEARANCE_EPS
 
     def refresh(self, x: float, y: float) -> float:
         d = self.world.nearest_surface(x, y, self.horizon)
-        self.bound = self.horizon - _CLEARANCE_EPS if d is None else d
+        if d is None:
+            self.bound, self.upper = self.horizon - _CLEARANCE_EPS, math.inf
+        else:
+            self.bound = self.upper = d
         return self.bound
