@@ -149,3 +149,30 @@ def test_env_lidar_equals_full_casting_along_random_runs(scenario):
         np.testing.assert_allclose(info["lidar"], expected, rtol=0, atol=1e-9)
         if term or trunc:
             env.reset()
+
+
+@pytest.mark.parametrize("scenario", ["complex", "generated-1000"])
+def test_public_pymunk_api_path_gives_identical_episodes(scenario, monkeypatch):
+    """The direct Chipmunk calls (RAW_QUERIES) change speed only: with Pymunk's public
+    methods throughout, the same seed and actions give bit-identical episodes."""
+    import uavsim.world
+
+    actions = np.random.default_rng(4).uniform(-1, 1, (400, 2)).astype(np.float32)
+
+    def episode():
+        env = PursuitEnv(scenario)
+        out = [env.reset(seed=21)]
+        for a in actions:
+            obs, r, term, trunc, info = env.step(a)
+            out.append((obs, info))
+            if term or trunc:
+                out.append(env.reset())
+        return out
+
+    fast = episode()
+    monkeypatch.setattr(uavsim.world, "RAW_QUERIES", False)
+    slow = episode()
+    assert len(fast) == len(slow)
+    for (of, inf_f), (os_, inf_s) in zip(fast, slow):
+        assert np.array_equal(of, os_) and inf_f["pursuer"] == inf_s["pursuer"]
+        assert inf_f["evader"] == inf_s["evader"] and np.array_equal(inf_f["lidar"], inf_s["lidar"])

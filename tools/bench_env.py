@@ -6,7 +6,8 @@ Every env is built with ``gymnasium.make`` (so the standard wrappers are include
 random actions sampled beforehand from its own action space (seeded), and reset whenever an
 episode ends (the resets are inside the timing). Each env is timed ``--repeats`` times,
 interleaved round-robin so that load drifts hit all of them alike; the table reports the
-median. Targets (issue 2, part 6): a step on simple costs at most 2.5x a Pendulum-v1 step, and
+median, the mean episode length, and how much of a step goes to ``uavsim.spawn.sample_spawns``
+at the resets (diagnostic only). Targets (issue 2, part 6): a step on simple costs at most 2.5x a Pendulum-v1 step, and
 a step on generated-1000 at most 2x a step on simple. Prints FAIL and exits 1 if one is missed.
 """
 from __future__ import annotations
@@ -21,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 
 import uavsim
+import uavsim.env as uavsim_env
 
 TARGET_SIMPLE_VS_PENDULUM = 2.5
 TARGET_1000_VS_SIMPLE = 2.0
@@ -30,12 +32,27 @@ CASES = [("Pendulum-v1", "Pendulum-v1", {}),
          ("generated-1000", uavsim.ENV_ID, {"scenario": "generated-1000"})]
 
 
+class SpawnTimer:
+    """Wraps ``uavsim.env.sample_spawns`` (the scenario helper's sampler, called once per reset)
+    to report how much of a step's cost is spawn sampling; the verdict uses the full time."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._inner = uavsim_env.sample_spawns
+
+    def __call__(self, *args):
+        t0 = time.perf_counter()
+        out = self._inner(*args)
+        self.seconds += time.perf_counter() - t0
+        return out
+
+
 def make_runner(env_id: str, kwargs: dict, steps: int):
     env = gym.make(env_id, **kwargs)
     env.action_space.seed(0)
     actions = [env.action_space.sample() for _ in range(steps)]
     env.reset(seed=0)
-    state = {"episodes": 0}
+    state = {"episodes": 0, "steps": 0}
 
     def run() -> float:
         step, reset = env.step, env.reset
@@ -45,6 +62,7 @@ def make_runner(env_id: str, kwargs: dict, steps: int):
             if term or trunc:
                 reset()
                 state["episodes"] += 1
+        state["steps"] += steps
         return (time.perf_counter() - t0) / steps
 
     return run, state
@@ -56,23 +74,29 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5, help="timed runs per env (median reported)")
     args = ap.parse_args(argv)
 
+    spawn_timer = uavsim_env.sample_spawns = SpawnTimer()
     runners = {name: make_runner(env_id, kw, args.steps) for name, env_id, kw in CASES}
     for run, _ in runners.values():  # warm-up (also the passive env checker's first step)
         run()
     times: dict[str, list[float]] = {name: [] for name in runners}
+    spawn_s = {name: 0.0 for name in runners}
     for _ in range(args.repeats):
         for name, (run, _) in runners.items():
+            before = spawn_timer.seconds
             times[name].append(run())
+            spawn_s[name] += spawn_timer.seconds - before
     med = {name: statistics.median(t) for name, t in times.items()}
 
     pend, simple = med["Pendulum-v1"], med["simple"]
     print(f"python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}, "
           f"{platform.machine()}; {args.steps} steps x {args.repeats} runs per env, median")
-    print(f"{'env':<16}{'us/step':>10}{'steps/s':>11}{'x Pendulum':>12}{'x simple':>10}{'episodes':>10}")
+    print(f"{'env':<16}{'us/step':>10}{'steps/s':>11}{'x Pendulum':>12}{'x simple':>10}"
+          f"{'steps/episode':>15}{'of which spawns us/step':>25}")
     for name in runners:
-        t = med[name]
+        t, st = med[name], runners[name][1]
+        spawn_us = spawn_s[name] / (args.steps * args.repeats) * 1e6
         print(f"{name:<16}{t * 1e6:>10.2f}{1 / t:>11.0f}{t / pend:>12.2f}{t / simple:>10.2f}"
-              f"{runners[name][1]['episodes']:>10}")
+              f"{st['steps'] / max(1, st['episodes']):>15.0f}{spawn_us:>25.2f}")
     ok = True
     r1, r2 = simple / pend, med["generated-1000"] / simple
     for label, ratio, target in (("simple / Pendulum-v1", r1, TARGET_SIMPLE_VS_PENDULUM),

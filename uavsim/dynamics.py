@@ -67,6 +67,7 @@ class EvaderMotion:
         self.x_lo, self.x_hi = self.radius, float(arena.width) - self.radius
         self.y_lo, self.y_hi = self.radius, float(arena.height) - self.radius
         self.sense_range = float(params.sense_range)
+        self.vx_max, self.vy_max = float(params.vx_max), float(params.vy_max)
         self.speed_max = math.hypot(params.vx_max, params.vy_max)
         # Obstacles that matter this step: sensed ones, and any the move could touch.
         self.query_range = max(self.sense_range, self.speed_max + self.radius)
@@ -111,10 +112,9 @@ class EvaderMotion:
     def _redraw(self, vx: float, vy: float, rng) -> tuple[float, float]:
         """Eq. 9. ``lo + span * rng.random()`` is bit-identical to ``rng.uniform(lo, lo + span)``
         (NumPy computes uniform exactly so) at a quarter of the call cost."""
-        p = self.params
-        random = rng.random
-        vx = -p.vx_max + p.vx_max * random() if vx > 0 else p.vx_max * random()
-        vy = -p.vy_max + p.vy_max * random() if vy > 0 else p.vy_max * random()
+        vx_max, vy_max, random = self.vx_max, self.vy_max, rng.random
+        vx = -vx_max + vx_max * random() if vx > 0 else vx_max * random()
+        vy = -vy_max + vy_max * random() if vy > 0 else vy_max * random()
         return vx, vy
 
     def _blocked(self, x: float, y: float, vx: float, vy: float, near) -> bool:

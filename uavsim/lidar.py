@@ -62,12 +62,10 @@ class Lidar:
         out = []
         # ray direction = heading rotated by the offset: (c cos o - s sin o, s cos o + c sin o)
         if self._raw is not None:  # the same Chipmunk call as Space.segment_query_first, inlined
-            query, cp_space, cp_filter, info, null = self._raw
-            for co, so in self._offset_cs:
-                if query(cp_space, start, (x + c * co - s * so, y + s * co + c * so), 0.0, cp_filter, info) == null:
-                    out.append(r)
-                else:
-                    out.append(info.alpha * r)
+            query, cp_space, cp_filter, info, _ = self._raw
+            for co, so in self._offset_cs:  # the returned shape pointer is falsy when NULL (no hit)
+                out.append(info.alpha * r if query(cp_space, start, (x + c * co - s * so, y + s * co + c * so),
+                                                   0.0, cp_filter, info) else r)
             return out
         ray = self._ray
         for co, so in self._offset_cs:

@@ -47,7 +47,8 @@ _CLEARANCE_EPS = 1e-7
 
 def _raw_queries_work() -> bool:
     """Whether Chipmunk's query functions can be called directly and agree with Pymunk's API."""
-    if _lib is None or not all(hasattr(_lib, f) for f in ("cpSpaceSegmentQueryFirst", "cpSpacePointQueryNearest")):
+    if _lib is None or not all(hasattr(_lib, f) for f in ("cpSpaceSegmentQueryFirst", "cpSpacePointQueryNearest",
+                                                           "cpBodySetVelocity")):
         return False
     try:
         space = pymunk.Space()
@@ -71,10 +72,11 @@ def _raw_queries_work() -> bool:
 
 RAW_QUERIES = _raw_queries_work()
 """Whether lidar rays and clearance queries call Chipmunk's ``cpSpaceSegmentQueryFirst`` /
-``cpSpacePointQueryNearest`` through Pymunk's cffi binding directly (same function, same result,
-about 3.5x less overhead than ``Space.segment_query_first``, which also builds a
-``SegmentQueryInfo`` with two ``Vec2d`` per call). Checked against the public API at import;
-if the binding's layout ever changes this is False and the public API is used."""
+``cpSpacePointQueryNearest`` (and velocities ``cpBodySetVelocity``) through Pymunk's own cffi
+binding directly: the very functions Pymunk's methods call, same results, about 3.5x less
+overhead per ray (``Space.segment_query_first`` also builds a ``SegmentQueryInfo`` with two
+``Vec2d`` per call). Checked against the public API at import; if the binding's layout ever
+changes this is False and the public API is used."""
 
 
 def _on_pursuer_hits_obstacle(arbiter: pymunk.Arbiter, space: pymunk.Space, data: dict) -> None:
@@ -145,6 +147,7 @@ class World:
         self._keep: list = []
         if self._raw:
             self._cp_space = space._space
+            self._cp_pursuer, self._cp_evader = self.pursuer_body._body, self.evader_body._body
             self._pq_info = _ffi.new("cpPointQueryInfo *")
 
     def place(self, pursuer_xy, evader_xy) -> None:
@@ -162,10 +165,14 @@ class World:
         """Move both bodies one time unit at the given velocities; True if the pursuer's disk
         began touching an obstacle (reported by the Pymunk ``begin`` handler)."""
         self.contact["pursuer_hit"] = False
-        self.pursuer_body.velocity = pursuer_v
-        if evader_v != self._evader_v:  # the evader mostly keeps its velocity: skip the setter
-            self.evader_body.velocity = evader_v
-            self._evader_v = evader_v
+        if self._raw:  # what the Body.velocity setter does, minus its Python layers
+            _lib.cpBodySetVelocity(self._cp_pursuer, pursuer_v)
+            if evader_v != self._evader_v:  # the evader mostly keeps its velocity
+                _lib.cpBodySetVelocity(self._cp_evader, evader_v)
+                self._evader_v = evader_v
+        else:
+            self.pursuer_body.velocity = pursuer_v
+            self.evader_body.velocity = self._evader_v = evader_v
         self.space.step(1.0)  # kinematic bodies: position += velocity * 1.0, exactly
         return self.contact["pursuer_hit"]
 
