@@ -1,13 +1,14 @@
 """Env step speed: uavsim on simple, complex and generated-1000 against Gymnasium's Pendulum-v1.
 
-    python tools/bench_env.py [--steps 20000] [--repeats 5]
+    python tools/bench_env.py [--steps 5000] [--repeats 15]
 
 Every env is built with ``gymnasium.make`` (so the standard wrappers are included), driven by
 random actions sampled beforehand from its own action space (seeded), and reset whenever an
 episode ends (the resets are inside the timing). Each env is timed ``--repeats`` times,
-interleaved round-robin so that load drifts hit all of them alike; the table reports the
-median, the mean episode length, and how much of a step goes to ``uavsim.spawn.sample_spawns``
-at the resets (diagnostic only). Targets (issue 2, part 6): a step on simple costs at most 2.5x a Pendulum-v1 step, and
+interleaved round-robin so that load drifts hit all of them alike. Times are the CPU time of
+this thread (``time.thread_time``), which other processes on a shared machine barely disturb;
+the median wall time is shown beside it. The table also gives the mean episode length and how
+much of a step goes to ``uavsim.spawn.sample_spawns`` at the resets (diagnostic only). Targets (issue 2, part 6): a step on simple costs at most 2.5x a Pendulum-v1 step, and
 a step on generated-1000 at most 2x a step on simple. Prints FAIL and exits 1 if one is missed.
 """
 from __future__ import annotations
@@ -41,9 +42,9 @@ class SpawnTimer:
         self._inner = uavsim_env.sample_spawns
 
     def __call__(self, *args):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         out = self._inner(*args)
-        self.seconds += time.perf_counter() - t0
+        self.seconds += time.thread_time() - t0
         return out
 
 
@@ -54,24 +55,25 @@ def make_runner(env_id: str, kwargs: dict, steps: int):
     env.reset(seed=0)
     state = {"episodes": 0, "steps": 0}
 
-    def run() -> float:
+    def run() -> tuple[float, float]:
         step, reset = env.step, env.reset
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         for a in actions:
             _, _, term, trunc, _ = step(a)
             if term or trunc:
                 reset()
                 state["episodes"] += 1
+        c1, t1 = time.thread_time(), time.perf_counter()
         state["steps"] += steps
-        return (time.perf_counter() - t0) / steps
+        return (c1 - c0) / steps, (t1 - t0) / steps
 
     return run, state
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=20000, help="steps per timed run")
-    ap.add_argument("--repeats", type=int, default=5, help="timed runs per env (median reported)")
+    ap.add_argument("--steps", type=int, default=5000, help="steps per timed run")
+    ap.add_argument("--repeats", type=int, default=15, help="timed runs per env (median reported)")
     args = ap.parse_args(argv)
 
     spawn_timer = uavsim_env.sample_spawns = SpawnTimer()
@@ -79,24 +81,28 @@ def main(argv=None) -> int:
     for run, _ in runners.values():  # warm-up (also the passive env checker's first step)
         run()
     times: dict[str, list[float]] = {name: [] for name in runners}
+    walls: dict[str, list[float]] = {name: [] for name in runners}
     spawn_s = {name: 0.0 for name in runners}
     for _ in range(args.repeats):
         for name, (run, _) in runners.items():
             before = spawn_timer.seconds
-            times[name].append(run())
+            cpu, wall = run()
+            times[name].append(cpu)
+            walls[name].append(wall)
             spawn_s[name] += spawn_timer.seconds - before
     med = {name: statistics.median(t) for name, t in times.items()}
+    wall_med = {name: statistics.median(t) for name, t in walls.items()}
 
     pend, simple = med["Pendulum-v1"], med["simple"]
     print(f"python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}, "
           f"{platform.machine()}; {args.steps} steps x {args.repeats} runs per env, median")
-    print(f"{'env':<16}{'us/step':>10}{'steps/s':>11}{'x Pendulum':>12}{'x simple':>10}"
-          f"{'steps/episode':>15}{'of which spawns us/step':>25}")
+    print(f"{'env':<16}{'us/step':>9}{'steps/s':>9}{'x Pendulum':>12}{'x simple':>10}{'wall us/step':>14}"
+          f"{'steps/episode':>15}{'spawns us/step':>16}")
     for name in runners:
         t, st = med[name], runners[name][1]
         spawn_us = spawn_s[name] / (args.steps * args.repeats) * 1e6
-        print(f"{name:<16}{t * 1e6:>10.2f}{1 / t:>11.0f}{t / pend:>12.2f}{t / simple:>10.2f}"
-              f"{st['steps'] / max(1, st['episodes']):>15.0f}{spawn_us:>25.2f}")
+        print(f"{name:<16}{t * 1e6:>9.2f}{1 / t:>9.0f}{t / pend:>12.2f}{t / simple:>10.2f}{wall_med[name] * 1e6:>14.2f}"
+              f"{st['steps'] / max(1, st['episodes']):>15.0f}{spawn_us:>16.2f}")
     ok = True
     r1, r2 = simple / pend, med["generated-1000"] / simple
     for label, ratio, target in (("simple / Pendulum-v1", r1, TARGET_SIMPLE_VS_PENDULUM),
