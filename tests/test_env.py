@@ -325,3 +325,9 @@ def test_collision_outcome_matches_an_analytic_swept_check_along_random_runs(sce
         if term or trunc:
             env.reset()
     assert collisions >= 5
+
+
+def test_observation_stays_in_the_box_with_a_fast_fixed_evader():
+    env = PursuitEnv("simple", evader_spawn={"x": 200.0, "y": 200.0, "vx": 3.0, "vy": 0.0})
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)

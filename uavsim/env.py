@@ -125,7 +125,7 @@ class PursuitEnv(gym.Env):
         self._max_steps = int(sc.episode.max_steps)
 
         n = self._lp.n_rays
-        v_e_max = math.hypot(self._ep.vx_max, self._ep.vy_max)
+        v_e_max = self._v_e_max = math.hypot(self._ep.vx_max, self._ep.vy_max)
         low = np.array([0, 0, -1, 0, 0, 0, -1, 0] + [0] * n + [-1, 0, -1], dtype=np.float32)
         high = np.array([1, 1, 1, 1, 1, 1, 1, v_e_max / self._pp.v_max] + [1] * n + [1, 1, 1],
                         dtype=np.float32)
@@ -180,6 +180,7 @@ class PursuitEnv(gym.Env):
         beta = math.atan2(dy, dx)
         alpha = self._alpha = _wrap_pi(beta - p.theta)
         d_t = self._d_t = math.hypot(dx, dy)
+        e_speed = math.hypot(e.vx, e.vy)
         inv_r = 1.0 / self._r_cap
         if self._lp.noise:
             noise = self._noise_rng.normal(0.0, self._lp.noise_sigma, len(self._lidar_d)).tolist()
@@ -189,11 +190,13 @@ class PursuitEnv(gym.Env):
         obs = np.array([
             p.x / w, p.y / h, (p.theta % TWO_PI) / math.pi - 1.0, p.v / self._pp.v_max,
             e.x / w, e.y / h, (math.atan2(e.vy, e.vx) % TWO_PI) / math.pi - 1.0,
-            math.hypot(e.vx, e.vy) / self._pp.v_max,
+            e_speed / self._pp.v_max,
             *rays,
             beta / math.pi, d_t / self._diag, alpha / math.pi,
         ], dtype=np.float32)
-        if self._outcome == "out_of_bounds":
+        # Out of the box only for a pursuer outside the arena (the terminal out-of-bounds
+        # step) or a fixed evader start velocity beyond (v_ex_max, v_ey_max): clip into it.
+        if not (0.0 <= p.x <= w and 0.0 <= p.y <= h) or e_speed > self._v_e_max:
             np.clip(obs, self._obs_low, self._obs_high, out=obs)
         return obs
 
