@@ -11,7 +11,9 @@ from pathlib import Path
 from typing import Any
 
 DEFAULT_ENV = "uavsim/Pursuit-v0"
-DEFAULT_THREADS = 2
+DEFAULT_THREADS = 1
+"""One torch thread: on the shared 2-core box a second thread made updates several times slower
+(docs/BENCHMARK_TRAIN.md); pass --threads 2 on an idle machine."""
 
 
 def register(groups) -> None:
