@@ -200,3 +200,12 @@ def test_same_seed_same_updates():
         runs.append((agent.pop_losses(), [p.detach().clone() for p in agent.actor.parameters()]))
     assert runs[0][0] == runs[1][0]
     assert all(torch.equal(a, b) for a, b in zip(runs[0][1], runs[1][1]))
+
+
+@pytest.mark.parametrize("timeout_pool, destination", [("failure", "failure_pool"), ("success", "success_pool")])
+def test_mptd3_timeout_rule_is_configurable(timeout_pool, destination):
+    agent = MPTD3(OBS, ACT, small("mptd3", timeout_pool=timeout_pool), seed=0)
+    for _ in range(5):
+        agent.store(np.zeros(3), np.zeros(2), 0.0, np.zeros(3), False)
+    agent.end_episode(success=False, timeout=True)
+    assert len(getattr(agent.replay, destination)) == 5 and len(agent.replay) == 5
