@@ -8,8 +8,10 @@ A training checkpoint (``checkpoint.pt``) holds::
     env's np_random state or None), versions (python, torch, numpy, gymnasium, uavsim),
     replay_file (name of the replay npz beside it or None), replay_id
 
-The replay (``replay.npz``, numpy arrays only, ``allow_pickle=False``) is written first and
-carries the same ``replay_id``, so a checkpoint and a replay from different saves are detected.
+The replay (``<stem>-replay-<replay_id>.npz`` beside it, numpy arrays only, read with
+``allow_pickle=False``) is written first under a new name each save; the checkpoint names it, and
+older replay files are deleted only after the new checkpoint is in place, so an interruption at
+any point leaves a consistent pair. The npz also carries ``replay_id``, which is checked.
 An actor file (``export_actor``) holds kind="actor", algo, config, spaces, run, actor, versions.
 
 Any unreadable, truncated, foreign or architecture-mismatched file raises ``CheckpointError``
@@ -104,7 +106,8 @@ def save_checkpoint(path: str | os.PathLike, agent: TD3, *, progress: dict[str, 
     replay_id = secrets.token_hex(8)
     replay_file = None
     if save_replay:
-        replay_file = "replay.npz"
+        # a new name per save: until the new checkpoint is in place the old pair stays intact
+        replay_file = f"{path.stem}-replay-{replay_id}.npz"
         arrays = agent.replay.state_arrays()
         arrays["replay_id"] = np.array(replay_id)
         atomic_write(path.parent / replay_file, lambda f: np.savez(f, **arrays))
@@ -116,6 +119,10 @@ def save_checkpoint(path: str | os.PathLike, agent: TD3, *, progress: dict[str, 
         "replay_file": replay_file, "replay_id": replay_id,
     }
     atomic_write(path, lambda f: torch.save(payload, f))
+    for stale in path.parent.glob(f"{path.stem}-replay-*.npz"):
+        if stale.name != replay_file:
+            with contextlib.suppress(OSError):
+                stale.unlink()
 
 
 def export_actor(checkpoint: str | os.PathLike, path: str | os.PathLike) -> None:

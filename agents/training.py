@@ -12,7 +12,7 @@ Run directory (``out_dir``)::
     config.json     the run config (run dict + agent config), written when the run starts
     metrics.csv     one row per episode, columns METRICS_HEADER
     checkpoint.pt   every ``checkpoint_every`` episodes, at the end and on Ctrl-C
-    replay.npz      the replay / pools, written just before checkpoint.pt (see agents.checkpoint)
+    checkpoint-replay-<id>.npz  the replay / pools of that checkpoint (see agents.checkpoint)
     tb/             TensorBoard scalars, when torch.utils.tensorboard imports
 
 Resume (``resume=True``) restores networks, optimizers, replay, the agent's and the env's RNG

@@ -122,18 +122,47 @@ def test_architecture_mismatch(saved, tmp_path):
         load_checkpoint(tmp_path / "mismatch.pt", load_replay=False)
 
 
+def _replay_file(path):
+    (replay,) = path.parent.glob("checkpoint-replay-*.npz")
+    return replay
+
+
 def test_replay_from_another_save_or_corrupt(saved, tmp_path):
     agent, path = saved
-    replay = (path.parent / "replay.npz").read_bytes()
+    old = _replay_file(path)
+    data = old.read_bytes()
     save_checkpoint(path, agent)  # a new save with a new replay id
-    (path.parent / "replay.npz").write_bytes(replay)
-    with pytest.raises(CheckpointError, match="replay.npz: belongs to another save"):
+    new = _replay_file(path)
+    assert new != old and not old.exists()  # the stale replay is gone
+    new.write_bytes(data)
+    with pytest.raises(CheckpointError, match=f"{new.name}: belongs to another save"):
         load_checkpoint(path)
-    (path.parent / "replay.npz").write_bytes(replay[:100])
-    with pytest.raises(CheckpointError, match="replay.npz: not a readable replay"):
+    new.write_bytes(data[:100])
+    with pytest.raises(CheckpointError, match=f"{new.name}: not a readable replay"):
         load_checkpoint(path)
+    new.unlink()
+    with pytest.raises(CheckpointError, match=f"{new.name}: not a readable replay"):
+        load_checkpoint(path)
+
+
+def test_interrupted_save_keeps_the_previous_pair(saved, monkeypatch):
+    agent, path = saved
+    import agents.checkpoint as ck
+
+    real = ck.atomic_write
+    def fail_on_checkpoint(target, write):
+        if str(target).endswith(".pt"):
+            raise KeyboardInterrupt
+        real(target, write)
+    monkeypatch.setattr(ck, "atomic_write", fail_on_checkpoint)
+    with pytest.raises(KeyboardInterrupt):
+        save_checkpoint(path, agent)
+    monkeypatch.setattr(ck, "atomic_write", real)
+    load_checkpoint(path)  # the old checkpoint still finds its own replay
 
 
 def test_atomic_save_leaves_no_temp_files(saved):
     _, path = saved
-    assert sorted(p.name for p in path.parent.iterdir()) == ["checkpoint.pt", "replay.npz"]
+    names = sorted(p.name for p in path.parent.iterdir())
+    assert names[0] == "checkpoint-replay-" + names[0][18:] and names[1:] == ["checkpoint.pt"]
+    assert not [n for n in names if n.endswith(".tmp")]

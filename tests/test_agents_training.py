@@ -95,7 +95,9 @@ def test_metrics_and_outcome_hook(tmp_path):
     assert rows[-1][7] != "" and rows[1][7] == ""  # no losses during warm-up
     pools = agent.replay
     assert len(pools.temporary_pool) == 0 and len(pools) == result.total_steps
-    assert {"config.json", "metrics.csv", "checkpoint.pt", "replay.npz"} <= set(os.listdir(tmp_path / "run"))
+    files = set(os.listdir(tmp_path / "run"))
+    assert {"config.json", "metrics.csv", "checkpoint.pt"} <= files
+    assert len([f for f in files if f.startswith("checkpoint-replay-") and f.endswith(".npz")]) == 1
 
 
 def test_refuses_to_overwrite_a_run(tmp_path):
