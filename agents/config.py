@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import types
 import typing
 from dataclasses import dataclass
 from pathlib import Path
@@ -120,7 +121,7 @@ def _coerce(cls: type, name: str, value: Any, where: str) -> Any:
     """Check ``value`` against the annotated type of field ``name``; ints are accepted as floats."""
     hint = typing.get_type_hints(cls)[name]
     origin, args = typing.get_origin(hint), typing.get_args(hint)
-    allowed = args if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)) else (hint,)
+    allowed = args if origin in (typing.Union, types.UnionType) else (hint,)
     if value is None:
         if type(None) in allowed:
             return None

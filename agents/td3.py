@@ -19,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from agents.buffers import ReplayBuffer
+from agents.buffers import Batch, ReplayBuffer
 from agents.config import TD3Config
 from agents.networks import Actor, TwinCritic
 
@@ -142,7 +142,7 @@ class TD3:
         self._clip_gradients(params)
         optimizer.step()
 
-    def target(self, batch) -> torch.Tensor:
+    def target(self, batch: Batch) -> torch.Tensor:
         """Algorithm 1 steps 5-6: y = r + gamma * (1 - terminated) * min_i Q~_i(o', pi~(o') + eps)."""
         cfg = self.config
         with torch.no_grad(), self._autocast():
