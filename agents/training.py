@@ -89,7 +89,7 @@ def _truncate_metrics(path: Path, last_episode: int) -> None:
         return
     with path.open(newline="") as f:
         rows = list(csv.reader(f))
-    kept = [r for r in rows[1:] if r and int(r[0]) <= last_episode]
+    kept = [r for r in rows[1:] if len(r) == len(METRICS_HEADER) and r[0].isdigit() and int(r[0]) <= last_episode]
     lines = [",".join(METRICS_HEADER)] + [",".join(r) for r in kept]
     atomic_write_text(path, "\n".join(lines) + "\n")
 
