@@ -83,6 +83,8 @@ def main(argv: list[str] | None = None) -> int:
                    choices=["ours", "ours-bf16", "sb3"])
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
+    if args.env.startswith("uavsim/"):
+        import uavsim  # noqa: F401  (registers the pursuit env)
     if args.steps <= args.learning_starts + 10:
         p.error("--steps must exceed --learning-starts")
 
