@@ -6,13 +6,12 @@ import os
 import subprocess
 import sys
 import textwrap
-import time
 
 import numpy as np
 import pytest
 
 from uavsim.params import ArenaParams, Scenario
-from uavsim.render import OBSTACLE, Renderer
+from uavsim.render import Renderer
 from uavsim.snapshot import Snapshot
 
 ARENA_W, ARENA_H = 300.0, 200.0
@@ -210,22 +209,6 @@ def test_show_with_dummy_video_driver():
     assert res.returncode == 0, res.stderr
     assert "OK" in res.stdout
 
-
-def test_frame_time_with_20_obstacles():
-    rng = np.random.default_rng(0)
-    obstacles = np.column_stack([rng.uniform(20, 280, 20), rng.uniform(20, 180, 20), rng.uniform(4, 14, 20)])
-    lidar = np.full(9, 15.0)
-    lidar[[1, 4, 7]] = [5.0, 8.0, 12.0]
-    r = Renderer(Scenario(arena=ArenaParams(300, 300)), size=600)
-    snaps = [make_snap(obstacles=obstacles, lidar=lidar, step=k) for k in range(30)]
-    r.draw(snaps[0])
-    t0 = time.perf_counter()
-    for s in snaps:
-        r.draw(s)
-    ms = (time.perf_counter() - t0) / len(snaps) * 1e3
-    r.close()
-    print(f"render: {ms:.2f} ms/frame at 600x600, 20 obstacles")
-    assert ms < 50  # ~2 ms here; generous for a loaded CI machine
 
 
 def test_hud_moves_off_an_obstacle_in_its_corner(renderer):

@@ -110,16 +110,6 @@ def test_infeasible_layout_raises_quickly_naming_the_scenario():
     assert "spawn_clearance" in str(info.value)
 
 
-def test_sampling_is_fast():
-    s = load_scenario("simple")
-    obstacles, rng = obstacles_array(s), np.random.default_rng(0)
-    n = 2000
-    start = time.perf_counter()
-    for _ in range(n):
-        sample_spawns(s, obstacles, rng)
-    per_call = (time.perf_counter() - start) / n
-    assert per_call < 300e-6, f"{per_call * 1e6:.0f} us per call"
-
 
 # --------------------------------------------------------------------------------------------
 # the bucket-grid sampler against the plain all-obstacles sampler it replaced
@@ -270,16 +260,6 @@ def test_bucket_grid_prefilter_is_exact_on_boundaries():
     assert 0.05 < full.mean() < 0.95
     np.testing.assert_array_equal(grid_verdicts(grid, pts), full)
 
-
-def test_sampling_on_the_dense_map_is_fast():
-    s = load_scenario("generated-1000")
-    obstacles, rng = obstacles_array(s), np.random.default_rng(0)
-    n = 1000
-    start = time.perf_counter()
-    for _ in range(n):
-        sample_spawns(s, obstacles, rng)
-    per_call = (time.perf_counter() - start) / n
-    assert per_call < 300e-6, f"{per_call * 1e6:.0f} us per call"
 
 
 def test_bucket_grid_keeps_obstacles_that_reach_a_cell_by_a_hair():

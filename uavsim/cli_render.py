@@ -272,18 +272,12 @@ def cmd_preview(args: argparse.Namespace) -> int:
     obstacles, note = None, None
     gen = scenario.generator
     if gen is not None and gen.per_episode:
-        rng = np.random.default_rng(args.seed)
-        try:
-            from uavsim.scenario import episode_obstacles
-        except ImportError:  # the contract's draw_obstacles(generator, rng)
-            from uavsim.scenario import draw_obstacles
+        from uavsim.scenario import episode_obstacles
 
-            obstacles = draw_obstacles(gen, rng)
-        else:
-            obstacles = episode_obstacles(scenario, rng)
+        obstacles = episode_obstacles(scenario, np.random.default_rng(args.seed))
         note = f"one sample layout (seed {args.seed}): obstacles are redrawn every episode"
     try:
-        out = preview_scenario(scenario, args.out, size=args.size, obstacles=obstacles, note=note)
+        preview_scenario(scenario, args.out, size=args.size, obstacles=obstacles, note=note)
     except ValueError as exc:
         return _fail("scenario preview", str(exc))
     n = len(obstacles) if obstacles is not None else len(scenario.obstacles)
