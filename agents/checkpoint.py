@@ -101,7 +101,7 @@ def _boxes(spaces: dict[str, Any]):
 def save_checkpoint(path: str | os.PathLike, agent: TD3, *, progress: dict[str, Any] | None = None,
                     run: dict[str, Any] | None = None, env_rng: dict[str, Any] | None = None,
                     save_replay: bool = True) -> None:
-    """Write ``path`` (and, with ``save_replay``, ``replay.npz`` beside it), each atomically."""
+    """Write ``path`` (and, with ``save_replay``, its compressed replay npz beside it), each atomically."""
     path = Path(path)
     replay_id = secrets.token_hex(8)
     replay_file = None
@@ -110,7 +110,7 @@ def save_checkpoint(path: str | os.PathLike, agent: TD3, *, progress: dict[str, 
         replay_file = f"{path.stem}-replay-{replay_id}.npz"
         arrays = agent.replay.state_arrays()
         arrays["replay_id"] = np.array(replay_id)
-        atomic_write(path.parent / replay_file, lambda f: np.savez(f, **arrays))
+        atomic_write(path.parent / replay_file, lambda f: np.savez_compressed(f, **arrays))
     payload = {
         "format": FORMAT, "format_version": FORMAT_VERSION, "kind": "checkpoint",
         "algo": agent.algo, "config": config_to_dict(agent.config), "spaces": _spaces(agent),
