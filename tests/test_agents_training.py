@@ -8,13 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-@pytest.fixture(autouse=True)
-def _one_torch_thread():
-    """Tiny networks: threads only add overhead (and the test box is shared)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 from agents.config import make_config
