@@ -95,3 +95,22 @@ def test_entry_point_help_is_fast_and_lists_commands():
     assert out.returncode == 0 and "--resume" in out.stdout and "--set" in out.stdout
     code = "import sys, uavsim.cli_train; print('torch' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "False"
+
+
+def test_evaluate_noise_defaults_to_the_run_and_can_be_switched_off(tmp_path):
+    pytest.importorskip("uavsim.env", reason="the pursuit env (uavsim.env) is not written yet")
+    run = tmp_path / "noisy"
+    assert main(["train", "--algo", "td3", "--scenario", "simple", "--noise", "--episodes", "1", "--max-steps", "50",
+                 "--out", str(run), *TINY]) == 0
+    results = {}
+    for flags in ([], ["--no-noise"], ["--noise"]):
+        out = tmp_path / f"eval{''.join(flags)}.json"
+        assert main(["evaluate", str(run / "checkpoint.pt"), "--episodes", "2", "--out", str(out), "--threads", "1",
+                     *flags]) == 0
+        results[tuple(flags)] = json.loads(out.read_text())
+    assert results[()]["meta"]["noise"] is True  # as trained
+    assert results[("--no-noise",)]["meta"]["noise"] is False
+    assert results[("--noise",)]["meta"]["noise"] is True
+    # the same seeds, so only the noise differs: with it the (untrained) policy flies differently
+    assert results[()]["mean_return"] == results[("--noise",)]["mean_return"]
+    assert results[("--no-noise",)]["mean_return"] != results[("--noise",)]["mean_return"]

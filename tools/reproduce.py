@@ -112,7 +112,7 @@ def evaluate(names: list[str], seed: int, episodes: int, threads: int, force: bo
             argv = ["evaluate", str(ckpt), "--scenario", scenario, "--episodes", str(episodes),
                     "--seed", str(EVAL_SEED), "--out", str(out), "--threads", str(threads)]
             t0 = time.perf_counter()
-            rc = _cli(argv + (["--noise"] if noise else []))
+            rc = _cli(argv + (["--noise"] if noise else ["--no-noise"]))  # explicit: the default is "as trained"
             if rc:
                 return rc
             data = json.loads(out.read_text())

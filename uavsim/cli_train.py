@@ -47,7 +47,8 @@ def register(groups) -> None:
     e.add_argument("checkpoint", metavar="CHECKPOINT", help="checkpoint.pt of a run, or an exported actor file")
     e.add_argument("--scenario", default=None, help="scenario to evaluate on (default: the training scenario)")
     e.add_argument("--episodes", type=int, default=1000, help="test episodes (default 1000, as the paper)")
-    e.add_argument("--noise", action="store_true", default=None, help="lidar noise on (default: as trained)")
+    e.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
+                   help="lidar noise on (--noise) or off (--no-noise); default: as the run was trained")
     e.add_argument("--seed", type=int, default=12345, help="seed of the first test episode (default 12345)")
     e.add_argument("--out", default=None, metavar="FILE.json", help="result JSON (default beside the checkpoint)")
     e.add_argument("--env", default=None, metavar="ID", help="Gymnasium env id (default: the training env)")
