@@ -1,0 +1,30 @@
+"""``uavsim demo``, the README's main job, end to end on a tiny budget."""
+import json
+
+import pytest
+
+from uavsim.cli import main
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+TINY = ["--set", "hidden_sizes=[32,32]", "--set", "batch_size=32", "--set", "learning_starts=50",
+        "--no-progress", "--no-tensorboard", "--threads", "1"]
+
+
+def test_demo_evaluates_and_records(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "--algo", "mptd3", "--episodes", "1", "--max-steps", "80", "--out", str(run), *TINY]) == 0
+    out = tmp_path / "demo" / "flight.gif"
+    assert main(["demo", "--model", str(run / "checkpoint.pt"), "--episodes", "3", "--out", str(out)]) == 0
+    result = json.loads((tmp_path / "demo" / "flight-evaluation.json").read_text())
+    assert result["episodes"] == 3 and result["meta"]["scenario"] == "complex"
+    assert out.exists() and out.with_suffix(".png").exists()
+    printed = capsys.readouterr().out
+    assert f"success rate on complex: {result['success_rate']:.1%} over 3 episodes" in printed
+    assert str(out) in printed
+
+
+def test_demo_without_a_model_says_how_to_get_one(tmp_path, capsys):
+    assert main(["demo", "--model", str(tmp_path / "missing.pt")]) == 2
+    err = capsys.readouterr().err
+    assert "no such file" in err and "uavsim train" in err
