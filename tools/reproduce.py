@@ -135,6 +135,23 @@ def _milestones(metrics: Path, levels=(0.90, 0.95)) -> dict[float, dict | None]:
     return found
 
 
+PHASE = 250
+"""Episodes per block in the training-phase table of RESULTS.md."""
+
+
+def _phases(metrics: Path) -> list[dict]:
+    """Outcome counts and the mean length of captured episodes per block of PHASE episodes."""
+    rows = list(csv.DictReader(metrics.open()))
+    blocks = []
+    for lo in range(0, len(rows), PHASE):
+        block = rows[lo:lo + PHASE]
+        caps = [int(r["steps"]) for r in block if r["outcome"] == "captured"]
+        count = {o: sum(r["outcome"] == o for r in block) for o in ("timeout", "out_of_bounds", "collision")}
+        blocks.append({"first": lo + 1, "last": lo + len(block), "success": len(caps) / len(block),
+                       "capture_steps": sum(caps) / len(caps) if caps else float("nan"), **count})
+    return blocks
+
+
 def _training_summary(out: Path) -> dict:
     metrics = out / "metrics.csv"
     rows = list(csv.DictReader(metrics.open()))
@@ -260,6 +277,14 @@ def _results_md(seed: int, trained: list[str]) -> str:
 
         lines.append(f"| {name} (seed {seed}) | {s['episodes']} | {s['total_steps']:,} | {s['wall_time_s'] / 60:.1f} min | "
                      f"{_pct(s['final_success_rate'])} | {ms(s['milestones']['90%'])} | {ms(s['milestones']['95%'])} |")
+    lines += ["", "### Training outcomes by phase (blocks of %d episodes)" % PHASE, "",
+              "| run | episodes | success | mean steps of captures | timeout | out of bounds | collision |",
+              "|---|---|---|---|---|---|---|"]
+    for name in trained:
+        for block in _phases(run_dir(name, seed) / "metrics.csv"):
+            lines.append(f"| {name} | {block['first']}–{block['last']} | {_pct(block['success'])} | "
+                         f"{block['capture_steps']:.0f} | {block['timeout']} | {block['out_of_bounds']} | "
+                         f"{block['collision']} |")
     lines += ["", "Wall-clock is the trainer's own clock (cumulative across resumes) on this project's 2-core CPU",
               "machine, which other work shared at times; treat it as an upper bound.", ""]
     for group, title in (("curves-simple", "TD3 vs MPTD3, simple map, no noise (cf. Figs. 6, 7)"),
