@@ -18,7 +18,8 @@ def test_demo_evaluates_and_records(tmp_path, capsys):
     assert main(["demo", "--model", str(run / "checkpoint.pt"), "--episodes", "3", "--out", str(out)]) == 0
     result = json.loads((tmp_path / "demo" / "flight-evaluation.json").read_text())
     assert result["episodes"] == 3 and result["meta"]["scenario"] == "complex"
-    assert out.exists() and out.with_suffix(".png").exists()
+    assert out.exists() and sorted(p.name for p in out.parent.glob("flight_ep*.png")) == [
+        "flight_ep1.png", "flight_ep2.png", "flight_ep3.png"]
     printed = capsys.readouterr().out
     assert f"success rate on complex: {result['success_rate']:.1%} over 3 episodes" in printed
     assert str(out) in printed

@@ -45,6 +45,8 @@ EXPERIMENTS: dict[str, tuple[str, bool]] = {
     "mptd3": ("mptd3", False),
     "mptd3-noise": ("mptd3", True),
 }
+GIF_EPISODES = 3
+"""Consecutive episodes per GIF, as they come (no picking of seeds or outcomes)."""
 EVAL_GRID = [(scenario, noise) for scenario in ("simple", "complex") for noise in (False, True)]
 
 # The paper's reported test success rates (SPEC.md, last section); None = not reported.
@@ -242,7 +244,7 @@ def report(seed: int, gifs: bool) -> int:
         ckpt = str(run_dir(best, seed) / "checkpoint.pt")
         for scenario in ("simple", "complex"):
             _cli(["record", ckpt, "--scenario", scenario, "--out", str(RESULTS / f"flight-{best}-{scenario}.gif"),
-                  "--episodes", "1", "--seed", "7", "--size", "480"])
+                  "--episodes", str(GIF_EPISODES), "--seed", "7", "--size", "400"])
     (ROOT / "docs" / "RESULTS.md").write_text(_results_md(seed, trained))
     print(f"written {ROOT / 'docs' / 'RESULTS.md'}")
     return 0
@@ -292,7 +294,11 @@ def _results_md(seed: int, trained: list[str]) -> str:
         if (RESULTS / f"{group}.png").exists():
             lines += [f"### {title}", "", f"![{title}](results/{group}.png)", ""]
     for gif in sorted(RESULTS.glob("flight-*.gif")):
-        lines += [f"### {gif.stem}", "", f"![{gif.stem}](results/{gif.name})", ""]
+        algo, scenario = gif.stem.split("-")[1:3]
+        lines += [f"### {algo.upper()} in the {scenario} map", "",
+                  f"{GIF_EPISODES} consecutive episodes from seed 7, as they came (the HUD names each outcome; "
+                  f"final frames with the whole path: `{gif.stem}_ep*.png`).", "",
+                  f"![{gif.stem}](results/{gif.name})", ""]
     notes = ROOT / "docs" / "results" / "NOTES.md"
     if notes.exists():
         lines += [notes.read_text()]

@@ -31,7 +31,8 @@ def register(groups) -> None:
     p.add_argument("--noise", action="store_true", help="lidar noise on (Sec. 5.2)")
     p.add_argument("--out", type=Path, default=Path("demo/flight-complex.gif"),
                    help="GIF or MP4 of one flight (default demo/flight-complex.gif)")
-    p.add_argument("--record-seed", type=int, default=7, help="seed of the recorded flight (default 7)")
+    p.add_argument("--record-seed", type=int, default=7,
+                   help="seed of the first of the 3 recorded flights (default 7)")
     p.set_defaults(func=cmd_demo)
 
 
@@ -51,12 +52,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if rc:
         return rc
     rc = main(["record", str(args.model), "--scenario", args.scenario, "--out", str(args.out),
-               "--seed", str(args.record_seed), "--size", "480", *noise])
+               "--episodes", "3", "--seed", str(args.record_seed), "--size", "480", *noise])
     if rc:
         return rc
     import json
 
     rate = json.loads(result_json.read_text())["success_rate"]
     print(f"\nsuccess rate on {args.scenario}: {rate:.1%} over {args.episodes} episodes "
-          f"(results: {result_json}); flight: {args.out} (+ {args.out.with_suffix('.png')})")
+          f"(results: {result_json}); 3 flights: {args.out} (final frames: {args.out.stem}_ep*.png)")
     return 0
