@@ -3,6 +3,7 @@ import csv
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -60,6 +61,25 @@ def test_train_then_evaluate_pursuit(tmp_path, capsys):
     assert result["episodes"] == 3 and rates == pytest.approx(1.0)
     assert result["mean_path_length"] is not None and result["meta"]["scenario"] == "complex"
     assert result["meta"]["noise"] is True
+    assert "warning" not in capsys.readouterr().err  # same lidar as training: nothing to say
+    walls = Path(__file__).resolve().parents[1] / "scenarios" / "complex-walls.json"
+    assert main(["evaluate", str(run / "checkpoint.pt"), "--scenario", str(walls), "--episodes", "1",
+                 "--out", str(out), "--threads", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "warning" in err and "detect_walls False -> True" in err and "(simple)" in err
+
+
+def test_sensor_mismatch_names_each_lidar_difference():
+    from uavsim.evaluation import sensor_mismatch
+    from uavsim.scenario import load_scenario
+
+    assert sensor_mismatch("simple", load_scenario("complex")) is None  # other obstacles, same sensor
+    assert sensor_mismatch("simple", load_scenario("simple", noise=True)) is None  # noise is a test choice
+    assert sensor_mismatch(None, load_scenario("simple", n_rays=5)) is None  # run does not say
+    assert sensor_mismatch("no/such/map.json", load_scenario("simple", n_rays=5)) is None
+    msg = sensor_mismatch("simple", load_scenario("simple", n_rays=5, lidar_range=20, fov_deg=180))
+    assert "n_rays 9 -> 5" in msg and "range 15.0 -> 20" in msg and "fov_deg 360.0 -> 180" in msg
+    assert "detect_walls" not in msg
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -19,7 +19,13 @@ done, so an interrupted reproduction continues where it stopped::
     python tools/reproduce.py all                  # everything above, in order
     python tools/reproduce.py status               # what is done
 
-Runs live in runs/repro/NAME (one uavsim train run directory each).
+Beyond the paper, two ablations test what docs/RESULTS.md found, each a change in the training
+scenario file only (``train mptd3-kT30``, ``train mptd3-kT30-walls``; not part of ``all``).
+
+Runs live in runs/repro/NAME-sSEED (one uavsim train run directory each). git keeps each run's
+config.json, metrics.csv and final checkpoint.pt (weights, critics included), not its replay
+file (about 25 MB): a run interrupted on this machine resumes; to extend a finished run elsewhere,
+train it again from its seed.
 """
 from __future__ import annotations
 
@@ -30,6 +36,7 @@ import os
 import platform
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -39,15 +46,36 @@ MODELS = ROOT / "models"
 EVAL_SEED = 12345
 """Seed of the first evaluation episode: disjoint from the training seeds (0...)."""
 
-# name -> (algo, noise during training)
-EXPERIMENTS: dict[str, tuple[str, bool]] = {
-    "td3": ("td3", False),
-    "mptd3": ("mptd3", False),
-    "mptd3-noise": ("mptd3", True),
+@dataclass(frozen=True)
+class Experiment:
+    """One training run of the reproduction, and the maps its agent is tested on."""
+
+    algo: str
+    noise: bool = False
+    """Lidar noise during training."""
+    scenario: str = "simple"
+    """Training map: a bundled name or a path (relative to the checkout)."""
+    test_maps: tuple[tuple[str, str], ...] = (("simple", "simple"), ("complex", "complex"))
+    """(label, scenario) pairs: the labels are the table's 'test map' column and the eval file names."""
+    ablation: str | None = None
+    """None for the paper's experiments; else what the run changes (a 'Beyond the paper' row)."""
+
+
+WALL_MAPS = (("simple", "scenarios/simple-walls.json"), ("complex", "scenarios/complex-walls.json"))
+EXPERIMENTS: dict[str, Experiment] = {
+    "td3": Experiment("td3"),
+    "mptd3": Experiment("mptd3"),
+    "mptd3-noise": Experiment("mptd3", noise=True),
+    # Ablations testing RESULTS.md's findings, each a change in the scenario file only; the agent
+    # config is the paper's. Not part of `all` unless named.
+    "mptd3-kT30": Experiment("mptd3", scenario="scenarios/simple-kT30.json",
+                             ablation="k_T = 30 (capture outweighs following)"),
+    "mptd3-kT30-walls": Experiment("mptd3", scenario="scenarios/simple-kT30-walls.json", test_maps=WALL_MAPS,
+                                   ablation="k_T = 30, and the lidar sees the arena walls (tested so too)"),
 }
+PAPER_EXPERIMENTS = [n for n, e in EXPERIMENTS.items() if e.ablation is None]
 GIF_EPISODES = 3
 """Consecutive episodes per GIF, as they come (no picking of seeds or outcomes)."""
-EVAL_GRID = [(scenario, noise) for scenario in ("simple", "complex") for noise in (False, True)]
 
 # The paper's reported test success rates (SPEC.md, last section); None = not reported.
 PAPER = {
@@ -71,8 +99,25 @@ def run_dir(name: str, seed: int) -> Path:
     return RUNS / f"{name}-s{seed}"
 
 
+def _rel(path: Path) -> str:
+    """A path as the commands and result files record it: relative to the checkout."""
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
+def model_dir(name: str) -> Path:
+    return MODELS / f"{name}-simple"
+
+
+def policy_file(name: str, seed: int) -> Path | None:
+    """The run's checkpoint, or else the actor exported from it to models/ (same weights)."""
+    for path in (run_dir(name, seed) / "checkpoint.pt", model_dir(name) / "actor.pt"):
+        if path.exists():
+            return path
+    return None
+
+
 def train(name: str, episodes: int, seed: int, threads: int, progress: bool) -> int:
-    algo, noise = EXPERIMENTS[name]
+    exp = EXPERIMENTS[name]
     out = run_dir(name, seed)
     common = ["--threads", str(threads)] + ([] if progress else ["--no-progress"])
     if (out / "checkpoint.pt").exists():
@@ -80,10 +125,10 @@ def train(name: str, episodes: int, seed: int, threads: int, progress: bool) -> 
         if done >= episodes:
             print(f"{out}: already trained ({done} episodes)")
             return 0
-        return _cli(["train", "--resume", str(out), "--episodes", str(episodes)] + common)
-    argv = ["train", "--algo", algo, "--scenario", "simple", "--episodes", str(episodes), "--seed", str(seed),
-            "--out", str(out)] + common
-    if noise:
+        return _cli(["train", "--resume", _rel(out), "--episodes", str(episodes)] + common)
+    argv = ["train", "--algo", exp.algo, "--scenario", exp.scenario, "--episodes", str(episodes), "--seed", str(seed),
+            "--out", _rel(out)] + common
+    if exp.noise:
         argv.append("--noise")
     return _cli(argv)
 
@@ -96,31 +141,41 @@ def _episodes_done(out: Path) -> int:
         return sum(1 for _ in csv.DictReader(f))
 
 
-def _eval_path(name: str, seed: int, scenario: str, noise: bool) -> Path:
-    return RESULTS / f"eval-{name}-s{seed}-{scenario}{'-noise' if noise else ''}.json"
+def _eval_path(name: str, seed: int, label: str, noise: bool) -> Path:
+    return RESULTS / f"eval-{name}-s{seed}-{label}{'-noise' if noise else ''}.json"
+
+
+def eval_grid(name: str) -> list[tuple[str, str, bool]]:
+    """(map label, scenario, noise) of every test of an experiment: each test map, noise off and on."""
+    return [(label, scenario, noise) for label, scenario in EXPERIMENTS[name].test_maps for noise in (False, True)]
 
 
 def evaluate(names: list[str], seed: int, episodes: int, threads: int, force: bool) -> int:
     RESULTS.mkdir(parents=True, exist_ok=True)
     for name in names:
-        ckpt = run_dir(name, seed) / "checkpoint.pt"
-        if not ckpt.exists():
-            print(f"{name}: not trained yet ({ckpt} missing), skipped")
+        ckpt = policy_file(name, seed)
+        if ckpt is None or _episodes_done(run_dir(name, seed)) == 0:
+            print(f"{name}: not trained yet ({run_dir(name, seed)} has no checkpoint), skipped")
             continue
-        for scenario, noise in EVAL_GRID:
-            out = _eval_path(name, seed, scenario, noise)
-            if out.exists() and not force and json.loads(out.read_text()).get("episodes") == episodes:
-                continue
-            argv = ["evaluate", str(ckpt), "--scenario", scenario, "--episodes", str(episodes),
-                    "--seed", str(EVAL_SEED), "--out", str(out), "--threads", str(threads)]
+        trained = _episodes_done(run_dir(name, seed))
+        for label, scenario, noise in eval_grid(name):
+            out = _eval_path(name, seed, label, noise)
+            if out.exists() and not force:
+                done = json.loads(out.read_text())
+                if done.get("episodes") == episodes and done.get("meta", {}).get("trained_episodes") == trained:
+                    continue  # this test of this agent is done; a longer-trained agent is tested anew
+            argv = ["evaluate", _rel(ckpt), "--scenario", scenario, "--episodes", str(episodes),
+                    "--seed", str(EVAL_SEED), "--out", _rel(out), "--threads", str(threads)]
             t0 = time.perf_counter()
             rc = _cli(argv + (["--noise"] if noise else ["--no-noise"]))  # explicit: the default is "as trained"
             if rc:
                 return rc
             data = json.loads(out.read_text())
             data.setdefault("meta", {})["wall_clock_s"] = round(time.perf_counter() - t0, 1)
-            data["meta"]["trained_episodes"] = _episodes_done(run_dir(name, seed))
-            out.write_text(json.dumps(data, indent=2) + "\n")
+            data["meta"]["trained_episodes"] = trained
+            from agents.checkpoint import atomic_write_text
+
+            atomic_write_text(out, json.dumps(data, indent=2) + "\n")
     return 0
 
 
@@ -173,20 +228,21 @@ def export(names: list[str], seed: int) -> int:
     for name in names:
         out = run_dir(name, seed)
         ckpt = out / "checkpoint.pt"
-        if not ckpt.exists():
+        dest = model_dir(name)
+        if ckpt.exists():
+            dest.mkdir(parents=True, exist_ok=True)
+            agents.export_actor(ckpt, dest / "actor.pt")
+        elif not (dest / "actor.pt").exists():
             print(f"{name}: not trained yet, skipped")
             continue
-        dest = MODELS / f"{name}-simple"
-        dest.mkdir(parents=True, exist_ok=True)
-        agents.export_actor(ckpt, dest / "actor.pt")
         config = json.loads((out / "config.json").read_text())
         summary = _training_summary(out)
         evals = {}
-        for scenario, noise in EVAL_GRID:
-            p = _eval_path(name, seed, scenario, noise)
+        for label, scenario, noise in eval_grid(name):
+            p = _eval_path(name, seed, label, noise)
             if p.exists():
-                evals[f"{scenario}{' + noise' if noise else ''}"] = json.loads(p.read_text())
-        (dest / "MODEL_CARD.md").write_text(_model_card(name, seed, config, summary, evals))
+                evals[f"{Path(scenario).stem}{' + noise' if noise else ''}"] = json.loads(p.read_text())
+        agents.checkpoint.atomic_write_text(dest / "MODEL_CARD.md", _model_card(name, seed, config, summary, evals))
         print(f"exported {dest / 'actor.pt'} and MODEL_CARD.md")
     return 0
 
@@ -196,17 +252,20 @@ def _pct(x: float | None) -> str:
 
 
 def _model_card(name: str, seed: int, config: dict, summary: dict, evals: dict) -> str:
-    algo, noise = EXPERIMENTS[name]
+    exp = EXPERIMENTS[name]
+    algo, noise = exp.algo, exp.noise
+    scenario = exp.scenario if exp.scenario.endswith(".json") else f"scenarios/{exp.scenario}.json"
     lines = [
-        f"# {algo.upper()} pursuer, trained on the simple map{' with lidar noise' if noise else ''}",
+        f"# {algo.upper()} pursuer, trained on the simple map{' with lidar noise' if noise else ''}"
+        + (f" — ablation: {exp.ablation}" if exp.ablation else ""),
         "",
         "Actor network only (20 -> 400 -> 300 -> 2, ReLU, tanh), as written by `agents.export_actor`;",
         "load it with `agents.load_policy(\"actor.pt\")` or pass it to `uavsim evaluate` / `uavsim record`.",
         "",
         "## Training",
         f"- command: `python tools/reproduce.py train {name} --seed {seed}` "
-        f"(= `uavsim train --algo {algo} --scenario simple{' --noise' if noise else ''} --seed {seed}`)",
-        f"- scenario: `scenarios/simple.json`; lidar noise: {'on (sigma 0.05)' if noise else 'off'}",
+        f"(= `uavsim train --algo {algo} --scenario {exp.scenario}{' --noise' if noise else ''} --seed {seed}`)",
+        f"- scenario: `{scenario}`; lidar noise: {'on (sigma 0.05)' if noise else 'off'}",
         f"- seed: {seed}; episodes: {summary['episodes']}; env steps: {summary['total_steps']:,}",
         f"- wall-clock: {summary['wall_time_s'] / 60:.1f} min on a 2-core CPU ({platform.processor() or platform.machine()})",
         f"- final training success rate (last 100 episodes): {_pct(summary['final_success_rate'])}",
@@ -228,45 +287,73 @@ def _model_card(name: str, seed: int, config: dict, summary: dict, evals: dict) 
     return "\n".join(lines) + "\n"
 
 
+CURVES = (
+    ("curves-simple", ("td3", "mptd3"), "TD3 vs MPTD3, simple map, no noise (cf. Figs. 6, 7)"),
+    ("curves-noise", ("mptd3", "mptd3-noise"), "MPTD3 with and without lidar noise (cf. Figs. 9, 10)"),
+    ("curves-ablations", ("mptd3", "mptd3-kT30", "mptd3-kT30-walls"), "MPTD3 and the two ablations (beyond the paper)"),
+)
+GIF_AGENT = "mptd3"
+"""The agent flown in the GIFs: the paper's MPTD3 (shipped as the demo agent)."""
+
+
 def report(seed: int, gifs: bool) -> int:
+    from agents.checkpoint import atomic_write_text
+
     RESULTS.mkdir(parents=True, exist_ok=True)
     trained = [n for n in EXPERIMENTS if (run_dir(n, seed) / "metrics.csv").exists()]
     if not trained:
         print("nothing trained yet")
         return 1
-    # training curves like Figs. 6, 7 and 9, 10
-    for group, names in (("curves-simple", [n for n in ("td3", "mptd3") if n in trained]),
-                         ("curves-noise", [n for n in ("mptd3", "mptd3-noise") if n in trained])):
-        if names:
-            _cli(["plot", *[str(run_dir(n, seed)) for n in names], "--out", str(RESULTS / f"{group}.png")])
-    if gifs:
-        best = "mptd3" if "mptd3" in trained else trained[0]
-        ckpt = str(run_dir(best, seed) / "checkpoint.pt")
+    for group, names, _ in CURVES:  # training curves like Figs. 6, 7 and 9, 10
+        names = [n for n in names if n in trained]
+        if len(names) > 1:
+            _cli(["plot", *[_rel(run_dir(n, seed)) for n in names], "--out", _rel(RESULTS / f"{group}.png")])
+    if gifs and GIF_AGENT in trained:
+        policy = _rel(policy_file(GIF_AGENT, seed))
         for scenario in ("simple", "complex"):
-            _cli(["record", ckpt, "--scenario", scenario, "--out", str(RESULTS / f"flight-{best}-{scenario}.gif"),
+            _cli(["record", policy, "--scenario", scenario,
+                  "--out", _rel(RESULTS / f"flight-{GIF_AGENT}-{scenario}.gif"),
                   "--episodes", str(GIF_EPISODES), "--seed", "7", "--size", "400"])
-    (ROOT / "docs" / "RESULTS.md").write_text(_results_md(seed, trained))
+    atomic_write_text(ROOT / "docs" / "RESULTS.md", _results_md(seed, trained))
     print(f"written {ROOT / 'docs' / 'RESULTS.md'}")
     return 0
 
 
-def _results_md(seed: int, trained: list[str]) -> str:
-    lines = ["# Reproducing MPTD3 (Sec. 5 of the paper)", "",
-             "Made by `python tools/reproduce.py report` from the runs in `runs/repro/` and the evaluation",
-             "files in `docs/results/`. Every number below is measured; nothing is copied from the paper",
-             "except the column labelled *paper*.", "",
-             "## Test success rates (1000 episodes, deterministic policy)", "",
-             "| agent (trained on simple) | test map | noise | ours | paper | collision | out of bounds | timeout | mean steps |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for name in trained:
-        for scenario, noise in EVAL_GRID:
-            p = _eval_path(name, seed, scenario, noise)
+def _eval_rows(names: list[str], seed: int, paper_column: bool) -> list[str]:
+    rows = []
+    for name in names:
+        for label, _, noise in eval_grid(name):
+            p = _eval_path(name, seed, label, noise)
             if not p.exists():
                 continue
             e = json.loads(p.read_text())
-            lines.append(f"| {name} | {scenario} | {'yes' if noise else 'no'} | **{_pct(e['success_rate'])}** | "
-                         f"{PAPER.get((name, scenario, noise), '—')} | {_pct(e['collision_rate'])} | "
-                         f"{_pct(e['out_of_bounds_rate'])} | {_pct(e['timeout_rate'])} | {e['mean_steps']:.1f} |")
+            paper = f" {PAPER.get((name, label, noise), '—')} |" if paper_column else ""
+            rows.append(f"| {name} | {label} | {'yes' if noise else 'no'} | **{_pct(e['success_rate'])}** |{paper} "
+                        f"{_pct(e['collision_rate'])} | {_pct(e['out_of_bounds_rate'])} | {_pct(e['timeout_rate'])} | "
+                        f"{e['mean_steps']:.1f} | {e.get('meta', {}).get('trained_episodes', '?')} |")
+    return rows
+
+
+def _results_md(seed: int, trained: list[str]) -> str:
+    head = "| agent (trained on simple) | test map | noise | ours |"
+    tail = " collision | out of bounds | timeout | mean steps | trained episodes |"
+    lines = ["# Reproducing MPTD3 (Sec. 5 of the paper)", "",
+             "Made by `python tools/reproduce.py report` from the runs in `runs/repro/` and the evaluation",
+             "files in `docs/results/`. Every number below is measured; nothing is copied from the paper",
+             "except the column labelled *paper*. Each agent is the last checkpoint of its run (no checkpoint",
+             f"picking), tested once for 1000 episodes with the deterministic policy from seed {EVAL_SEED}.", "",
+             "## Test success rates (the paper's experiments)", "",
+             head + " paper |" + tail, "|---" * 10 + "|"]
+    lines += _eval_rows([n for n in trained if n in PAPER_EXPERIMENTS], seed, paper_column=True)
+    ablations = [n for n in trained if n not in PAPER_EXPERIMENTS]
+    if ablations:
+        lines += ["", "## Beyond the paper: ablations", "",
+                  "Same algorithm, hyperparameters and seed as the `mptd3` row; each changes its training scenario",
+                  "file only. Not the paper's setting, so they are kept out of the table above.", ""]
+        lines += [f"- `{n}`: {EXPERIMENTS[n].ablation}; trained on `{EXPERIMENTS[n].scenario}`, tested on "
+                  + ", ".join(f"`{sc}`" for _, sc in EXPERIMENTS[n].test_maps) for n in ablations]
+        lines += ["", head + tail, "|---" * 9 + "|"]
+        lines += _eval_rows(ablations, seed, paper_column=False)
     lines += ["", "## Training", "",
               "| run | episodes | env steps | wall-clock | final success (last 100) | 90 % reached | 95 % reached |",
               "|---|---|---|---|---|---|---|"]
@@ -279,7 +366,9 @@ def _results_md(seed: int, trained: list[str]) -> str:
 
         lines.append(f"| {name} (seed {seed}) | {s['episodes']} | {s['total_steps']:,} | {s['wall_time_s'] / 60:.1f} min | "
                      f"{_pct(s['final_success_rate'])} | {ms(s['milestones']['90%'])} | {ms(s['milestones']['95%'])} |")
-    lines += ["", "### Training outcomes by phase (blocks of %d episodes)" % PHASE, "",
+    lines += ["", "Wall-clock is the trainer's own clock (cumulative across resumes) on this project's 2-core CPU",
+              "machine, shared by two or more runs at a time; treat it as an upper bound.", "",
+              "### Training outcomes by phase (blocks of %d episodes)" % PHASE, "",
               "| run | episodes | success | mean steps of captures | timeout | out of bounds | collision |",
               "|---|---|---|---|---|---|---|"]
     for name in trained:
@@ -287,19 +376,18 @@ def _results_md(seed: int, trained: list[str]) -> str:
             lines.append(f"| {name} | {block['first']}–{block['last']} | {_pct(block['success'])} | "
                          f"{block['capture_steps']:.0f} | {block['timeout']} | {block['out_of_bounds']} | "
                          f"{block['collision']} |")
-    lines += ["", "Wall-clock is the trainer's own clock (cumulative across resumes) on this project's 2-core CPU",
-              "machine, which other work shared at times; treat it as an upper bound.", ""]
-    for group, title in (("curves-simple", "TD3 vs MPTD3, simple map, no noise (cf. Figs. 6, 7)"),
-                         ("curves-noise", "MPTD3 with and without lidar noise (cf. Figs. 9, 10)")):
+    lines.append("")
+    for group, _, title in CURVES:
         if (RESULTS / f"{group}.png").exists():
             lines += [f"### {title}", "", f"![{title}](results/{group}.png)", ""]
-    for gif in sorted(RESULTS.glob("flight-*.gif")):
-        algo, scenario = gif.stem.split("-")[1:3]
-        lines += [f"### {algo.upper()} in the {scenario} map", "",
-                  f"{GIF_EPISODES} consecutive episodes from seed 7, as they came (the HUD names each outcome; "
-                  f"final frames with the whole path: `{gif.stem}_ep*.png`).", "",
-                  f"![{gif.stem}](results/{gif.name})", ""]
-    notes = ROOT / "docs" / "results" / "NOTES.md"
+    for scenario in ("simple", "complex"):
+        gif = RESULTS / f"flight-{GIF_AGENT}-{scenario}.gif"
+        if gif.exists():
+            lines += [f"### {GIF_AGENT.upper()} in the {scenario} map", "",
+                      f"{GIF_EPISODES} consecutive episodes from seed 7, as they came (the HUD names each outcome; "
+                      f"final frames with the whole path: `{gif.stem}_ep*.png`).", "",
+                      f"![{gif.stem}](results/{gif.name})", ""]
+    notes = RESULTS / "NOTES.md"
     if notes.exists():
         lines += [notes.read_text()]
     return "\n".join(lines) + "\n"
@@ -310,15 +398,16 @@ def status(seed: int) -> int:
         out = run_dir(name, seed)
         if (out / "metrics.csv").exists():
             s = _training_summary(out)
-            print(f"{name:12s} {s['episodes']:5d} episodes  {s['total_steps']:9,d} steps  "
+            print(f"{name:16s} {s['episodes']:5d} episodes  {s['total_steps']:9,d} steps  "
                   f"{s['wall_time_s'] / 60:6.1f} min  success(last100) {_pct(s['final_success_rate'])}")
         else:
-            print(f"{name:12s} not started")
-        for scenario, noise in EVAL_GRID:
-            p = _eval_path(name, seed, scenario, noise)
+            print(f"{name:16s} not started")
+        for label, _, noise in eval_grid(name):
+            p = _eval_path(name, seed, label, noise)
             if p.exists():
                 e = json.loads(p.read_text())
-                print(f"    eval {scenario:8s} noise={'on ' if noise else 'off'} {_pct(e['success_rate'])}")
+                print(f"    eval {label:8s} noise={'on ' if noise else 'off'} {_pct(e['success_rate'])}"
+                      f"  (agent of {e.get('meta', {}).get('trained_episodes', '?')} episodes)")
     return 0
 
 
@@ -326,7 +415,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("part", choices=("train", "evaluate", "export", "report", "all", "status"))
-    parser.add_argument("names", nargs="*", help=f"experiments (default all): {', '.join(EXPERIMENTS)}")
+    parser.add_argument("names", nargs="*",
+                        help=f"experiments: {', '.join(EXPERIMENTS)} (default: the paper's, {', '.join(PAPER_EXPERIMENTS)}, "
+                             "for train and all; every trained one for the other parts)")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     parser.add_argument("--episodes", type=int, default=2000, help="training episodes (default 2000, N_e)")
     parser.add_argument("--eval-episodes", type=int, default=1000, help="test episodes (default 1000)")
@@ -335,7 +426,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-gifs", action="store_true")
     parser.add_argument("--force", action="store_true", help="re-run evaluations that exist")
     args = parser.parse_args(argv)
-    names = args.names or list(EXPERIMENTS)
+    names = args.names or (PAPER_EXPERIMENTS if args.part in ("train", "all") else list(EXPERIMENTS))
     for n in names:
         if n not in EXPERIMENTS:
             parser.error(f"unknown experiment {n!r}; choose from {', '.join(EXPERIMENTS)}")

@@ -154,6 +154,14 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _warn_sensor(trained_on: Any, tested_on: Any) -> None:
+    from uavsim.evaluation import sensor_mismatch
+
+    problem = sensor_mismatch(trained_on, tested_on)
+    if problem:
+        print(f"uavsim: warning: {problem}", file=sys.stderr)
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     try:
         return _evaluate(args)
@@ -179,6 +187,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     scenario = (args.scenario or run.get("scenario") or "simple") if is_pursuit else args.scenario
     noise = args.noise if args.noise is not None else (bool(run.get("noise")) if is_pursuit else None)
     env = make_env(env_id, scenario, noise)
+    if is_pursuit:
+        _warn_sensor(run.get("scenario"), env.unwrapped.scenario)
     meta = {"checkpoint": str(args.checkpoint), "algo": policy.algo, "env_id": env_id, "scenario": scenario,
             "noise": bool(noise)}
     result = evaluate_policy(policy, env, episodes=args.episodes, seed=args.seed, progress=args.progress, meta=meta)

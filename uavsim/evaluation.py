@@ -116,3 +116,31 @@ def write_json(path: str | os.PathLike, data: dict[str, Any]) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+SENSOR_FIELDS = ("n_rays", "range", "fov_deg", "detect_walls")
+"""Lidar settings an agent's observation depends on (noise is chosen per test, so not listed)."""
+
+
+def sensor_mismatch(trained_on: Any, tested_on: Any) -> str | None:
+    """What differs between the lidar a policy was trained with and the one it is tested with.
+
+    ``trained_on`` is the training scenario as the run recorded it (a bundled name or a path, or
+    None for a run that does not say); ``tested_on`` a loaded ``Scenario``. Returns a sentence for
+    a warning, or None when they agree or the training scenario cannot be read from here (a path
+    recorded relative to another directory): a missing check stays silent rather than failing.
+    """
+    if trained_on is None:
+        return None
+    from uavsim.scenario import load_scenario
+
+    try:
+        trained = load_scenario(trained_on).lidar
+    except (ValueError, OSError):
+        return None
+    diffs = [f"{f} {getattr(trained, f)!r} -> {getattr(tested_on.lidar, f)!r}"
+             for f in SENSOR_FIELDS if getattr(trained, f) != getattr(tested_on.lidar, f)]
+    if not diffs:
+        return None
+    return (f"the test map's lidar differs from the one the agent was trained with ({trained_on}): "
+            + ", ".join(diffs) + "; its observations mean something else here")
