@@ -14,6 +14,7 @@ done, so an interrupted reproduction continues where it stopped::
 
     python tools/reproduce.py train mptd3          # or td3, mptd3-noise; resumes if interrupted
     python tools/reproduce.py evaluate             # 1000 episodes x {simple, complex} x {noise, none}
+    python tools/reproduce.py diagnose             # why the failures happen (tools/diagnose_reward.py)
     python tools/reproduce.py export               # actors + model cards -> models/
     python tools/reproduce.py report               # docs/RESULTS.md, curves, GIFs
     python tools/reproduce.py all                  # everything above, in order
@@ -179,6 +180,48 @@ def evaluate(names: list[str], seed: int, episodes: int, threads: int, force: bo
     return 0
 
 
+DIAGNOSE_MAPS = (("simple", False), ("complex", True))
+"""(map, exits too) of tools/diagnose_reward.py runs: timeouts dominate on simple, exits on complex."""
+
+
+def _diagnose_path(name: str, seed: int, label: str) -> Path:
+    return RESULTS / f"diagnose-{name}-s{seed}-{label}.json"
+
+
+def diagnose(names: list[str], seed: int, episodes: int, threads: int, force: bool) -> int:
+    """Counterfactuals at the failures of each agent (tools/diagnose_reward.py: why it times out,
+    where it leaves the arena), on the test episodes of the evaluation (same seed)."""
+    sys.path.insert(0, str(ROOT / "tools"))
+    import diagnose_reward
+
+    for name in names:
+        ckpt = run_dir(name, seed) / "checkpoint.pt"  # the critics are needed: an exported actor will not do
+        if not ckpt.exists():
+            print(f"{name}: no training checkpoint ({ckpt} missing), skipped")
+            continue
+        trained = _episodes_done(run_dir(name, seed))
+        for label, scenario in EXPERIMENTS[name].test_maps:
+            exits = dict(DIAGNOSE_MAPS).get(label)
+            if exits is None:
+                continue
+            out = _diagnose_path(name, seed, label)
+            if out.exists() and not force and json.loads(out.read_text())["meta"].get("trained_episodes") == trained \
+                    and json.loads(out.read_text())["meta"]["episodes"] == episodes:
+                continue
+            argv = [_rel(ckpt), "--scenario", scenario, "--no-noise", "--episodes", str(episodes), "--seed",
+                    str(EVAL_SEED), "--out", _rel(out), "--threads", str(threads)] + (["--exits"] if exits else [])
+            print("$ python tools/diagnose_reward.py " + " ".join(argv), flush=True)
+            rc = diagnose_reward.main(argv)
+            if rc:
+                return rc
+            data = json.loads(out.read_text())
+            data["meta"].update(checkpoint=_rel(ckpt), trained_episodes=trained)
+            from agents.checkpoint import atomic_write_text
+
+            atomic_write_text(out, json.dumps(data, indent=2) + "\n")
+    return 0
+
+
 def _milestones(metrics: Path, levels=(0.90, 0.95)) -> dict[float, dict | None]:
     """First episode at which the moving (last-100) training success rate reached each level."""
     found: dict[float, dict | None] = {lv: None for lv in levels}
@@ -334,6 +377,50 @@ def _eval_rows(names: list[str], seed: int, paper_column: bool) -> list[str]:
     return rows
 
 
+def _med(summary: dict, key: str, spec: str = ".1f") -> str:
+    s = summary.get(key) or {}
+    return "—" if s.get("median") is None else f"{s['median']:{spec}} [{s['min']:{spec}}, {s['max']:{spec}}]"
+
+
+def _diagnose_md(trained: list[str], seed: int) -> list[str]:
+    """The tables of tools/diagnose_reward.py's results (RESULTS.md's findings 1 and 2 cite them)."""
+    found = [(n, label, json.loads(_diagnose_path(n, seed, label).read_text()))
+             for n in trained for label, _ in DIAGNOSE_MAPS if _diagnose_path(n, seed, label).exists()]
+    if not found:
+        return []
+    lines = ["### Why the timeouts: following vs chasing (tools/diagnose_reward.py)", "",
+             "Every timed-out test episode (no noise, the same 1000 episodes as the table above) is replayed",
+             "bit-exactly to step 250 and branched: the agent *follows* on to the time limit, or a plain",
+             "pure-pursuit controller (full throttle, turn at the Eq. 7 limit towards the evader, no avoidance)",
+             "*chases*. Returns are discounted (gamma 0.99) from step 250, plus the critic's bootstrap min Q where",
+             "the branch is cut by the time limit, as in the TD3 target. Medians [min, max]. The k_T columns",
+             "rescale only the terminal reward of the same two behaviours (critic and policy unchanged).", "",
+             "| agent | map | timeouts | chase captures | steps to capture | G follow | G chase | chase better at k_T = 10 / 20 / 30 | critic min Q, step 250 |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name, label, d in found:
+        b = d["branches"]
+        if not b.get("states"):
+            lines.append(f"| {name} | {label} | 0 | — | — | — | — | — | — |")
+            continue
+        better = " / ".join(_pct(b["chase_beats_follow_by_k_T"][k]) for k in sorted(b["chase_beats_follow_by_k_T"], key=float))
+        lines.append(f"| {name} | {label} | {b['states']} | {_pct(b['chase_capture_fraction'])} | "
+                     f"{_med(b, 'chase_steps_to_capture', '.0f')} | {_med(b, 'G_follow')} | {_med(b, 'G_chase')} | "
+                     f"{better} | {_med(b, 'q_pi_at_branch')} |")
+    exits = [(n, label, d["exits"]["summary"]) for n, label, d in found if d.get("exits")]
+    if exits:
+        lines += ["", "### Where they leave the arena (complex map, tools/diagnose_reward.py --exits)", "",
+                  "At the step each out-of-bounds test episode ends. Medians [min, max].", "",
+                  "| agent | exits | obstacle surface within r_cap | its distance | that obstacle's gap to the wall | "
+                  "every ray read clear | crossing angle (deg) | evader distance |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for name, label, e in exits:
+            lines.append(f"| {name} | {e['exits']} | {_pct(e['obstacle_within_lidar_range_fraction'])} | "
+                         f"{_med(e, 'nearest_obstacle_surface')} | {_med(e, 'nearest_obstacle_wall_gap')} | "
+                         f"{_pct(e['last_obs_lidar_all_clear_fraction'])} | {_med(e, 'crossing_angle_deg', '.0f')} | "
+                         f"{_med(e, 'evader_distance')} |")
+    return lines + [""]
+
+
 def _results_md(seed: int, trained: list[str]) -> str:
     head = "| agent (trained on simple) | test map | noise | ours |"
     tail = " collision | out of bounds | timeout | mean steps | trained episodes |"
@@ -377,6 +464,7 @@ def _results_md(seed: int, trained: list[str]) -> str:
                          f"{block['capture_steps']:.0f} | {block['timeout']} | {block['out_of_bounds']} | "
                          f"{block['collision']} |")
     lines.append("")
+    lines += _diagnose_md(trained, seed)
     for group, _, title in CURVES:
         if (RESULTS / f"{group}.png").exists():
             lines += [f"### {title}", "", f"![{title}](results/{group}.png)", ""]
@@ -414,7 +502,7 @@ def status(seed: int) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("part", choices=("train", "evaluate", "export", "report", "all", "status"))
+    parser.add_argument("part", choices=("train", "evaluate", "diagnose", "export", "report", "all", "status"))
     parser.add_argument("names", nargs="*",
                         help=f"experiments: {', '.join(EXPERIMENTS)} (default: the paper's, {', '.join(PAPER_EXPERIMENTS)}, "
                              "for train and all; every trained one for the other parts)")
@@ -441,6 +529,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.part == "evaluate":
         return evaluate(names, args.seed, args.eval_episodes, args.threads, args.force)
+    if args.part == "diagnose":
+        return diagnose(names, args.seed, args.eval_episodes, args.threads, args.force)
     if args.part == "export":
         return export(names, args.seed)
     if args.part == "report":
@@ -452,6 +542,7 @@ def main(argv: list[str] | None = None) -> int:
         if rc:
             return rc
     return (evaluate(names, args.seed, args.eval_episodes, args.threads, args.force)
+            or diagnose(names, args.seed, args.eval_episodes, args.threads, args.force)
             or export(names, args.seed) or report(args.seed, not args.no_gifs))
 
 
