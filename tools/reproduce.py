@@ -60,6 +60,8 @@ class Experiment:
     """(label, scenario) pairs: the labels are the table's 'test map' column and the eval file names."""
     ablation: str | None = None
     """None for the paper's experiments; else what the run changes (a 'Beyond the paper' row)."""
+    episodes: int = 2000
+    """Training episodes: the paper's N_e, unless a budget says otherwise (and RESULTS.md says so)."""
 
 
 WALL_MAPS = (("simple", "scenarios/simple-walls.json"), ("complex", "scenarios/complex-walls.json"))
@@ -71,8 +73,10 @@ EXPERIMENTS: dict[str, Experiment] = {
     # config is the paper's. Not part of `all` unless named.
     "mptd3-kT30": Experiment("mptd3", scenario="scenarios/simple-kT30.json",
                              ablation="k_T = 30 (capture outweighs following)"),
+    # 1000 episodes (half of N_e) to fit the session that ran it; --episodes 2000 to train it longer
     "mptd3-kT30-walls": Experiment("mptd3", scenario="scenarios/simple-kT30-walls.json", test_maps=WALL_MAPS,
-                                   ablation="k_T = 30, and the lidar sees the arena walls (tested so too)"),
+                                   ablation="k_T = 30, and the lidar sees the arena walls (tested so too)",
+                                   episodes=1000),
 }
 PAPER_EXPERIMENTS = [n for n, e in EXPERIMENTS.items() if e.ablation is None]
 GIF_EPISODES = 3
@@ -357,8 +361,8 @@ def report(seed: int, gifs: bool) -> int:
             _cli(["record", policy, "--scenario", scenario,
                   "--out", _rel(RESULTS / f"flight-{GIF_AGENT}-{scenario}.gif"),
                   "--episodes", str(GIF_EPISODES), "--seed", "7", "--size", "400"])
-    atomic_write_text(ROOT / "docs" / "RESULTS.md", _results_md(seed, trained))
-    print(f"written {ROOT / 'docs' / 'RESULTS.md'}")
+    atomic_write_text(RESULTS.parent / "RESULTS.md", _results_md(seed, trained))
+    print(f"written {_rel(RESULTS.parent / 'RESULTS.md')}")
     return 0
 
 
@@ -507,7 +511,8 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"experiments: {', '.join(EXPERIMENTS)} (default: the paper's, {', '.join(PAPER_EXPERIMENTS)}, "
                              "for train and all; every trained one for the other parts)")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
-    parser.add_argument("--episodes", type=int, default=2000, help="training episodes (default 2000, N_e)")
+    parser.add_argument("--episodes", type=int, default=None,
+                        help="training episodes (default: the experiment's, 2000 = N_e for the paper's)")
     parser.add_argument("--eval-episodes", type=int, default=1000, help="test episodes (default 1000)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads per process (default 1)")
     parser.add_argument("--no-progress", action="store_true")
@@ -523,7 +528,7 @@ def main(argv: list[str] | None = None) -> int:
         if len(names) != 1 and args.names:
             parser.error("train takes one experiment per invocation")
         for n in names:
-            rc = train(n, args.episodes, args.seed, args.threads, not args.no_progress)
+            rc = train(n, args.episodes or EXPERIMENTS[n].episodes, args.seed, args.threads, not args.no_progress)
             if rc:
                 return rc
         return 0
@@ -538,7 +543,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.part == "status":
         return status(args.seed)
     for n in names:  # all
-        rc = train(n, args.episodes, args.seed, args.threads, not args.no_progress)
+        rc = train(n, args.episodes or EXPERIMENTS[n].episodes, args.seed, args.threads, not args.no_progress)
         if rc:
             return rc
     return (evaluate(names, args.seed, args.eval_episodes, args.threads, args.force)

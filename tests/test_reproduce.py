@@ -1,0 +1,107 @@
+"""tools/reproduce.py's bookkeeping on a tiny run: milestones and phases from metrics.csv by
+hand, evaluations redone only when the agent trained on, model cards, and the report."""
+import csv
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+import reproduce  # noqa: E402
+
+from agents.training import METRICS_HEADER  # noqa: E402
+from uavsim.cli import main  # noqa: E402
+
+TINY = ["--set", "hidden_sizes=[16,16]", "--set", "batch_size=16", "--set", "learning_starts=50",
+        "--no-progress", "--no-tensorboard", "--threads", "1"]
+
+
+def _write_metrics(path: Path, outcomes: list[str], steps: list[int]) -> None:
+    """A metrics.csv with the trainer's header; success_rate is the last-100 moving rate."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(METRICS_HEADER)
+        total, window = 0, []
+        for ep, (outcome, n) in enumerate(zip(outcomes, steps), start=1):
+            total += n
+            window = (window + [outcome == "captured"])[-100:]
+            w.writerow([ep, n, total, 0.0, outcome, int(outcome == "captured"), sum(window) / len(window),
+                        "", "", float(ep)])
+
+
+def test_milestones_and_phases_by_hand(tmp_path):
+    # 100 failures, then captures only: the last-100 rate reaches 0.90 at episode 190 and 0.95 at 195
+    outcomes = ["timeout"] * 60 + ["out_of_bounds"] * 40 + ["captured"] * 200
+    steps = [500] * 60 + [30] * 40 + [100] * 200
+    metrics = tmp_path / "metrics.csv"
+    _write_metrics(metrics, outcomes, steps)
+    m = reproduce._milestones(metrics)
+    assert m[0.90]["episode"] == 190 and m[0.95]["episode"] == 195
+    assert m[0.90]["total_steps"] == 60 * 500 + 40 * 30 + 90 * 100
+    blocks = reproduce._phases(metrics)  # blocks of 250: episodes 1-250 and 251-300
+    assert [(b["first"], b["last"]) for b in blocks] == [(1, 250), (251, 300)]
+    assert blocks[0]["success"] == pytest.approx(150 / 250) and blocks[0]["timeout"] == 60
+    assert blocks[0]["out_of_bounds"] == 40 and blocks[0]["capture_steps"] == 100
+    assert blocks[1]["success"] == 1.0 and blocks[1]["collision"] == 0
+
+
+def test_never_reached_is_reported_as_none(tmp_path):
+    metrics = tmp_path / "metrics.csv"
+    _write_metrics(metrics, ["captured", "timeout"] * 100, [100] * 200)  # 50 % throughout
+    assert reproduce._milestones(metrics) == {0.90: None, 0.95: None}
+
+
+@pytest.fixture
+def repro_dirs(tmp_path, monkeypatch):
+    for name, sub in (("RUNS", "runs"), ("RESULTS", "docs/results"), ("MODELS", "models")):
+        (tmp_path / sub).mkdir(parents=True)
+        monkeypatch.setattr(reproduce, name, tmp_path / sub)
+    return tmp_path
+
+
+def test_evaluate_export_report_on_a_tiny_run(repro_dirs, one_torch_thread, capsys):
+    run = reproduce.run_dir("td3", 0)
+    assert main(["train", "--algo", "td3", "--scenario", "simple", "--episodes", "100", "--max-steps", "120",
+                 "--out", str(run), *TINY]) == 0
+    assert reproduce.evaluate(["td3"], 0, episodes=2, threads=1, force=False) == 0
+    evals = sorted(p.name for p in reproduce.RESULTS.glob("eval-*.json"))
+    assert evals == ["eval-td3-s0-complex-noise.json", "eval-td3-s0-complex.json",
+                     "eval-td3-s0-simple-noise.json", "eval-td3-s0-simple.json"]
+    first = json.loads((reproduce.RESULTS / "eval-td3-s0-complex-noise.json").read_text())
+    assert first["episodes"] == 2 and first["meta"]["noise"] is True and first["meta"]["scenario"] == "complex"
+    trained = first["meta"]["trained_episodes"]
+    assert trained == sum(1 for _ in csv.DictReader((run / "metrics.csv").open())) >= 1
+
+    capsys.readouterr()
+    assert reproduce.evaluate(["td3"], 0, episodes=2, threads=1, force=False) == 0
+    assert "$ uavsim evaluate" not in capsys.readouterr().out  # same agent: nothing to redo
+    assert main(["train", "--resume", str(run), "--episodes", str(trained + 1), "--no-progress",
+                 "--no-tensorboard"]) == 0
+    assert reproduce.evaluate(["td3"], 0, episodes=2, threads=1, force=False) == 0
+    assert capsys.readouterr().out.count("$ uavsim evaluate") == 4  # it trained on: tested anew
+    assert json.loads((reproduce.RESULTS / "eval-td3-s0-simple.json").read_text())["meta"]["trained_episodes"] == trained + 1
+
+    assert reproduce.export(["td3"], 0) == 0
+    card = (reproduce.MODELS / "td3-simple" / "MODEL_CARD.md").read_text()
+    assert (reproduce.MODELS / "td3-simple" / "actor.pt").exists()
+    assert f"episodes: {trained + 1}" in card and "| complex + noise | 2 |" in card
+
+    assert reproduce.report(0, gifs=False) == 0
+    md = (reproduce.RESULTS.parent / "RESULTS.md").read_text()
+    assert "| td3 | complex | no |" in md and "> 94 %" in md  # the paper's figure beside ours
+    assert "Beyond the paper" not in md  # no ablation trained
+
+
+def test_ablations_are_opt_in_and_tested_on_their_own_maps():
+    from uavsim.scenario import load_scenario
+
+    def lidar(scenario):
+        return load_scenario(str(reproduce.ROOT / scenario) if scenario.endswith(".json") else scenario).lidar
+
+    assert "mptd3-kT30" not in reproduce.PAPER_EXPERIMENTS and "td3" in reproduce.PAPER_EXPERIMENTS
+    grid = reproduce.eval_grid("mptd3-kT30-walls")
+    assert ("complex", "scenarios/complex-walls.json", True) in grid and len(grid) == 4
+    for exp in reproduce.EXPERIMENTS.values():  # every map loads, and tests use the training sensor
+        assert all(lidar(scenario) == lidar(exp.scenario) for _, scenario in exp.test_maps)
