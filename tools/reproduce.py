@@ -73,10 +73,8 @@ EXPERIMENTS: dict[str, Experiment] = {
     # config is the paper's. Not part of `all` unless named.
     "mptd3-kT30": Experiment("mptd3", scenario="scenarios/simple-kT30.json",
                              ablation="k_T = 30 (capture outweighs following)"),
-    # 1000 episodes (half of N_e) to fit the session that ran it; --episodes 2000 to train it longer
     "mptd3-kT30-walls": Experiment("mptd3", scenario="scenarios/simple-kT30-walls.json", test_maps=WALL_MAPS,
-                                   ablation="k_T = 30, and the lidar sees the arena walls (tested so too)",
-                                   episodes=1000),
+                                   ablation="k_T = 30, and the lidar sees the arena walls (tested so too)"),
 }
 PAPER_EXPERIMENTS = [n for n, e in EXPERIMENTS.items() if e.ablation is None]
 GIF_EPISODES = 3
@@ -192,7 +190,7 @@ def _diagnose_path(name: str, seed: int, label: str) -> Path:
     return RESULTS / f"diagnose-{name}-s{seed}-{label}.json"
 
 
-def diagnose(names: list[str], seed: int, episodes: int, threads: int, force: bool) -> int:
+def diagnose(names: list[str], seed: int, episodes: int, threads: int, force: bool, progress: bool = True) -> int:
     """Counterfactuals at the failures of each agent (tools/diagnose_reward.py: why it times out,
     where it leaves the arena), on the test episodes of the evaluation (same seed)."""
     sys.path.insert(0, str(ROOT / "tools"))
@@ -213,7 +211,8 @@ def diagnose(names: list[str], seed: int, episodes: int, threads: int, force: bo
                     and json.loads(out.read_text())["meta"]["episodes"] == episodes:
                 continue
             argv = [_rel(ckpt), "--scenario", scenario, "--no-noise", "--episodes", str(episodes), "--seed",
-                    str(EVAL_SEED), "--out", _rel(out), "--threads", str(threads)] + (["--exits"] if exits else [])
+                    str(EVAL_SEED), "--out", _rel(out), "--threads", str(threads)] + (["--exits"] if exits else []) \
+                + ([] if progress else ["--no-progress"])
             print("$ python tools/diagnose_reward.py " + " ".join(argv), flush=True)
             rc = diagnose_reward.main(argv)
             if rc:
@@ -535,7 +534,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.part == "evaluate":
         return evaluate(names, args.seed, args.eval_episodes, args.threads, args.force)
     if args.part == "diagnose":
-        return diagnose(names, args.seed, args.eval_episodes, args.threads, args.force)
+        return diagnose(names, args.seed, args.eval_episodes, args.threads, args.force, not args.no_progress)
     if args.part == "export":
         return export(names, args.seed)
     if args.part == "report":
@@ -547,7 +546,7 @@ def main(argv: list[str] | None = None) -> int:
         if rc:
             return rc
     return (evaluate(names, args.seed, args.eval_episodes, args.threads, args.force)
-            or diagnose(names, args.seed, args.eval_episodes, args.threads, args.force)
+            or diagnose(names, args.seed, args.eval_episodes, args.threads, args.force, not args.no_progress)
             or export(names, args.seed) or report(args.seed, not args.no_gifs))
 
 
