@@ -368,13 +368,13 @@ def report(seed: int, gifs: bool) -> int:
 def _eval_rows(names: list[str], seed: int, paper_column: bool) -> list[str]:
     rows = []
     for name in names:
-        for label, _, noise in eval_grid(name):
+        for label, scenario, noise in eval_grid(name):
             p = _eval_path(name, seed, label, noise)
             if not p.exists():
                 continue
             e = json.loads(p.read_text())
             paper = f" {PAPER.get((name, label, noise), '—')} |" if paper_column else ""
-            rows.append(f"| {name} | {label} | {'yes' if noise else 'no'} | **{_pct(e['success_rate'])}** |{paper} "
+            rows.append(f"| {name} | {Path(scenario).stem} | {'yes' if noise else 'no'} | **{_pct(e['success_rate'])}** |{paper} "
                         f"{_pct(e['collision_rate'])} | {_pct(e['out_of_bounds_rate'])} | {_pct(e['timeout_rate'])} | "
                         f"{e['mean_steps']:.1f} | {e.get('meta', {}).get('trained_episodes', '?')} |")
     return rows
@@ -387,7 +387,7 @@ def _med(summary: dict, key: str, spec: str = ".1f") -> str:
 
 def _diagnose_md(trained: list[str], seed: int) -> list[str]:
     """The tables of tools/diagnose_reward.py's results (RESULTS.md's findings 1 and 2 cite them)."""
-    found = [(n, label, json.loads(_diagnose_path(n, seed, label).read_text()))
+    found = [(n, Path(dict(EXPERIMENTS[n].test_maps)[label]).stem, json.loads(_diagnose_path(n, seed, label).read_text()))
              for n in trained for label, _ in DIAGNOSE_MAPS if _diagnose_path(n, seed, label).exists()]
     if not found:
         return []
@@ -411,13 +411,13 @@ def _diagnose_md(trained: list[str], seed: int) -> list[str]:
                      f"{better} | {_med(b, 'q_pi_at_branch')} |")
     exits = [(n, label, d["exits"]["summary"]) for n, label, d in found if d.get("exits")]
     if exits:
-        lines += ["", "### Where they leave the arena (complex map, tools/diagnose_reward.py --exits)", "",
+        lines += ["", "### Where they leave the arena (tools/diagnose_reward.py --exits)", "",
                   "At the step each out-of-bounds test episode ends. Medians [min, max].", "",
-                  "| agent | exits | obstacle surface within r_cap | its distance | that obstacle's gap to the wall | "
+                  "| agent | map | exits | obstacle surface within r_cap | its distance | that obstacle's gap to the wall | "
                   "every ray read clear | crossing angle (deg) | evader distance |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  "|---|---|---|---|---|---|---|---|---|"]
         for name, label, e in exits:
-            lines.append(f"| {name} | {e['exits']} | {_pct(e['obstacle_within_lidar_range_fraction'])} | "
+            lines.append(f"| {name} | {label} | {e['exits']} | {_pct(e['obstacle_within_lidar_range_fraction'])} | "
                          f"{_med(e, 'nearest_obstacle_surface')} | {_med(e, 'nearest_obstacle_wall_gap')} | "
                          f"{_pct(e['last_obs_lidar_all_clear_fraction'])} | {_med(e, 'crossing_angle_deg', '.0f')} | "
                          f"{_med(e, 'evader_distance')} |")
