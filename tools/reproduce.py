@@ -336,7 +336,7 @@ def _model_card(name: str, seed: int, config: dict, summary: dict, evals: dict) 
 CURVES = (
     ("curves-simple", ("td3", "mptd3"), "TD3 vs MPTD3, simple map, no noise (cf. Figs. 6, 7)"),
     ("curves-noise", ("mptd3", "mptd3-noise"), "MPTD3 with and without lidar noise (cf. Figs. 9, 10)"),
-    ("curves-ablations", ("mptd3", "mptd3-kT30", "mptd3-kT30-walls"), "MPTD3 and the two ablations (beyond the paper)"),
+    ("curves-ablations", ("mptd3", "mptd3-kT30", "mptd3-kT30-walls"), "MPTD3 and the two ablations (beyond the paper; with k_T = 30 their returns are on another scale: compare steps and success)"),
 )
 GIF_AGENT = "mptd3"
 """The agent flown in the GIFs: the paper's MPTD3 (shipped as the demo agent)."""
