@@ -207,9 +207,10 @@ def diagnose(names: list[str], seed: int, episodes: int, threads: int, force: bo
             if exits is None:
                 continue
             out = _diagnose_path(name, seed, label)
-            if out.exists() and not force and json.loads(out.read_text())["meta"].get("trained_episodes") == trained \
-                    and json.loads(out.read_text())["meta"]["episodes"] == episodes:
-                continue
+            if out.exists() and not force:
+                meta = json.loads(out.read_text())["meta"]
+                if meta.get("trained_episodes") == trained and meta["episodes"] == episodes:
+                    continue  # this agent is diagnosed; a longer-trained one is diagnosed anew
             argv = [_rel(ckpt), "--scenario", scenario, "--no-noise", "--episodes", str(episodes), "--seed",
                     str(EVAL_SEED), "--out", _rel(out), "--threads", str(threads)] + (["--exits"] if exits else []) \
                 + ([] if progress else ["--no-progress"])
