@@ -60,8 +60,6 @@ class Experiment:
     """(label, scenario) pairs: the labels are the table's 'test map' column and the eval file names."""
     ablation: str | None = None
     """None for the paper's experiments; else what the run changes (a 'Beyond the paper' row)."""
-    episodes: int = 2000
-    """Training episodes: the paper's N_e, unless a budget says otherwise (and RESULTS.md says so)."""
 
 
 WALL_MAPS = (("simple", "scenarios/simple-walls.json"), ("complex", "scenarios/complex-walls.json"))
@@ -511,8 +509,7 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"experiments: {', '.join(EXPERIMENTS)} (default: the paper's, {', '.join(PAPER_EXPERIMENTS)}, "
                              "for train and all; every trained one for the other parts)")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
-    parser.add_argument("--episodes", type=int, default=None,
-                        help="training episodes (default: the experiment's, 2000 = N_e for the paper's)")
+    parser.add_argument("--episodes", type=int, default=2000, help="training episodes (default 2000, N_e)")
     parser.add_argument("--eval-episodes", type=int, default=1000, help="test episodes (default 1000)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads per process (default 1)")
     parser.add_argument("--no-progress", action="store_true")
@@ -528,7 +525,7 @@ def main(argv: list[str] | None = None) -> int:
         if len(names) != 1 and args.names:
             parser.error("train takes one experiment per invocation")
         for n in names:
-            rc = train(n, args.episodes or EXPERIMENTS[n].episodes, args.seed, args.threads, not args.no_progress)
+            rc = train(n, args.episodes, args.seed, args.threads, not args.no_progress)
             if rc:
                 return rc
         return 0
@@ -543,7 +540,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.part == "status":
         return status(args.seed)
     for n in names:  # all
-        rc = train(n, args.episodes or EXPERIMENTS[n].episodes, args.seed, args.threads, not args.no_progress)
+        rc = train(n, args.episodes, args.seed, args.threads, not args.no_progress)
         if rc:
             return rc
     return (evaluate(names, args.seed, args.eval_episodes, args.threads, args.force)

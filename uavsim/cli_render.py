@@ -174,9 +174,9 @@ def cmd_record(args: argparse.Namespace) -> int:
             msg = str(exc)
             return _fail("record", msg if str(args.checkpoint) in msg else f"{args.checkpoint}: {msg}")
         name = str(args.checkpoint)
-        from uavsim.cli_train import _warn_sensor
+        from uavsim.evaluation import warn_sensor_mismatch
 
-        _warn_sensor((policy.run or {}).get("scenario"), env.unwrapped.scenario)
+        warn_sensor_mismatch((policy.run or {}).get("scenario"), env.unwrapped.scenario)
     elif args.policy == "random":
         env.action_space.seed(args.seed)
         policy = lambda obs: env.action_space.sample()  # noqa: E731

@@ -154,14 +154,6 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _warn_sensor(trained_on: Any, tested_on: Any) -> None:
-    from uavsim.evaluation import sensor_mismatch
-
-    problem = sensor_mismatch(trained_on, tested_on)
-    if problem:
-        print(f"uavsim: warning: {problem}", file=sys.stderr)
-
-
 def cmd_evaluate(args: argparse.Namespace) -> int:
     try:
         return _evaluate(args)
@@ -174,7 +166,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
     _set_threads(args.threads)
     import agents
-    from uavsim.evaluation import evaluate_policy, format_table, write_json
+    from uavsim.evaluation import evaluate_policy, format_table, warn_sensor_mismatch, write_json
 
     if not os.path.exists(args.checkpoint):
         raise ValueError(f"CHECKPOINT {args.checkpoint}: no such file")
@@ -188,7 +180,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     noise = args.noise if args.noise is not None else (bool(run.get("noise")) if is_pursuit else None)
     env = make_env(env_id, scenario, noise)
     if is_pursuit:
-        _warn_sensor(run.get("scenario"), env.unwrapped.scenario)
+        warn_sensor_mismatch(run.get("scenario"), env.unwrapped.scenario)
     meta = {"checkpoint": str(args.checkpoint), "algo": policy.algo, "env_id": env_id, "scenario": scenario,
             "noise": bool(noise)}
     result = evaluate_policy(policy, env, episodes=args.episodes, seed=args.seed, progress=args.progress, meta=meta)

@@ -144,3 +144,12 @@ def sensor_mismatch(trained_on: Any, tested_on: Any) -> str | None:
         return None
     return (f"the test map's lidar differs from the one the agent was trained with ({trained_on}): "
             + ", ".join(diffs) + "; its observations mean something else here")
+
+
+def warn_sensor_mismatch(trained_on: Any, tested_on: Any) -> None:
+    """Print ``sensor_mismatch``'s sentence as a warning on stderr, if there is one."""
+    import sys
+
+    problem = sensor_mismatch(trained_on, tested_on)
+    if problem:
+        print(f"uavsim: warning: {problem}", file=sys.stderr)
