@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from uavsim.cli import main
+from uavsim.app.cli import main
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

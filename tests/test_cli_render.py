@@ -8,9 +8,9 @@ import re
 import numpy as np
 import pytest
 
-from uavsim.cli import main
+from uavsim.app.cli import main
 from uavsim.params import ArenaParams, Obstacle, PursuerParams, PursuerSpawn, Scenario
-from uavsim.plotting import METRICS_HEADER, RunDirError, load_metrics, plot_curves, preview_scenario, smooth
+from uavsim.app.plotting import METRICS_HEADER, RunDirError, load_metrics, plot_curves, preview_scenario, smooth
 
 import imageio.v3 as iio
 
@@ -92,7 +92,7 @@ def test_record_complex_with_scripted_pursuit(tmp_path, capsys):
 @requires_env
 def test_record_a_training_checkpoint(tmp_path, capsys):
     agents = pytest.importorskip("agents")
-    if not hasattr(agents, "load_policy") or importlib.util.find_spec("uavsim.cli_train") is None:
+    if not hasattr(agents, "load_policy") or importlib.util.find_spec("uavsim.app.train_cmd") is None:
         pytest.skip("agents.load_policy / uavsim train not written yet")
     run = tmp_path / "run"
     assert main(["train", "--algo", "td3", "--episodes", "1", "--max-steps", "40", "--out", str(run),
@@ -115,7 +115,7 @@ def test_record_argument_errors(tmp_path, capsys):
 
 
 def test_pursuit_policy_turns_toward_the_evader():
-    from uavsim.cli_render import pursuit_policy
+    from uavsim.app.record_cmd import pursuit_policy
 
     act = pursuit_policy(Scenario())
     obs = np.zeros(20, np.float32)

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from agents.training import METRICS_HEADER
-from uavsim.cli import main
+from uavsim.app.cli import main
 
 TINY = ["--set", "hidden_sizes=[32,32]", "--set", "batch_size=32", "--set", "learning_starts=100",
         "--no-progress", "--no-tensorboard", "--threads", "1"]
@@ -70,7 +70,7 @@ def test_train_then_evaluate_pursuit(tmp_path, capsys):
 
 
 def test_sensor_mismatch_names_each_lidar_difference():
-    from uavsim.evaluation import sensor_mismatch
+    from uavsim.app.evaluation import sensor_mismatch
     from uavsim.scenario import load_scenario
 
     assert sensor_mismatch("simple", load_scenario("complex")) is None  # other obstacles, same sensor
@@ -113,7 +113,7 @@ def test_resume_errors(tmp_path, capsys):
 def test_entry_point_help_is_fast_and_lists_commands():
     out = subprocess.run([sys.executable, "-m", "uavsim", "train", "--help"], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "--resume" in out.stdout and "--set" in out.stdout
-    code = "import sys, uavsim.cli_train; print('torch' in sys.modules)"
+    code = "import sys, uavsim.app.train_cmd; print('torch' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "False"
 
 

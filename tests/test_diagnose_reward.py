@@ -1,32 +1,20 @@
-"""tools/diagnose_reward.py: the pieces its measurement rests on, each against an expectation
+"""uavsim.app.diagnose (behind tools/diagnose_reward.py): the pieces its measurement rests on, each against an expectation
 worked out independently (by hand, in closed form, or by the env's own evaluation loop)."""
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import uavsim  # noqa: F401  (registers the env)
+from uavsim.app import diagnose as dr
+from uavsim.app.evaluation import evaluate_policy
 from uavsim.env import PursuitEnv
-from uavsim.evaluation import evaluate_policy
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def _load_tool():
-    spec = importlib.util.spec_from_file_location("diagnose_reward", ROOT / "tools" / "diagnose_reward.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["diagnose_reward"] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-dr = _load_tool()
 
 
 def _steer_policy(obs: np.ndarray) -> np.ndarray:

@@ -1,17 +1,16 @@
-"""tools/reproduce.py's bookkeeping on a tiny run: milestones and phases from metrics.csv by
+"""The reproduction's bookkeeping (uavsim.app.reproduce, behind tools/reproduce.py) on a tiny run: milestones and phases from metrics.csv by
 hand, evaluations redone only when the agent trained on, model cards, and the report."""
 import csv
 import json
+import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-import reproduce  # noqa: E402
-
-from agents.training import METRICS_HEADER  # noqa: E402
-from uavsim.cli import main  # noqa: E402
+from agents.training import METRICS_HEADER
+from uavsim.app import reproduce
+from uavsim.app.cli import main
 
 TINY = ["--set", "hidden_sizes=[16,16]", "--set", "batch_size=16", "--set", "learning_starts=50",
         "--no-progress", "--no-tensorboard", "--threads", "1"]
@@ -105,3 +104,11 @@ def test_ablations_are_opt_in_and_tested_on_their_own_maps():
     assert ("complex", "scenarios/complex-walls.json", True) in grid and len(grid) == 4
     for exp in reproduce.EXPERIMENTS.values():  # every map loads, and tests use the training sensor
         assert all(lidar(scenario) == lidar(exp.scenario) for _, scenario in exp.test_maps)
+
+
+def test_the_tool_script_runs_the_library_and_its_help_names_every_part():
+    script = Path(__file__).resolve().parents[1] / "tools" / "reproduce.py"
+    out = subprocess.run([sys.executable, str(script), "--help"], capture_output=True, text=True, check=True).stdout
+    for part in reproduce.PARTS:
+        assert f"  {part} " in out
+    assert "about" in out.split("  all ")[1].split("\n")[0]  # what `all` costs

@@ -1,5 +1,5 @@
 import sys
 
-from uavsim.cli import main
+from uavsim.app.cli import main
 
 sys.exit(main())

@@ -1,13 +1,16 @@
 """``uavsim record``, ``uavsim plot`` and ``uavsim scenario preview``.
 
-Heavy libraries (pygame, imageio, matplotlib, torch) are imported inside the commands.
+``record`` is the library function behind ``uavsim record`` (``demo`` and ``tools/reproduce.py``
+call it). Heavy libraries (pygame, imageio, matplotlib, torch) are imported inside the commands.
 """
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -134,126 +137,165 @@ def png_paths(out: Path, episodes: int) -> list[Path]:
 
 
 def cmd_record(args: argparse.Namespace) -> int:
-    out: Path = args.out
-    suffix = out.suffix.lower()
-    if suffix not in VIDEO_SUFFIXES:
-        return _fail("record", f"--out must end in .gif or .mp4, got {str(out)!r}")
     if (args.checkpoint is None) == (args.policy is None):
         return _fail("record", "give either a CHECKPOINT or --policy random|pursuit (not both)")
-    if args.episodes < 1:
-        return _fail("record", f"--episodes must be >= 1, got {args.episodes}")
-    if not args.fps > 0:
-        return _fail("record", f"--fps must be > 0, got {args.fps}")
-    if args.hold < 0:
-        return _fail("record", f"--hold must be >= 0, got {args.hold}")
+    try:
+        rec = record(args.checkpoint or args.policy, scenario=args.scenario, out=args.out, episodes=args.episodes,
+                     seed=args.seed, fps=args.fps, size=args.size, hold=args.hold, noise=args.noise,
+                     max_steps=args.max_steps)
+    except (ValueError, OSError) as exc:
+        return _fail("record", str(exc))
+    print(f"recorded {len(rec.episodes)} episode(s) of {rec.name} in {args.scenario!s} -> {args.out} ({rec.dims})")
+    for ep, outcome, steps, total in rec.episodes:
+        print(f"  episode {ep}: {outcome} after {steps} steps, return {total:.2f}")
+    for png in rec.pngs:
+        print(f"final frame -> {png}")
+    return 0
 
+
+class Recording(NamedTuple):
+    name: str
+    """What flew: the checkpoint path, "random actions" or "scripted pursuit"."""
+    episodes: list
+    """(episode number from 1, outcome, steps, return) per episode."""
+    pngs: list
+    """The final-frame PNGs, one per episode."""
+    dims: str
+    """Frame size as written ("600x600", and the padding an MP4 needed)."""
+
+
+def record(policy: str | os.PathLike, *, scenario: Any = "simple", out: str | os.PathLike, episodes: int = 1,
+           seed: int = 0, fps: float = 20.0, size: int = 600, hold: float = 1.0, noise: bool = False,
+           max_steps: int | None = None) -> Recording:
+    """Fly ``policy`` (a policy file, or "random" / "pursuit") and write ``out`` (.gif or .mp4)
+    plus a PNG of each episode's final frame. Raises ``ValueError`` for bad arguments."""
+    out = Path(out)
+    if out.suffix.lower() not in VIDEO_SUFFIXES:
+        raise ValueError(f"--out must end in .gif or .mp4, got {str(out)!r}")
+    if episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {episodes}")
+    if not fps > 0:
+        raise ValueError(f"--fps must be > 0, got {fps}")
+    if hold < 0:
+        raise ValueError(f"--hold must be >= 0, got {hold}")
     import gymnasium as gym
-    import imageio.v2 as iio2
-    import imageio.v3 as iio
 
     import uavsim  # noqa: F401  (registers the env)
 
-    overrides = {}
-    if args.noise:
+    overrides: dict[str, Any] = {}
+    if noise:
         overrides["noise"] = True
-    if args.max_steps is not None:
-        overrides["max_steps"] = args.max_steps
+    if max_steps is not None:
+        overrides["max_steps"] = max_steps
+    env = gym.make(uavsim.ENV_ID, scenario=scenario, render_mode="rgb_array", render_size=size, **overrides)
     try:
-        env = gym.make(uavsim.ENV_ID, scenario=args.scenario, render_mode="rgb_array",
-                       render_size=args.size, **overrides)
+        act, name = _policy(env, policy, seed)
+        return _record_episodes(env, act, name, out, episodes, seed, fps, hold)
+    finally:
+        env.close()
+
+
+def _policy(env, policy: str | os.PathLike, seed: int):
+    """(obs -> action, its name) for ``record``."""
+    if policy == "random":
+        env.action_space.seed(seed)
+        return (lambda obs: env.action_space.sample()), "random actions"
+    if policy == "pursuit":
+        return pursuit_policy(env.unwrapped.scenario), "scripted pursuit"
+    try:
+        from agents import load_policy
+
+        loaded = load_policy(policy)
     except (ValueError, OSError) as exc:
-        return _fail("record", str(exc))
+        msg = str(exc)
+        raise ValueError(msg if str(policy) in msg else f"{policy}: {msg}") from None
+    from uavsim.app.evaluation import warn_sensor_mismatch
 
-    if args.checkpoint is not None:
-        try:
-            from agents import load_policy
+    warn_sensor_mismatch((loaded.run or {}).get("scenario"), env.unwrapped.scenario)
+    return loaded, str(policy)
 
-            policy = load_policy(args.checkpoint)
-        except (ValueError, OSError) as exc:
-            env.close()
-            msg = str(exc)
-            return _fail("record", msg if str(args.checkpoint) in msg else f"{args.checkpoint}: {msg}")
-        name = str(args.checkpoint)
-        from uavsim.evaluation import warn_sensor_mismatch
 
-        warn_sensor_mismatch((policy.run or {}).get("scenario"), env.unwrapped.scenario)
-    elif args.policy == "random":
-        env.action_space.seed(args.seed)
-        policy = lambda obs: env.action_space.sample()  # noqa: E731
-        name = "random actions"
-    else:
-        policy = pursuit_policy(env.unwrapped.scenario)
-        name = "scripted pursuit"
+def _record_episodes(env, policy, name: str, out: Path, episodes: int, seed: int, fps: float,
+                     hold: float) -> Recording:
+    import imageio.v3 as iio
 
-    frame_ms = 1000.0 / args.fps
-    hold_frames = int(round(args.hold * args.fps))
+    frame_ms = 1000.0 / fps
+    hold_frames = int(round(hold * fps))
     out.parent.mkdir(parents=True, exist_ok=True)
-    pngs = png_paths(out, args.episodes)
-    gif_frames: list[np.ndarray] = []
-    gif_durations: list[float] = []
-    mp4 = None
-    if suffix == ".mp4":
-        # macro_block_size=1 with even dims: ffmpeg gets the frame as drawn, no silent resize.
-        mp4 = iio2.get_writer(out, format="FFMPEG", mode="I", fps=args.fps, codec="libx264",
-                              pixelformat="yuv420p", macro_block_size=1, ffmpeg_log_level="error")
+    pngs = png_paths(out, episodes)
+    sink = _FrameSink(out, fps)
     results = []
     try:
-        for ep in range(args.episodes):
-            obs, info = env.reset(seed=args.seed if ep == 0 else None)
-            frames_this = 0
-
-            def emit(frame, duration=frame_ms):
-                if mp4 is not None:
-                    mp4.append_data(_pad_even(frame))
-                else:
-                    gif_frames.append(gif_frame(frame))
-                    gif_durations.append(duration)
-
+        for ep in range(episodes):
+            obs, info = env.reset(seed=seed if ep == 0 else None)
             frame = env.render()
-            emit(frame)
-            frames_this += 1
-            steps, outcome, total = 0, None, 0.0
+            sink.emit(frame, frame_ms)
+            steps, total = 0, 0.0
             while True:
                 obs, reward, terminated, truncated, info = env.step(policy(obs))
                 steps += 1
                 total += float(reward)
                 frame = env.render()
                 if terminated or truncated:
-                    outcome = info.get("outcome")
                     break
-                emit(frame)
-                frames_this += 1
-            # the final frame, held: in a GIF one frame shown longer (Pillow would merge
-            # identical frames anyway), in an MP4 the frame repeated
-            if mp4 is not None:
-                for _ in range(1 + hold_frames):
-                    mp4.append_data(_pad_even(frame))
-            else:
-                emit(frame, frame_ms * (1 + hold_frames))
+                sink.emit(frame, frame_ms)
+            sink.hold(frame, frame_ms, hold_frames)
             iio.imwrite(pngs[ep], frame)
-            results.append((ep + 1, outcome, steps, total))
+            results.append((ep + 1, info.get("outcome"), steps, total))
+        sink.finish()
     finally:
-        if mp4 is not None:
-            mp4.close()
-        env.close()
-    if mp4 is None:
-        write_gif(out, gif_frames, gif_durations)
-
+        sink.close()
     h, w = frame.shape[:2]
     dims = f"{w}x{h}"
-    if mp4 is not None and (w % 2 or h % 2):
+    if sink.mp4 is not None and (w % 2 or h % 2):
         dims += f", padded to {w + w % 2}x{h + h % 2} for yuv420p"
-    print(f"recorded {len(results)} episode(s) of {name} in {args.scenario!s} -> {out} ({dims})")
-    for ep, outcome, steps, total in results:
-        print(f"  episode {ep}: {outcome} after {steps} steps, return {total:.2f}")
-    for p in pngs:
-        print(f"final frame -> {p}")
-    return 0
+    return Recording(name, results, pngs, dims)
+
+
+class _FrameSink:
+    """Frames to a GIF (quantised now, written at close) or streamed to an MP4."""
+
+    def __init__(self, out: Path, fps: float) -> None:
+        self.out = out
+        self.gif_frames: list = []
+        self.gif_durations: list[float] = []
+        self.mp4 = None
+        if out.suffix.lower() == ".mp4":
+            import imageio.v2 as iio2
+
+            # macro_block_size=1 with even dims: ffmpeg gets the frame as drawn, no silent resize.
+            self.mp4 = iio2.get_writer(out, format="FFMPEG", mode="I", fps=fps, codec="libx264",
+                                       pixelformat="yuv420p", macro_block_size=1, ffmpeg_log_level="error")
+
+    def emit(self, frame: np.ndarray, duration_ms: float) -> None:
+        if self.mp4 is not None:
+            self.mp4.append_data(_pad_even(frame))
+        else:
+            self.gif_frames.append(gif_frame(frame))
+            self.gif_durations.append(duration_ms)
+
+    def hold(self, frame: np.ndarray, frame_ms: float, hold_frames: int) -> None:
+        """The final frame, held: in a GIF one frame shown longer (Pillow would merge identical
+        frames anyway), in an MP4 the frame repeated."""
+        if self.mp4 is not None:
+            for _ in range(1 + hold_frames):
+                self.mp4.append_data(_pad_even(frame))
+        else:
+            self.emit(frame, frame_ms * (1 + hold_frames))
+
+    def finish(self) -> None:
+        """Write the GIF (an MP4 is complete once closed)."""
+        if self.mp4 is None:
+            write_gif(self.out, self.gif_frames, self.gif_durations)
+
+    def close(self) -> None:
+        if self.mp4 is not None:
+            self.mp4.close()
 
 
 # ---------------------------------------------------------------------------- plot
 def cmd_plot(args: argparse.Namespace) -> int:
-    from uavsim.plotting import plot_curves
+    from uavsim.app.plotting import plot_curves
 
     try:
         out = plot_curves(args.run_dirs, args.out, window=args.window)
@@ -265,7 +307,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------- scenario preview
 def cmd_preview(args: argparse.Namespace) -> int:
-    from uavsim.plotting import preview_scenario
+    from uavsim.app.plotting import preview_scenario
     from uavsim.scenario import load_scenario
 
     try:

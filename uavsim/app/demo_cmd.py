@@ -2,8 +2,8 @@
 
 Evaluates the shipped, pretrained MPTD3 pursuer (``models/mptd3-simple/actor.pt``, trained on
 the simple map only) on the denser complex map, prints the outcome rates, and records one
-tracking flight as a GIF plus a PNG of its whole path. It is the two commands a user would
-otherwise type::
+tracking flight as a GIF plus a PNG of its whole path. It does what these two commands
+do (calling the functions behind them)::
 
     uavsim evaluate models/mptd3-simple/actor.pt --scenario complex --episodes 1000
     uavsim record models/mptd3-simple/actor.pt --scenario complex --out demo/flight-complex.gif
@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_MODEL = ROOT / "models" / "mptd3-simple" / "actor.pt"
 
 
@@ -37,7 +37,9 @@ def register(groups) -> None:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from uavsim.cli import main
+    from uavsim.app.evaluation import format_table
+    from uavsim.app.record_cmd import record
+    from uavsim.app.train_cmd import evaluate_checkpoint
 
     if not args.model.exists():
         print(f"uavsim demo: error: --model {args.model}: no such file. Train one with\n"
@@ -46,18 +48,19 @@ def cmd_demo(args: argparse.Namespace) -> int:
         return 2
     args.out.parent.mkdir(parents=True, exist_ok=True)
     result_json = args.out.with_name(args.out.stem + "-evaluation.json")
-    noise = ["--noise"] if args.noise else []
-    rc = main(["evaluate", str(args.model), "--scenario", args.scenario, "--episodes", str(args.episodes),
-               "--seed", str(args.seed), "--out", str(result_json), "--progress", *noise])
-    if rc:
-        return rc
-    rc = main(["record", str(args.model), "--scenario", args.scenario, "--out", str(args.out),
-               "--episodes", "3", "--seed", str(args.record_seed), "--size", "480", *noise])
-    if rc:
-        return rc
-    import json
-
-    rate = json.loads(result_json.read_text())["success_rate"]
-    print(f"\nsuccess rate on {args.scenario}: {rate:.1%} over {args.episodes} episodes "
+    noise = True if args.noise else None
+    try:
+        ev = evaluate_checkpoint(args.model, scenario=args.scenario, episodes=args.episodes, seed=args.seed,
+                                 out=result_json, progress=True, noise=noise)
+        print(f"{ev.algo} on {ev.label}, {args.episodes} episodes, deterministic policy")
+        print(format_table(ev.result))
+        rec = record(args.model, scenario=args.scenario, out=args.out, episodes=3, seed=args.record_seed,
+                     size=480, noise=args.noise)
+    except (ValueError, OSError) as exc:
+        print(f"uavsim demo: error: {exc}", file=sys.stderr)
+        return 2
+    for ep, outcome, steps, total in rec.episodes:
+        print(f"  flight {ep}: {outcome} after {steps} steps, return {total:.2f}")
+    print(f"\nsuccess rate on {args.scenario}: {ev.result.success_rate:.1%} over {args.episodes} episodes "
           f"(results: {result_json}); 3 flights: {args.out} (final frames: {args.out.stem}_ep*.png)")
     return 0

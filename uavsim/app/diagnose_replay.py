@@ -1,0 +1,216 @@
+"""The pieces ``uavsim.app.diagnose`` rests on: returns, geometry, and bit-exact episode replay.
+
+An episode's randomness is all in the env's ``np_random`` state at reset, so saving that state
+before a reset and restoring it later replays the episode exactly for the same actions
+(``reset_from``, ``replay_to``, each checked against the recording).
+"""
+from __future__ import annotations
+
+import copy
+import math
+import statistics
+import sys
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+TWO_PI = 2.0 * math.pi
+CHASE_DESCRIPTION = ("pure pursuit: lambda_theta = clip(alpha / dtheta_max, -1, 1) with alpha the signed angle "
+                     "from the heading to the evader's current position, lambda_v = +1 (full throttle); "
+                     "no lead, no obstacle avoidance, no lidar")
+
+Policy = Callable[[np.ndarray], np.ndarray]
+MinQ = Callable[[np.ndarray, np.ndarray], float]
+"""minQ(obs, action in env units) -> min over the twin critics."""
+
+
+# ----------------------------------------------------------------------------- small pure pieces
+def discounted_return(rewards: Sequence[float], gamma: float, bootstrap: float | None = None) -> float:
+    """``sum_k gamma^k r_k`` (+ ``gamma^K bootstrap`` when given, K = len(rewards))."""
+    r = np.asarray(rewards, dtype=np.float64)
+    g = float(np.sum(r * gamma ** np.arange(len(r)))) if len(r) else 0.0
+    if bootstrap is not None:
+        g += gamma ** len(r) * float(bootstrap)
+    return g
+
+
+def rescale_terminal(rewards: Sequence[float], terminal: Sequence[float], factor: float) -> np.ndarray:
+    """Rewards with their terminal term scaled by ``factor`` (= k_T_new / k_T): r + (factor - 1) t."""
+    return np.asarray(rewards, np.float64) + (factor - 1.0) * np.asarray(terminal, np.float64)
+
+
+def wrap_pi(a: float) -> float:
+    """An angle wrapped to [-pi, pi) (as the env does for alpha)."""
+    return (a + math.pi) % TWO_PI - math.pi
+
+
+def pure_pursuit(pursuer: Sequence[float], evader: Sequence[float], dtheta_max: float) -> np.ndarray:
+    """The chase controller (``CHASE_DESCRIPTION``) from ``info["pursuer"] = (x, y, v, theta)``
+    and ``info["evader"] = (x, y, vx, vy)``: the action ``[lambda_theta, lambda_v]``."""
+    px, py, _, theta = pursuer
+    ex, ey = evader[0], evader[1]
+    alpha = wrap_pi(math.atan2(ey - py, ex - px) - theta)
+    return np.array([min(1.0, max(-1.0, alpha / dtheta_max)), 1.0], dtype=np.float32)
+
+
+def nearest_obstacle(x: float, y: float, obstacles: np.ndarray) -> tuple[float, int | None]:
+    """Distance from (x, y) to the nearest obstacle surface (negative inside one; inf if there
+    are none) and that obstacle's row."""
+    obstacles = np.asarray(obstacles, np.float64).reshape(-1, 3)
+    if len(obstacles) == 0:
+        return math.inf, None
+    d = np.hypot(obstacles[:, 0] - x, obstacles[:, 1] - y) - obstacles[:, 2]
+    i = int(np.argmin(d))
+    return float(d[i]), i
+
+
+def nearest_obstacle_surface(x: float, y: float, obstacles: np.ndarray) -> float:
+    """Distance from (x, y) to the nearest obstacle surface (negative inside one; inf if none)."""
+    return nearest_obstacle(x, y, obstacles)[0]
+
+
+def wall_gap(obstacle: Sequence[float], width: float, height: float) -> float:
+    """Free width between an obstacle ``(x, y, r)`` and the nearest arena edge."""
+    x, y, r = obstacle
+    return min(x, width - x, y, height - y) - r
+
+
+def crossing_angle_deg(x: float, y: float, theta: float, width: float, height: float) -> float | None:
+    """Angle in degrees between the heading and the arena edge the point (x, y) lies beyond
+    (0 = sliding along it, 90 = straight out); None if (x, y) is inside the arena. Beyond a
+    corner, the edge crossed by the larger margin."""
+    margins = {(-1.0, 0.0): -x, (1.0, 0.0): x - width, (0.0, -1.0): -y, (0.0, 1.0): y - height}
+    (nx, ny), margin = max(margins.items(), key=lambda kv: kv[1])
+    if margin <= 0.0:
+        return None
+    return math.degrees(math.asin(max(-1.0, min(1.0, math.cos(theta) * nx + math.sin(theta) * ny))))
+
+
+def stats(values: Sequence[float]) -> dict[str, Any]:
+    """n, median, min, max, mean, quartiles (None for an empty list)."""
+    v = [float(x) for x in values]
+    if not v:
+        return {"n": 0, "median": None, "min": None, "max": None, "mean": None, "q25": None, "q75": None}
+    q = np.quantile(v, [0.25, 0.75]) if len(v) > 1 else (v[0], v[0])
+    return {"n": len(v), "median": statistics.median(v), "min": min(v), "max": max(v),
+            "mean": statistics.fmean(v), "q25": float(q[0]), "q75": float(q[1])}
+
+
+def fraction(flags: Sequence[bool]) -> float | None:
+    return sum(map(bool, flags)) / len(flags) if len(flags) else None
+
+
+# ----------------------------------------------------------------------------- env, rng, episodes
+def rng_state(env) -> dict:
+    """A deep copy of the env's ``np_random`` state (everything random in an episode)."""
+    return copy.deepcopy(env.unwrapped.np_random.bit_generator.state)
+
+
+def seeded_rng_state(seed: int) -> dict:
+    """The ``np_random`` state ``env.reset(seed=seed)`` starts from (Gymnasium's own seeding)."""
+    from gymnasium.utils import seeding
+
+    return copy.deepcopy(seeding.np_random(seed)[0].bit_generator.state)
+
+
+def reset_from(env, state: dict):
+    """``env.reset()`` from a saved ``np_random`` state: the same episode as when it was saved."""
+    bit_generator = np.random.PCG64()
+    bit_generator.state = copy.deepcopy(state)
+    env.unwrapped.np_random = np.random.Generator(bit_generator)
+    return env.reset()
+
+
+@dataclass
+class Episode:
+    """One recorded test episode. Lists are per step; ``obs[k]``/``pursuer[k]``/``evader[k]``
+    is the state after k steps (``obs[0]`` from reset), ``actions[k]`` taken in ``obs[k]``."""
+
+    index: int
+    rng: dict
+    outcome: str
+    obs: list = field(default_factory=list)
+    pursuer: list = field(default_factory=list)
+    evader: list = field(default_factory=list)
+    lidar: list = field(default_factory=list)
+    actions: list = field(default_factory=list)
+    rewards: list = field(default_factory=list)
+    terms: list = field(default_factory=list)
+    obstacles: np.ndarray | None = None
+
+    @property
+    def steps(self) -> int:
+        return len(self.actions)
+
+
+def run_episode(env, controller: Callable[[np.ndarray, dict], np.ndarray], obs: np.ndarray, info: dict,
+                index: int = -1, rng: dict | None = None, max_steps: int | None = None) -> Episode:
+    """Step ``controller(obs, info) -> action`` from (obs, info) until the episode ends (or
+    ``max_steps`` steps), recording everything ``Episode`` holds."""
+    ep = Episode(index=index, rng=rng or {}, outcome="running", obs=[obs], pursuer=[info["pursuer"]],
+                 evader=[info["evader"]], lidar=[np.asarray(info["lidar"])])
+    terminated = truncated = False
+    while not (terminated or truncated) and (max_steps is None or ep.steps < max_steps):
+        action = np.asarray(controller(obs, info))
+        obs, reward, terminated, truncated, info = env.step(action)
+        ep.actions.append(action)
+        ep.rewards.append(float(reward))
+        ep.terms.append(dict(info["reward_terms"]))
+        ep.obs.append(obs)
+        ep.pursuer.append(info["pursuer"])
+        ep.evader.append(info["evader"])
+        ep.lidar.append(np.asarray(info["lidar"]))
+    ep.outcome = info.get("outcome") or ("running" if not (terminated or truncated) else "terminated")
+    return ep
+
+
+def evaluate(env, policy: Policy, episodes: int, seed: int, keep: Callable[[Episode], bool],
+             progress: bool = False) -> tuple[dict[str, int], list[Episode]]:
+    """The evaluation pass (seeded as ``uavsim.app.evaluation.evaluate_policy``): outcome counts and
+    the recorded episodes for which ``keep(episode)`` is true."""
+    from uavsim.params import OUTCOMES
+
+    counts: Counter[str] = Counter({o: 0 for o in OUTCOMES})
+    kept: list[Episode] = []
+    iterator = range(episodes)
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(iterator, unit="ep", desc="evaluate", dynamic_ncols=True, file=sys.stderr)
+    for i in iterator:
+        state = seeded_rng_state(seed) if i == 0 else rng_state(env)
+        obs, info = env.reset(seed=seed if i == 0 else None)
+        ep = run_episode(env, lambda o, _info: policy(o), obs, info, index=i, rng=state)
+        counts[ep.outcome] += 1
+        if keep(ep):
+            ep.obstacles = np.array(env.unwrapped.obstacles, copy=True)
+            kept.append(ep)
+    return dict(counts), kept
+
+
+class ReplayMismatch(RuntimeError):
+    """A replayed episode left the recorded one: the branching premise does not hold."""
+
+
+def replay_actions(env, rng: dict, actions: Sequence[np.ndarray], label: str = "replay"):
+    """Reset from the ``np_random`` state ``rng`` and take ``actions``; (obs, info) after them."""
+    obs, info = reset_from(env, rng)
+    for k, action in enumerate(actions):
+        obs, _, terminated, truncated, info = env.step(action)
+        if (terminated or truncated) and k + 1 < len(actions):
+            raise ReplayMismatch(f"{label}: ended at step {k + 1} of {len(actions)} ({info['outcome']})")
+    return obs, info
+
+
+def replay_to(env, ep: Episode, step: int):
+    """Reset into episode ``ep`` and replay its first ``step`` actions; return (obs, info) at
+    that step after checking obs, pursuer and evader against the recording (bit for bit)."""
+    if step >= ep.steps:
+        raise ReplayMismatch(f"episode {ep.index}: step {step} is not before its end ({ep.steps} steps)")
+    obs, info = replay_actions(env, ep.rng, ep.actions[:step], label=f"episode {ep.index}")
+    if not (np.array_equal(obs, ep.obs[step]) and tuple(info["pursuer"]) == tuple(ep.pursuer[step])
+            and tuple(info["evader"]) == tuple(ep.evader[step])):
+        raise ReplayMismatch(f"episode {ep.index}: state at step {step} differs from the recorded one")
+    return obs, info

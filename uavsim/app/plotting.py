@@ -1,0 +1,287 @@
+"""Pictures made with matplotlib: training curves (the paper's Figs. 6, 7) and scenario previews.
+
+matplotlib is imported inside the functions, and only its object API (``Figure`` rendered by
+the Agg canvas) is used: no pyplot, no global backend switch, no display needed.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from uavsim.params import Scenario
+
+METRICS_HEADER = (
+    "episode",
+    "steps",
+    "total_steps",
+    "return",
+    "outcome",
+    "success",
+    "success_rate",
+    "critic_loss",
+    "actor_loss",
+    "wall_time",
+)
+"""The exact header of a training run's ``metrics.csv`` (see docs/TEAM_CONTRACT.md)."""
+
+_NUMERIC = ("episode", "steps", "total_steps", "return", "success", "success_rate",
+            "critic_loss", "actor_loss", "wall_time")
+
+
+class RunDirError(ValueError):
+    """A run directory that cannot be plotted (no metrics.csv, wrong header, bad rows)."""
+
+
+# ---------------------------------------------------------------------------- training curves
+def load_metrics(run_dir: str | Path) -> dict[str, np.ndarray]:
+    """``RUN_DIR/metrics.csv`` as columns: float arrays (NaN for empty cells), ``outcome`` as str."""
+    run_dir = Path(run_dir)
+    path = run_dir / "metrics.csv"
+    if not run_dir.is_dir():
+        raise RunDirError(f"{run_dir}: not a directory")
+    if not path.is_file():
+        raise RunDirError(f"{run_dir}: no metrics.csv (is this a training run directory?)")
+    with path.open(newline="") as fh:
+        reader = csv.reader(fh)
+        header = next(reader, None)
+        if header is None:
+            raise RunDirError(f"{path}: empty file")
+        if tuple(h.strip() for h in header) != METRICS_HEADER:
+            raise RunDirError(
+                f"{path}: header must be exactly {','.join(METRICS_HEADER)}; got {','.join(header)}"
+            )
+        rows = [row for row in reader if row]
+    cols: dict[str, list] = {name: [] for name in METRICS_HEADER}
+    for lineno, row in enumerate(rows, start=2):
+        if len(row) != len(METRICS_HEADER):
+            raise RunDirError(f"{path}:{lineno}: expected {len(METRICS_HEADER)} fields, got {len(row)}")
+        for name, cell in zip(METRICS_HEADER, row):
+            if name == "outcome":
+                cols[name].append(cell)
+                continue
+            try:
+                cols[name].append(float(cell) if cell.strip() not in ("", "nan", "None") else math.nan)
+            except ValueError:
+                raise RunDirError(f"{path}:{lineno}: {name}: not a number: {cell!r}") from None
+    out = {name: np.asarray(cols[name], dtype=float) for name in _NUMERIC}
+    out["outcome"] = np.asarray(cols["outcome"], dtype=str)
+    return out
+
+
+def run_label(run_dir: str | Path) -> str:
+    """``MPTD3 · simple · noise`` from config.json (algo, scenario, noise), else the dir name."""
+    run_dir = Path(run_dir)
+    try:
+        config = json.loads((run_dir / "config.json").read_text())
+    except (OSError, ValueError):
+        return run_dir.resolve().name
+    if not isinstance(config, dict) or not config.get("algo"):
+        return run_dir.resolve().name
+    parts = [str(config["algo"]).upper()]
+    scenario = config.get("scenario")
+    if isinstance(scenario, str) and scenario:
+        parts.append(Path(scenario).stem if scenario.endswith(".json") else scenario)
+    elif isinstance(scenario, dict) and scenario.get("name"):
+        parts.append(str(scenario["name"]))
+    if _config_noise(config):
+        parts.append("noise")
+    return " · ".join(parts)
+
+
+def _config_noise(config: dict) -> bool:
+    for holder in (config, config.get("overrides"), config.get("env"), config.get("env_kwargs")):
+        if isinstance(holder, dict) and isinstance(holder.get("noise"), bool):
+            return holder["noise"]
+    return False
+
+
+def smooth(values: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average over ``window`` points (fewer at the start), NaNs skipped."""
+    values = np.asarray(values, dtype=float)
+    if window <= 1 or values.size == 0:
+        return values.copy()
+    ok = ~np.isnan(values)
+    csum = np.concatenate([[0.0], np.cumsum(np.where(ok, values, 0.0))])
+    ccount = np.concatenate([[0], np.cumsum(ok)])
+    idx = np.arange(values.size)
+    lo = np.maximum(0, idx + 1 - window)
+    n = ccount[idx + 1] - ccount[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, (csum[idx + 1] - csum[lo]) / np.maximum(n, 1), np.nan)
+
+
+def plot_curves(run_dirs: list[str | Path], out: str | Path, window: int = 50) -> Path:
+    """Cumulative reward, steps per episode and success rate against episode, runs overlaid.
+
+    Each panel shows the raw per-episode values faintly and their ``window``-episode trailing
+    mean on top (the success-rate panel's raw values are the logged last-100-episode rate).
+    """
+    if not run_dirs:
+        raise RunDirError("no run directories given")
+    if window < 1:
+        raise ValueError(f"--window must be >= 1, got {window}")
+    runs = [(Path(d), load_metrics(d)) for d in run_dirs]
+    labels = [run_label(d) for d, _ in runs]
+    counts = {lab: labels.count(lab) for lab in labels}
+    for i, lab in enumerate(labels):  # two runs with the same config: tell them apart
+        if counts[lab] > 1:
+            labels[i] = f"{lab} ({runs[i][0].resolve().name})"
+
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(15, 4.4), dpi=110, layout="constrained")
+    axes = fig.subplots(1, 3)
+    panels = (
+        ("return", "(a) cumulative reward per episode", "episode return", 1.0),
+        ("steps", "(b) steps per episode", "steps", 1.0),
+        ("success_rate", "(c) training success rate", "success rate, last 100 episodes (%)", 100.0),
+    )
+    for k, ((run_dir, m), label) in enumerate(zip(runs, labels)):
+        colour = f"C{k % 10}"
+        ep = m["episode"]
+        for ax, (col, _, _, scale) in zip(axes, panels):
+            raw = m[col] * scale
+            ax.plot(ep, raw, color=colour, alpha=0.22, lw=0.8)
+            ax.plot(ep, smooth(raw, window), color=colour, lw=2.0,
+                    marker="o" if len(ep) <= 30 else None, ms=3,  # a short run stays visible
+                    label=f"{label}  (n={len(ep)})" if ax is axes[0] else None)
+    for ax, (_, title, ylabel, _) in zip(axes, panels):
+        ax.set_title(title)
+        ax.set_xlabel("episode")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+    axes[2].set_ylim(-2, 102)
+    axes[0].legend(loc="lower right", fontsize=9, framealpha=0.9)
+    fig.suptitle(f"Training curves (bold: {window}-episode moving average; faint: per episode)",
+                 fontsize=11)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    return out
+
+
+# ---------------------------------------------------------------------------- scenario preview
+def preview_scenario(
+    scenario: Scenario,
+    out: str | Path,
+    size: int = 900,
+    obstacles: np.ndarray | None = None,
+    note: str | None = None,
+) -> Path:
+    """The map as a picture: arena in world units, obstacles, the no-spawn zone, fixed spawns,
+    and the lidar range and capture radius drawn to scale beside the map.
+
+    ``obstacles`` (N, 3) overrides the scenario's own (used for one sample layout of a
+    per-episode generator); ``note`` is added to the title.
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle, Patch, Rectangle
+    from matplotlib.lines import Line2D
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredAuxTransformBox
+
+    if size < 200:
+        raise ValueError(f"--size must be at least 200 pixels, got {size}")
+    if obstacles is None:
+        obstacles = np.array([(o.x, o.y, o.radius) for o in scenario.obstacles], dtype=float)
+    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    w, h = scenario.arena.width, scenario.arena.height
+    ep = scenario.episode
+    clear = ep.spawn_clearance
+    lidar_range = scenario.lidar.range
+
+    dpi = 100
+    fig_w = size / dpi
+    left, right_panel, top, bottom = 0.7, 2.6, 0.55, 0.55  # inches
+    ax_w = fig_w - left - right_panel - 0.15
+    if ax_w < 1.0:
+        raise ValueError(f"--size {size} is too small for the preview")
+    ax_h = ax_w * h / w
+    fig_h = ax_h + top + bottom
+    fig = Figure(figsize=(fig_w, fig_h), dpi=dpi)
+    ax = fig.add_axes((left / fig_w, bottom / fig_h, ax_w / fig_w, ax_h / fig_h))
+    ax.set_xlim(0, w)
+    ax.set_ylim(0, h)
+    ax.set_aspect("equal")
+    ax.set_facecolor("#f8f8f4")
+    ax.set_xlabel("x (world units)")
+    ax.set_ylabel("y (world units)")
+
+    zone = "#e9d6cc"
+    for rect in ((0, 0, w, clear), (0, h - clear, w, clear), (0, 0, clear, h), (w - clear, 0, clear, h)):
+        ax.add_patch(Rectangle(rect[:2], rect[2], rect[3], facecolor=zone, edgecolor="none", zorder=1))
+    # collections, not one patch each: a 1000-obstacle map draws in a fraction of a second
+    ax.add_collection(PatchCollection([Circle((x, y), r + clear) for x, y, r in obstacles],
+                                      facecolor=zone, edgecolor="none", zorder=1))
+    ax.add_collection(PatchCollection([Circle((x, y), r) for x, y, r in obstacles],
+                                      facecolor="#56a852", edgecolor="#286e2d", lw=0.8, zorder=2))
+
+    handles = [
+        Patch(facecolor="#56a852", edgecolor="#286e2d", label=f"obstacle ({len(obstacles)})"),
+        Patch(facecolor=zone, label=f"no spawn: within {clear:g} of\nan obstacle or a wall"),
+    ]
+    marker_len = 0.045 * max(w, h)
+    p_spawn, e_spawn = scenario.pursuer.spawn, scenario.evader.spawn
+    if p_spawn is not None:
+        ax.add_patch(Circle((p_spawn.x, p_spawn.y), lidar_range, facecolor=(0, 0.78, 0.9, 0.3),
+                            edgecolor=(0, 0.6, 0.78), lw=0.8, zorder=3))
+        ax.plot([p_spawn.x], [p_spawn.y], "o", color="#1e5ad7", ms=7, mec="k", zorder=5)
+        if p_spawn.heading is not None:
+            _arrow(ax, p_spawn.x, p_spawn.y, p_spawn.heading, marker_len, "#1e5ad7")
+        handles.append(Line2D([], [], marker="o", ls="none", color="#1e5ad7", mec="k",
+                              label="pursuer spawn (fixed)" + ("" if p_spawn.heading is not None
+                                                               else ",\nrandom heading")))
+    if e_spawn is not None:
+        ax.plot([e_spawn.x], [e_spawn.y], "o", color="#d72828", ms=7, mec="k", zorder=5)
+        if e_spawn.vx is not None and e_spawn.vy is not None and (e_spawn.vx or e_spawn.vy):
+            _arrow(ax, e_spawn.x, e_spawn.y, math.atan2(e_spawn.vy, e_spawn.vx), marker_len, "#d72828")
+        handles.append(Line2D([], [], marker="o", ls="none", color="#d72828", mec="k",
+                              label="evader spawn (fixed)"))
+    fixed = p_spawn or e_spawn
+    if (p_spawn is None) != (e_spawn is None):  # the random one keeps its distance from the fixed one
+        ax.add_patch(Circle((fixed.x, fixed.y), ep.min_spawn_separation, fill=False, ls="--",
+                            edgecolor="0.35", lw=1.0, zorder=4))
+        handles.append(Line2D([], [], ls="--", color="0.35",
+                              label=f"min. spawn separation {ep.min_spawn_separation:g}"))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=9,
+              frameon=False, borderaxespad=0)
+
+    # the lidar disk and the capture radius to the map's scale, beside it
+    box = AnchoredAuxTransformBox(ax.transData, loc="lower left", bbox_to_anchor=(1.02, 0.0),
+                                  bbox_transform=ax.transAxes, frameon=False, borderpad=0)
+    box.drawing_area.add_artist(Circle((0, 0), lidar_range, facecolor=(0, 0.78, 0.9, 0.3),
+                                       edgecolor=(0, 0.6, 0.78), lw=0.8))
+    box.drawing_area.add_artist(Circle((0, 0), ep.capture_radius, fill=False, edgecolor="#d72828", lw=1.0))
+    box.drawing_area.add_artist(Circle((0, 0), max(scenario.pursuer.radius, 0.4), color="#1e5ad7"))
+    ax.add_artist(box)
+    fig.text((left + ax_w + 0.02 * ax_w) / fig_w,
+             (bottom + 2 * lidar_range * ax_h / h + 0.12) / fig_h,
+             f"arena {w:g} × {h:g}\n{scenario.lidar.n_rays} lidar rays, fov {scenario.lidar.fov_deg:g}°\n"
+             f"min. spawn separation {ep.min_spawn_separation:g}\n\n"
+             f"to scale:\ncyan: lidar range {lidar_range:g}\nred ring: capture radius {ep.capture_radius:g}",
+             fontsize=9, va="bottom")
+
+    gen = scenario.generator
+    if gen is None:
+        kind = "fixed"
+    elif gen.per_episode:
+        kind = "generated per episode"
+    else:
+        kind = f"generated, seed {gen.seed}"
+    title = f"{scenario.name}: {len(obstacles)} obstacles ({kind})"
+    if note:
+        title += f"\n{note}"
+    ax.set_title(title, fontsize=11)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    return out
+
+
+def _arrow(ax, x, y, angle, length, colour):
+    ax.annotate("", xy=(x + length * math.cos(angle), y + length * math.sin(angle)), xytext=(x, y),
+                arrowprops=dict(arrowstyle="-|>", color=colour, lw=1.5), zorder=6)

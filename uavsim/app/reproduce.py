@@ -1,0 +1,414 @@
+"""Reproduce the MPTD3 paper's experiments (Sec. 5) and write docs/RESULTS.md.
+
+The paper's protocol, with its hyperparameters (Table 1, the defaults of agents.config):
+
+* train TD3 and MPTD3 on the simple map without noise, and MPTD3 on the simple map with
+  lidar noise (Sec. 5.1, 5.2), 2000 episodes each;
+* evaluate each deterministic policy for 1000 episodes on the simple and on the complex map
+  (Sec. 5.3: no retraining), with and without noise;
+* report success rates beside the paper's, training curves, GIFs of tracking flights, and
+  env steps / wall-clock time to reach 90 % and 95 % training success.
+
+It runs in parts, one training run per invocation, and every part resumes or skips what is
+done, so an interrupted reproduction continues where it stopped::
+
+    python tools/reproduce.py train mptd3          # or td3, mptd3-noise; resumes if interrupted
+    python tools/reproduce.py evaluate             # 1000 episodes x {simple, complex} x {noise, none}
+    python tools/reproduce.py diagnose             # why the failures happen (uavsim.app.diagnose)
+    python tools/reproduce.py export               # actors + model cards -> models/
+    python tools/reproduce.py report               # docs/RESULTS.md, curves, GIFs
+    python tools/reproduce.py all                  # everything above, in order
+    python tools/reproduce.py status               # what is done
+
+Beyond the paper, two ablations test what docs/RESULTS.md found, each a change in the training
+scenario file only (``train mptd3-kT30``, ``train mptd3-kT30-walls``; not part of ``all``).
+
+Runs live in runs/repro/NAME-sSEED (one uavsim train run directory each). git keeps each run's
+config.json, metrics.csv and final checkpoint.pt (weights, critics included), not its replay
+file (about 25 MB): a run interrupted on this machine resumes; to extend a finished run elsewhere,
+train it again from its seed.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from uavsim.app.evaluation import write_json
+
+ROOT = Path(__file__).resolve().parents[2]
+RUNS = ROOT / "runs" / "repro"
+RESULTS = ROOT / "docs" / "results"
+MODELS = ROOT / "models"
+EVAL_SEED = 12345
+"""Seed of the first evaluation episode: disjoint from the training seeds (0...)."""
+
+@dataclass(frozen=True)
+class Experiment:
+    """One training run of the reproduction, and the maps its agent is tested on."""
+
+    algo: str
+    noise: bool = False
+    """Lidar noise during training."""
+    scenario: str = "simple"
+    """Training map: a bundled name or a path (relative to the checkout)."""
+    test_maps: tuple[tuple[str, str], ...] = (("simple", "simple"), ("complex", "complex"))
+    """(label, scenario) pairs: the labels are the table's 'test map' column and the eval file names."""
+    ablation: str | None = None
+    """None for the paper's experiments; else what the run changes (a 'Beyond the paper' row)."""
+
+
+WALL_MAPS = (("simple", "scenarios/simple-walls.json"), ("complex", "scenarios/complex-walls.json"))
+EXPERIMENTS: dict[str, Experiment] = {
+    "td3": Experiment("td3"),
+    "mptd3": Experiment("mptd3"),
+    "mptd3-noise": Experiment("mptd3", noise=True),
+    # Ablations testing RESULTS.md's findings, each a change in the scenario file only; the agent
+    # config is the paper's. Not part of `all` unless named.
+    "mptd3-kT30": Experiment("mptd3", scenario="scenarios/simple-kT30.json",
+                             ablation="k_T = 30 (capture outweighs following)"),
+    "mptd3-kT30-walls": Experiment("mptd3", scenario="scenarios/simple-kT30-walls.json", test_maps=WALL_MAPS,
+                                   ablation="k_T = 30, and the lidar sees the arena walls (tested so too)"),
+}
+PAPER_EXPERIMENTS = [n for n, e in EXPERIMENTS.items() if e.ablation is None]
+GIF_EPISODES = 3
+"""Consecutive episodes per GIF, as they come (no picking of seeds or outcomes)."""
+
+# The paper's reported test success rates (SPEC.md, last section); None = not reported.
+PAPER = {
+    ("td3", "simple", False): "> 97 %",
+    ("mptd3", "simple", False): "> 99 %",
+    ("mptd3-noise", "simple", True): "99.8 %",
+    ("td3", "complex", False): "> 94 %",
+    ("mptd3", "complex", False): "> 98 %",
+    ("mptd3-noise", "complex", True): "> 98 %",
+}
+
+
+def _log(command: str) -> None:
+    """Print the command that does the same as the next step (the log of a reproduction)."""
+    print(f"$ {command}", flush=True)
+
+
+def run_dir(name: str, seed: int) -> Path:
+    return RUNS / f"{name}-s{seed}"
+
+
+def _rel(path: Path) -> str:
+    """A path as the commands and result files record it: relative to the checkout."""
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
+def model_dir(name: str) -> Path:
+    return MODELS / f"{name}-simple"
+
+
+def policy_file(name: str, seed: int) -> Path | None:
+    """The run's checkpoint, or else the actor exported from it to models/ (same weights)."""
+    for path in (run_dir(name, seed) / "checkpoint.pt", model_dir(name) / "actor.pt"):
+        if path.exists():
+            return path
+    return None
+
+
+def train(name: str, episodes: int, seed: int, threads: int, progress: bool) -> int:
+    from uavsim.app.train_cmd import resume_run, train_run
+
+    exp = EXPERIMENTS[name]
+    out = run_dir(name, seed)
+    if (out / "checkpoint.pt").exists():
+        done = _episodes_done(out)
+        if done >= episodes:
+            print(f"{out}: already trained ({done} episodes)")
+            return 0
+        _log(f"uavsim train --resume {_rel(out)} --episodes {episodes} --threads {threads}")
+        result, _ = resume_run(_rel(out), episodes=episodes, progress=progress, threads=threads)
+    else:
+        _log(f"uavsim train --algo {exp.algo} --scenario {exp.scenario} --episodes {episodes} --seed {seed} "
+             f"--out {_rel(out)} --threads {threads}{' --noise' if exp.noise else ''}")
+        result, _ = train_run(algo=exp.algo, scenario=exp.scenario, noise=True if exp.noise else None,
+                              episodes=episodes, seed=seed, out=_rel(out), progress=progress, threads=threads)
+    print(f"{'interrupted' if result.interrupted else 'done'}: {result.episodes} episodes, {result.total_steps} "
+          f"steps, success rate (last 100) {result.success_rate:.2%}", file=sys.stderr)
+    return 130 if result.interrupted else 0
+
+
+def _episodes_done(out: Path) -> int:
+    metrics = out / "metrics.csv"
+    if not metrics.exists():
+        return 0
+    with metrics.open() as f:
+        return sum(1 for _ in csv.DictReader(f))
+
+
+def _eval_path(name: str, seed: int, label: str, noise: bool) -> Path:
+    return RESULTS / f"eval-{name}-s{seed}-{label}{'-noise' if noise else ''}.json"
+
+
+def eval_grid(name: str) -> list[tuple[str, str, bool]]:
+    """(map label, scenario, noise) of every test of an experiment: each test map, noise off and on."""
+    return [(label, scenario, noise) for label, scenario in EXPERIMENTS[name].test_maps for noise in (False, True)]
+
+
+def evaluate(names: list[str], seed: int, episodes: int, threads: int, force: bool) -> int:
+    from uavsim.app.train_cmd import evaluate_checkpoint
+
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        ckpt = policy_file(name, seed)
+        if ckpt is None or _episodes_done(run_dir(name, seed)) == 0:
+            print(f"{name}: not trained yet ({run_dir(name, seed)} has no checkpoint), skipped")
+            continue
+        trained = _episodes_done(run_dir(name, seed))
+        for label, scenario, noise in eval_grid(name):
+            out = _eval_path(name, seed, label, noise)
+            if out.exists() and not force:
+                done = json.loads(out.read_text())
+                if done.get("episodes") == episodes and done.get("meta", {}).get("trained_episodes") == trained:
+                    continue  # this test of this agent is done; a longer-trained agent is tested anew
+            _log(f"uavsim evaluate {_rel(ckpt)} --scenario {scenario} --episodes {episodes} --seed {EVAL_SEED} "
+                 f"--out {_rel(out)} --threads {threads} {'--noise' if noise else '--no-noise'}")
+            t0 = time.perf_counter()
+            # noise explicit, both ways: the default is "as trained"
+            ev = evaluate_checkpoint(_rel(ckpt), scenario=scenario, episodes=episodes, noise=noise, seed=EVAL_SEED,
+                                     out=_rel(out), threads=threads)
+            data = ev.result.to_dict()
+            data["meta"]["wall_clock_s"] = round(time.perf_counter() - t0, 1)
+            data["meta"]["trained_episodes"] = trained
+            write_json(out, data)
+    return 0
+
+
+DIAGNOSE_MAPS = (("simple", False), ("complex", True))
+"""(map, exits too) of tools/diagnose_reward.py runs: timeouts dominate on simple, exits on complex."""
+
+
+def _diagnose_path(name: str, seed: int, label: str) -> Path:
+    return RESULTS / f"diagnose-{name}-s{seed}-{label}.json"
+
+
+def diagnose(names: list[str], seed: int, episodes: int, threads: int, force: bool, progress: bool = True) -> int:
+    """Counterfactuals at the failures of each agent (``uavsim.app.diagnose``: why it times out,
+    where it leaves the arena), on the test episodes of the evaluation (same seed)."""
+    from uavsim.app.diagnose import diagnose_checkpoint
+
+    for name in names:
+        ckpt = run_dir(name, seed) / "checkpoint.pt"  # the critics are needed: an exported actor will not do
+        if not ckpt.exists():
+            print(f"{name}: no training checkpoint ({ckpt} missing), skipped")
+            continue
+        trained = _episodes_done(run_dir(name, seed))
+        for label, scenario in EXPERIMENTS[name].test_maps:
+            exits = dict(DIAGNOSE_MAPS).get(label)
+            if exits is None:
+                continue
+            out = _diagnose_path(name, seed, label)
+            if out.exists() and not force:
+                meta = json.loads(out.read_text())["meta"]
+                if meta.get("trained_episodes") == trained and meta["episodes"] == episodes:
+                    continue  # this agent is diagnosed; a longer-trained one is diagnosed anew
+            _log(f"python tools/diagnose_reward.py {_rel(ckpt)} --scenario {scenario} --no-noise --episodes {episodes} "
+                 f"--seed {EVAL_SEED} --out {_rel(out)} --threads {threads}{' --exits' if exits else ''}")
+            diagnose_checkpoint(_rel(ckpt), scenario=scenario, noise=False, episodes=episodes, seed=EVAL_SEED,
+                                exits=exits, out=out, threads=threads, progress=progress,
+                                extra_meta={"checkpoint": _rel(ckpt), "trained_episodes": trained})
+    return 0
+
+
+def _milestones(metrics: Path, levels=(0.90, 0.95)) -> dict[float, dict | None]:
+    """First episode at which the moving (last-100) training success rate reached each level."""
+    found: dict[float, dict | None] = {lv: None for lv in levels}
+    with metrics.open() as f:
+        for row in csv.DictReader(f):
+            ep, rate = int(row["episode"]), float(row["success_rate"])
+            for lv in levels:
+                if found[lv] is None and ep >= 100 and rate >= lv:
+                    found[lv] = {"episode": ep, "total_steps": int(row["total_steps"]),
+                                 "wall_time_s": float(row["wall_time"])}
+    return found
+
+
+PHASE = 250
+"""Episodes per block in the training-phase table of RESULTS.md."""
+
+
+def _phases(metrics: Path) -> list[dict]:
+    """Outcome counts and the mean length of captured episodes per block of PHASE episodes."""
+    rows = list(csv.DictReader(metrics.open()))
+    blocks = []
+    for lo in range(0, len(rows), PHASE):
+        block = rows[lo:lo + PHASE]
+        caps = [int(r["steps"]) for r in block if r["outcome"] == "captured"]
+        count = {o: sum(r["outcome"] == o for r in block) for o in ("timeout", "out_of_bounds", "collision")}
+        blocks.append({"first": lo + 1, "last": lo + len(block), "success": len(caps) / len(block),
+                       "capture_steps": sum(caps) / len(caps) if caps else float("nan"), **count})
+    return blocks
+
+
+def _training_summary(out: Path) -> dict:
+    metrics = out / "metrics.csv"
+    rows = list(csv.DictReader(metrics.open()))
+    last = rows[-1] if rows else {}
+    return {
+        "episodes": len(rows),
+        "total_steps": int(last.get("total_steps", 0) or 0),
+        "wall_time_s": float(last.get("wall_time", 0) or 0),
+        "final_success_rate": float(last.get("success_rate", 0) or 0),
+        "milestones": {f"{int(k * 100)}%": v for k, v in _milestones(metrics).items()},
+    }
+
+
+def export(names: list[str], seed: int) -> int:
+    import agents
+
+    from uavsim.app.reproduce_report import model_card
+
+    for name in names:
+        out = run_dir(name, seed)
+        ckpt = out / "checkpoint.pt"
+        dest = model_dir(name)
+        if ckpt.exists():
+            dest.mkdir(parents=True, exist_ok=True)
+            agents.export_actor(ckpt, dest / "actor.pt")
+        elif not (dest / "actor.pt").exists():
+            print(f"{name}: not trained yet, skipped")
+            continue
+        config = json.loads((out / "config.json").read_text())
+        summary = _training_summary(out)
+        evals = {}
+        for label, scenario, noise in eval_grid(name):
+            p = _eval_path(name, seed, label, noise)
+            if p.exists():
+                evals[f"{Path(scenario).stem}{' + noise' if noise else ''}"] = json.loads(p.read_text())
+        write_text(dest / "MODEL_CARD.md", model_card(name, seed, config, summary, evals))
+        print(f"exported {dest / 'actor.pt'} and MODEL_CARD.md")
+    return 0
+
+
+def report(seed: int, gifs: bool) -> int:
+    from uavsim.app.plotting import plot_curves
+    from uavsim.app.record_cmd import record
+    from uavsim.app.reproduce_report import CURVES, GIF_AGENT, results_md
+
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    trained = [n for n in EXPERIMENTS if (run_dir(n, seed) / "metrics.csv").exists()]
+    if not trained:
+        print("nothing trained yet")
+        return 1
+    for group, names, _ in CURVES:  # training curves like Figs. 6, 7 and 9, 10
+        names = [n for n in names if n in trained]
+        if len(names) > 1:
+            dirs, png = [_rel(run_dir(n, seed)) for n in names], _rel(RESULTS / f"{group}.png")
+            _log(f"uavsim plot {' '.join(dirs)} --out {png}")
+            plot_curves(dirs, png)
+    if gifs and GIF_AGENT in trained:
+        policy = _rel(policy_file(GIF_AGENT, seed))
+        for scenario in ("simple", "complex"):
+            gif = _rel(RESULTS / f"flight-{GIF_AGENT}-{scenario}.gif")
+            _log(f"uavsim record {policy} --scenario {scenario} --out {gif} --episodes {GIF_EPISODES} --seed 7 --size 400")
+            record(policy, scenario=scenario, out=gif, episodes=GIF_EPISODES, seed=7, size=400)
+    write_text(RESULTS.parent / "RESULTS.md", results_md(seed, trained))
+    print(f"written {_rel(RESULTS.parent / 'RESULTS.md')}")
+    return 0
+
+
+def write_text(path: Path, text: str) -> None:
+    from agents.checkpoint import atomic_write_text
+
+    atomic_write_text(path, text)
+
+
+def status(seed: int) -> int:
+    from uavsim.app.reproduce_report import pct
+
+    for name in EXPERIMENTS:
+        out = run_dir(name, seed)
+        if (out / "metrics.csv").exists():
+            s = _training_summary(out)
+            print(f"{name:16s} {s['episodes']:5d} episodes  {s['total_steps']:9,d} steps  "
+                  f"{s['wall_time_s'] / 60:6.1f} min  success(last100) {pct(s['final_success_rate'])}")
+        else:
+            print(f"{name:16s} not started")
+        for label, _, noise in eval_grid(name):
+            p = _eval_path(name, seed, label, noise)
+            if p.exists():
+                e = json.loads(p.read_text())
+                print(f"    eval {label:8s} noise={'on ' if noise else 'off'} {pct(e['success_rate'])}"
+                      f"  (agent of {e.get('meta', {}).get('trained_episodes', '?')} episodes)")
+    return 0
+
+
+PARTS = {
+    "train": "train one experiment to --episodes (resumes an interrupted run; skips a finished one)",
+    "evaluate": "test every trained agent: --eval-episodes x its test maps x noise off/on (skips what is done)",
+    "diagnose": "replay and branch each agent's failures (uavsim.app.diagnose) on its test maps",
+    "export": "copy each trained actor to models/NAME-simple/actor.pt with a model card",
+    "report": "write docs/RESULTS.md, training curves and GIFs from what is there",
+    "all": "train, evaluate, diagnose, export, report the paper's experiments: on a 2-core CPU about "
+           "1-2.5 h of training per experiment (three of them) plus about 1 h of tests",
+    "status": "print what is trained and evaluated",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    verbs = "\n".join(f"  {part:9s} {what}" for part, what in PARTS.items())
+    parser = argparse.ArgumentParser(prog="reproduce.py", description=__doc__.split("\n\n")[0],
+                                     epilog="parts:\n" + verbs, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("part", choices=tuple(PARTS), help="what to do (see the list below)")
+    parser.add_argument("names", nargs="*",
+                        help=f"experiments: {', '.join(EXPERIMENTS)} (default: the paper's, {', '.join(PAPER_EXPERIMENTS)}, "
+                             "for train and all; every trained one for the other parts)")
+    parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    parser.add_argument("--episodes", type=int, default=2000, help="training episodes (default 2000, N_e)")
+    parser.add_argument("--eval-episodes", type=int, default=1000, help="test episodes (default 1000)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads per process (default 1)")
+    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--no-gifs", action="store_true")
+    parser.add_argument("--force", action="store_true", help="re-run evaluations that exist")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    names = args.names or (PAPER_EXPERIMENTS if args.part in ("train", "all") else list(EXPERIMENTS))
+    for n in names:
+        if n not in EXPERIMENTS:
+            parser.error(f"unknown experiment {n!r}; choose from {', '.join(EXPERIMENTS)}")
+    if args.part == "train" and len(names) != 1 and args.names:
+        parser.error("train takes one experiment per invocation")
+    os.chdir(ROOT)
+    try:
+        return run_part(args.part, names, args)
+    except ValueError as exc:  # a checkpoint, scenario or config that cannot be used
+        print(f"reproduce.py: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def run_part(part: str, names: list[str], args: argparse.Namespace) -> int:
+    progress = not args.no_progress
+    if part in ("train", "all"):
+        for n in names:
+            rc = train(n, args.episodes, args.seed, args.threads, progress)
+            if rc:
+                return rc
+        if part == "train":
+            return 0
+    if part == "evaluate":
+        return evaluate(names, args.seed, args.eval_episodes, args.threads, args.force)
+    if part == "diagnose":
+        return diagnose(names, args.seed, args.eval_episodes, args.threads, args.force, progress)
+    if part == "export":
+        return export(names, args.seed)
+    if part == "report":
+        return report(args.seed, not args.no_gifs)
+    if part == "status":
+        return status(args.seed)
+    return (evaluate(names, args.seed, args.eval_episodes, args.threads, args.force)
+            or diagnose(names, args.seed, args.eval_episodes, args.threads, args.force, progress)
+            or export(names, args.seed) or report(args.seed, not args.no_gifs))

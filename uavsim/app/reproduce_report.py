@@ -1,0 +1,180 @@
+"""The text ``tools/reproduce.py`` writes: model cards and docs/RESULTS.md, from the run
+directories and result files ``uavsim.app.reproduce`` keeps (read through its module-level paths).
+"""
+from __future__ import annotations
+
+import json
+import platform
+from pathlib import Path
+
+from uavsim.app import reproduce as R
+
+
+def pct(x: float | None) -> str:
+    return "—" if x is None else f"{100 * x:.1f} %"
+
+
+def model_card(name: str, seed: int, config: dict, summary: dict, evals: dict) -> str:
+    exp = R.EXPERIMENTS[name]
+    algo, noise = exp.algo, exp.noise
+    scenario = exp.scenario if exp.scenario.endswith(".json") else f"scenarios/{exp.scenario}.json"
+    lines = [
+        f"# {algo.upper()} pursuer, trained on the simple map{' with lidar noise' if noise else ''}"
+        + (f" — ablation: {exp.ablation}" if exp.ablation else ""),
+        "",
+        "Actor network only (20 -> 400 -> 300 -> 2, ReLU, tanh), as written by `agents.export_actor`;",
+        "load it with `agents.load_policy(\"actor.pt\")` or pass it to `uavsim evaluate` / `uavsim record`.",
+        "",
+        "## Training",
+        f"- command: `python tools/reproduce.py train {name} --seed {seed}` "
+        f"(= `uavsim train --algo {algo} --scenario {exp.scenario}{' --noise' if noise else ''} --seed {seed}`)",
+        f"- scenario: `{scenario}`; lidar noise: {'on (sigma 0.05)' if noise else 'off'}",
+        f"- seed: {seed}; episodes: {summary['episodes']}; env steps: {summary['total_steps']:,}",
+        f"- wall-clock: {summary['wall_time_s'] / 60:.1f} min on a 2-core CPU ({platform.processor() or platform.machine()})",
+        f"- final training success rate (last 100 episodes): {pct(summary['final_success_rate'])}",
+    ]
+    for level, m in summary["milestones"].items():
+        lines.append(f"- reached {level} training success: " + (
+            "not reached" if m is None else
+            f"episode {m['episode']}, {m['total_steps']:,} env steps, {m['wall_time_s'] / 60:.1f} min"))
+    lines += ["", "## Agent config", "```json", json.dumps(config.get("agent_config", {}), indent=2), "```", ""]
+    lines += ["## Evaluation (deterministic policy, seed %d)" % R.EVAL_SEED, "",
+              "| map | episodes | success | collision | out of bounds | timeout | mean steps | mean path |",
+              "|---|---|---|---|---|---|---|---|"]
+    for label, e in evals.items():
+        lines.append(f"| {label} | {e['episodes']} | {pct(e['success_rate'])} | {pct(e['collision_rate'])} | "
+                     f"{pct(e['out_of_bounds_rate'])} | {pct(e['timeout_rate'])} | {e['mean_steps']:.1f} | "
+                     f"{e['mean_path_length']:.1f} |")
+    if not evals:
+        lines.append("| (not evaluated yet) | | | | | | | |")
+    return "\n".join(lines) + "\n"
+
+
+CURVES = (
+    ("curves-simple", ("td3", "mptd3"), "TD3 vs MPTD3, simple map, no noise (cf. Figs. 6, 7)"),
+    ("curves-noise", ("mptd3", "mptd3-noise"), "MPTD3 with and without lidar noise (cf. Figs. 9, 10)"),
+    ("curves-ablations", ("mptd3", "mptd3-kT30", "mptd3-kT30-walls"), "MPTD3 and the two ablations (beyond the paper; with k_T = 30 their returns are on another scale: compare steps and success)"),
+)
+GIF_AGENT = "mptd3"
+"""The agent flown in the GIFs: the paper's MPTD3 (shipped as the demo agent)."""
+
+
+def _eval_rows(names: list[str], seed: int, paper_column: bool) -> list[str]:
+    rows = []
+    for name in names:
+        for label, scenario, noise in R.eval_grid(name):
+            p = R._eval_path(name, seed, label, noise)
+            if not p.exists():
+                continue
+            e = json.loads(p.read_text())
+            paper = f" {R.PAPER.get((name, label, noise), '—')} |" if paper_column else ""
+            rows.append(f"| {name} | {Path(scenario).stem} | {'yes' if noise else 'no'} | **{pct(e['success_rate'])}** |{paper} "
+                        f"{pct(e['collision_rate'])} | {pct(e['out_of_bounds_rate'])} | {pct(e['timeout_rate'])} | "
+                        f"{e['mean_steps']:.1f} | {e.get('meta', {}).get('trained_episodes', '?')} |")
+    return rows
+
+
+def _med(summary: dict, key: str, spec: str = ".1f") -> str:
+    s = summary.get(key) or {}
+    return "—" if s.get("median") is None else f"{s['median']:{spec}} [{s['min']:{spec}}, {s['max']:{spec}}]"
+
+
+def _diagnose_md(trained: list[str], seed: int) -> list[str]:
+    """The tables of tools/diagnose_reward.py's results (RESULTS.md's findings 1 and 2 cite them)."""
+    found = [(n, Path(dict(R.EXPERIMENTS[n].test_maps)[label]).stem, json.loads(R._diagnose_path(n, seed, label).read_text()))
+             for n in trained for label, _ in R.DIAGNOSE_MAPS if R._diagnose_path(n, seed, label).exists()]
+    if not found:
+        return []
+    lines = ["### Why the timeouts: following vs chasing (tools/diagnose_reward.py)", "",
+             "Every timed-out test episode (no noise, the same 1000 episodes as the table above) is replayed",
+             "bit-exactly to step 250 and branched: the agent *follows* on to the time limit, or a plain",
+             "pure-pursuit controller (full throttle, turn at the Eq. 7 limit towards the evader, no avoidance)",
+             "*chases*. Returns are discounted (gamma 0.99) from step 250, plus the critic's bootstrap min Q where",
+             "the branch is cut by the time limit, as in the TD3 target. Medians [min, max]. The k_T columns",
+             "rescale only the terminal reward of the same two behaviours (critic and policy unchanged).", "",
+             "| agent | map | timeouts | chase captures | steps to capture | G follow | G chase | chase better at k_T = 10 / 20 / 30 | critic min Q, step 250 |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name, label, d in found:
+        b = d["branches"]
+        if not b.get("states"):
+            lines.append(f"| {name} | {label} | 0 | — | — | — | — | — | — |")
+            continue
+        better = " / ".join(pct(b["chase_beats_follow_by_k_T"][k]) for k in sorted(b["chase_beats_follow_by_k_T"], key=float))
+        lines.append(f"| {name} | {label} | {b['states']} | {pct(b['chase_capture_fraction'])} | "
+                     f"{_med(b, 'chase_steps_to_capture', '.0f')} | {_med(b, 'G_follow')} | {_med(b, 'G_chase')} | "
+                     f"{better} | {_med(b, 'q_pi_at_branch')} |")
+    exits = [(n, label, d["exits"]["summary"]) for n, label, d in found if d.get("exits")]
+    if exits:
+        lines += ["", "### Where they leave the arena (tools/diagnose_reward.py --exits)", "",
+                  "At the step each out-of-bounds test episode ends. Medians [min, max].", "",
+                  "| agent | map | exits | obstacle surface within r_cap | its distance | that obstacle's gap to the wall | "
+                  "every ray read clear | crossing angle (deg) | evader distance |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for name, label, e in exits:
+            lines.append(f"| {name} | {label} | {e['exits']} | {pct(e['obstacle_within_lidar_range_fraction'])} | "
+                         f"{_med(e, 'nearest_obstacle_surface')} | {_med(e, 'nearest_obstacle_wall_gap')} | "
+                         f"{pct(e['last_obs_lidar_all_clear_fraction'])} | {_med(e, 'crossing_angle_deg', '.0f')} | "
+                         f"{_med(e, 'evader_distance')} |")
+    return lines + [""]
+
+
+def results_md(seed: int, trained: list[str]) -> str:
+    head = "| agent (trained on simple) | test map | noise | ours |"
+    tail = " collision | out of bounds | timeout | mean steps | trained episodes |"
+    lines = ["# Reproducing MPTD3 (Sec. 5 of the paper)", "",
+             "Made by `python tools/reproduce.py report` from the runs in `runs/repro/` and the evaluation",
+             "files in `docs/results/`. Every number below is measured; nothing is copied from the paper",
+             "except the column labelled *paper*. Each agent is the last checkpoint of its run (no checkpoint",
+             f"picking), tested once for 1000 episodes with the deterministic policy from seed {R.EVAL_SEED}.", "",
+             "## Test success rates (the paper's experiments)", "",
+             head + " paper |" + tail, "|---" * 10 + "|"]
+    lines += _eval_rows([n for n in trained if n in R.PAPER_EXPERIMENTS], seed, paper_column=True)
+    ablations = [n for n in trained if n not in R.PAPER_EXPERIMENTS]
+    if ablations:
+        lines += ["", "## Beyond the paper: ablations", "",
+                  "Same algorithm, hyperparameters and seed as the `mptd3` row; each changes its training scenario",
+                  "file only. Not the paper's setting, so they are kept out of the table above.", ""]
+        lines += [f"- `{n}`: {R.EXPERIMENTS[n].ablation}; trained on `{R.EXPERIMENTS[n].scenario}`, tested on "
+                  + ", ".join(f"`{sc}`" for _, sc in R.EXPERIMENTS[n].test_maps) for n in ablations]
+        lines += ["", head + tail, "|---" * 9 + "|"]
+        lines += _eval_rows(ablations, seed, paper_column=False)
+    lines += ["", "## Training", "",
+              "| run | episodes | env steps | wall-clock | final success (last 100) | 90 % reached | 95 % reached |",
+              "|---|---|---|---|---|---|---|"]
+    for name in trained:
+        s = R._training_summary(R.run_dir(name, seed))
+
+        def ms(m):
+            return "not reached" if m is None else (
+                f"ep {m['episode']}, {m['total_steps']:,} steps, {m['wall_time_s'] / 60:.1f} min")
+
+        lines.append(f"| {name} (seed {seed}) | {s['episodes']} | {s['total_steps']:,} | {s['wall_time_s'] / 60:.1f} min | "
+                     f"{pct(s['final_success_rate'])} | {ms(s['milestones']['90%'])} | {ms(s['milestones']['95%'])} |")
+    lines += ["", "Wall-clock is the trainer's own clock (cumulative across resumes) on this project's 2-core CPU",
+              "machine, shared by two or more runs at a time; treat it as an upper bound.", "",
+              "### Training outcomes by phase (blocks of %d episodes)" % R.PHASE, "",
+              "| run | episodes | success | mean steps of captures | timeout | out of bounds | collision |",
+              "|---|---|---|---|---|---|---|"]
+    for name in trained:
+        for block in R._phases(R.run_dir(name, seed) / "metrics.csv"):
+            lines.append(f"| {name} | {block['first']}–{block['last']} | {pct(block['success'])} | "
+                         f"{block['capture_steps']:.0f} | {block['timeout']} | {block['out_of_bounds']} | "
+                         f"{block['collision']} |")
+    lines.append("")
+    lines += _diagnose_md(trained, seed)
+    for group, _, title in CURVES:
+        if (R.RESULTS / f"{group}.png").exists():
+            lines += [f"### {title}", "", f"![{title}](results/{group}.png)", ""]
+    for scenario in ("simple", "complex"):
+        gif = R.RESULTS / f"flight-{GIF_AGENT}-{scenario}.gif"
+        if gif.exists():
+            lines += [f"### {GIF_AGENT.upper()} in the {scenario} map", "",
+                      f"{R.GIF_EPISODES} consecutive episodes from seed 7, as they came (the HUD names each outcome; "
+                      f"final frames with the whole path: `{gif.stem}_ep*.png`).", "",
+                      f"![{gif.stem}](results/{gif.name})", ""]
+    notes = R.RESULTS / "NOTES.md"
+    if notes.exists():
+        lines += [notes.read_text()]
+    return "\n".join(lines) + "\n"
+
+

@@ -1,0 +1,256 @@
+"""``uavsim train`` and ``uavsim evaluate``: tie the agents (agents/) to the envs.
+
+``train_run``, ``resume_run`` and ``evaluate_checkpoint`` are the library functions behind the
+commands (``demo`` and ``tools/reproduce.py`` call them); ``cmd_*`` only map flags to them.
+torch and the agents are imported inside the functions, so ``uavsim --help`` stays fast.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from uavsim.app.evaluation import evaluate_policy, format_table, warn_sensor_mismatch, write_json
+
+DEFAULT_ENV = "uavsim/Pursuit-v0"
+DEFAULT_THREADS = 1
+"""One torch thread: on the shared 2-core box a second thread made updates several times slower
+(docs/BENCHMARK_TRAIN.md); pass --threads 2 on an idle machine."""
+
+
+def register(groups) -> None:
+    p = groups.add_parser(
+        "train", help="train TD3 or MPTD3 (on the pursuit env, or any Gymnasium Box env with --env)",
+        description="Train an agent; writes runs/NAME/{config.json,metrics.csv,checkpoint.pt,replay.npz,tb/}. "
+                    "Ctrl-C saves a checkpoint; --resume continues it.")
+    p.add_argument("--algo", choices=("td3", "mptd3"), default=None, help="algorithm (default mptd3)")
+    p.add_argument("--scenario", default=None, help="scenario name or JSON path for the pursuit env (default simple)")
+    p.add_argument("--noise", action="store_true", default=None, help="lidar noise on (Sec. 5.2)")
+    p.add_argument("--episodes", type=int, default=None, help="episodes in total, resumed ones included (default 2000)")
+    p.add_argument("--seed", type=int, default=None, help="seed of the env and the agent (default 0)")
+    p.add_argument("--out", default=None, help="run directory (default runs/ALGO-SCENARIO-sSEED)")
+    p.add_argument("--config", default=None, metavar="FILE.json", help="agent config JSON (keys of TD3Config/MPTD3Config)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="override one agent config key (value read as JSON), e.g. --set batch_size=128; repeatable")
+    p.add_argument("--checkpoint-every", type=int, default=None, metavar="K", help="checkpoint every K episodes (default 50)")
+    p.add_argument("--threads", type=int, default=None, metavar="N", help=f"torch threads (default {DEFAULT_THREADS})")
+    p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue the run in RUN_DIR")
+    p.add_argument("--env", default=None, metavar="ID", help=f"Gymnasium env id (default {DEFAULT_ENV})")
+    p.add_argument("--max-steps", type=int, default=None, metavar="N", help="also stop after N env steps in total")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard event files")
+    p.set_defaults(func=cmd_train)
+
+    e = groups.add_parser(
+        "evaluate", help="evaluate a checkpoint's deterministic policy",
+        description="Run the deterministic policy of CHECKPOINT (training checkpoint or exported actor) for N "
+                    "episodes; prints success/collision/out-of-bounds/timeout rates, mean steps and path length "
+                    "and writes them as JSON.")
+    e.add_argument("checkpoint", metavar="CHECKPOINT", help="checkpoint.pt of a run, or an exported actor file")
+    e.add_argument("--scenario", default=None, help="scenario to evaluate on (default: the training scenario)")
+    e.add_argument("--episodes", type=int, default=1000, help="test episodes (default 1000, as the paper)")
+    e.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
+                   help="lidar noise on (--noise) or off (--no-noise); default: as the run was trained")
+    e.add_argument("--seed", type=int, default=12345, help="seed of the first test episode (default 12345)")
+    e.add_argument("--out", default=None, metavar="FILE.json", help="result JSON (default beside the checkpoint)")
+    e.add_argument("--env", default=None, metavar="ID", help="Gymnasium env id (default: the training env)")
+    e.add_argument("--threads", type=int, default=None, metavar="N", help=f"torch threads (default {DEFAULT_THREADS})")
+    e.add_argument("--progress", action="store_true", help="show a progress bar")
+    e.set_defaults(func=cmd_evaluate)
+
+
+def _fail(message: str) -> int:
+    print(f"uavsim: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _set_threads(threads: int | None) -> None:
+    import torch
+
+    if threads is not None and threads < 1:
+        raise ValueError(f"--threads: must be >= 1, got {threads}")
+    torch.set_num_threads(threads or DEFAULT_THREADS)
+
+
+def make_env(env_id: str, scenario: str | None, noise: bool | None) -> Any:
+    """The pursuit env with its scenario and noise, or any registered Gymnasium env."""
+    import gymnasium as gym
+
+    import uavsim
+
+    if env_id == uavsim.ENV_ID:
+        try:
+            import uavsim.env  # noqa: F401  (a clear error while the env is missing)
+        except ImportError as exc:
+            raise ValueError(f"--env {env_id}: the pursuit env is not available ({exc})") from None
+        return gym.make(env_id, scenario=scenario or "simple", noise=bool(noise), disable_env_checker=True)
+    if scenario is not None or noise:
+        raise ValueError(f"--scenario/--noise: only for {uavsim.ENV_ID}, not --env {env_id}")
+    try:
+        return gym.make(env_id, disable_env_checker=True)
+    except gym.error.Error as exc:
+        raise ValueError(f"--env {env_id}: {exc}") from None
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    try:
+        _check_train_flags(args)
+        if args.resume is not None:
+            result, out = resume_run(args.resume, episodes=args.episodes, checkpoint_every=args.checkpoint_every,
+                                     max_steps=args.max_steps, progress=not args.no_progress,
+                                     tensorboard=not args.no_tensorboard, threads=args.threads)
+        else:
+            result, out = train_run(algo=args.algo, scenario=args.scenario, noise=args.noise, episodes=args.episodes,
+                                    seed=args.seed, out=args.out, config=args.config, overrides=args.overrides,
+                                    checkpoint_every=args.checkpoint_every, env_id=args.env,
+                                    max_steps=args.max_steps, progress=not args.no_progress,
+                                    tensorboard=not args.no_tensorboard, threads=args.threads)
+    except ValueError as exc:  # CheckpointError, ScenarioError and config errors included
+        return _fail(str(exc))
+    state = "interrupted" if result.interrupted else "done"
+    print(f"{state}: {result.episodes} episodes, {result.total_steps} steps, success rate (last 100) "
+          f"{result.success_rate:.2%}; checkpoint {out / 'checkpoint.pt'}", file=sys.stderr)
+    if result.interrupted:
+        print(f"resume with: uavsim train --resume {out}", file=sys.stderr)
+        return 130
+    return 0
+
+
+def _check_train_flags(args: argparse.Namespace) -> None:
+    for flag, value, low in (("--episodes", args.episodes, 1), ("--checkpoint-every", args.checkpoint_every, 0),
+                             ("--max-steps", args.max_steps, 1)):
+        if value is not None and value < low:
+            raise ValueError(f"{flag}: must be >= {low}, got {value}")
+    if args.resume is None:
+        return
+    for flag, value in (("--algo", args.algo), ("--scenario", args.scenario), ("--noise", args.noise),
+                        ("--seed", args.seed), ("--config", args.config), ("--env", args.env),
+                        ("--out", args.out)):
+        if value is not None:
+            raise ValueError(f"{flag}: cannot be changed when resuming (--resume {args.resume} keeps its own)")
+    if args.overrides:
+        raise ValueError(f"--set: cannot change the agent config when resuming (--resume {args.resume})")
+
+
+def train_run(*, algo: str | None = None, scenario: str | None = None, noise: bool | None = None,
+              episodes: int | None = None, seed: int | None = None, out: str | os.PathLike | None = None,
+              config: str | None = None, overrides: list[str] = (), checkpoint_every: int | None = None,
+              env_id: str | None = None, max_steps: int | None = None, progress: bool = True,
+              tensorboard: bool = True, threads: int | None = None):
+    """Train a new run; ``(agents.TrainResult, run_dir)``. None means the command's default."""
+    _set_threads(threads)
+    import agents
+    import uavsim
+
+    algo = algo or "mptd3"
+    env_id = env_id or DEFAULT_ENV
+    is_pursuit = env_id == uavsim.ENV_ID
+    scenario = (scenario or "simple") if is_pursuit else scenario
+    agent_config = agents.load_config(algo, config, list(overrides))
+    env = make_env(env_id, scenario, noise)
+    seed = 0 if seed is None else seed
+    name = Path(scenario).stem if is_pursuit else env_id.replace("/", "_")
+    out = Path(out or f"runs/{algo}-{name}{'-noise' if noise else ''}-s{seed}")
+    if (out / "checkpoint.pt").exists() or (out / "metrics.csv").exists():
+        raise ValueError(f"--out {out}: already holds a run; use --resume {out} or another --out")
+    agent = agents.agent_class(algo)(env.observation_space, env.action_space, agent_config, seed=seed)
+    run = {"algo": algo, "scenario": scenario if is_pursuit else None, "noise": bool(noise), "env_id": env_id}
+    return _train(env, agent, out, run=run, resume_data=None, episodes=episodes or 2000, seed=seed,
+                  checkpoint_every=50 if checkpoint_every is None else checkpoint_every, max_steps=max_steps,
+                  progress=progress, tensorboard=tensorboard)
+
+
+def resume_run(run_dir: str | os.PathLike, *, episodes: int | None = None, checkpoint_every: int | None = None,
+               max_steps: int | None = None, progress: bool = True, tensorboard: bool = True,
+               threads: int | None = None):
+    """Continue the run in ``run_dir`` (to ``episodes`` in total, default its own budget)."""
+    _set_threads(threads)
+    import agents
+
+    agent, data = agents.resume_run(run_dir)
+    run = dict(data.get("run", {}))
+    env = make_env(run.get("env_id", DEFAULT_ENV), run.get("scenario"), run.get("noise"))
+    out = Path(run_dir)
+    print(f"resuming {out} at episode {data['progress']['episode']}, {data['progress']['total_steps']} steps",
+          file=sys.stderr)
+    every = checkpoint_every if checkpoint_every is not None else int(run.get("checkpoint_every", 50))
+    return _train(env, agent, out, run=run, resume_data=data, episodes=episodes or int(run.get("episodes", 2000)),
+                  seed=int(run.get("seed", 0)), checkpoint_every=every, max_steps=max_steps, progress=progress,
+                  tensorboard=tensorboard)
+
+
+def _train(env, agent, out: Path, *, run, resume_data, episodes, seed, checkpoint_every, max_steps, progress,
+           tensorboard):
+    import agents
+
+    try:
+        result = agents.train(env, agent, out, episodes=episodes, seed=seed, run=run,
+                              checkpoint_every=checkpoint_every, resume_data=resume_data, show_progress=progress,
+                              tensorboard=tensorboard, max_total_steps=max_steps)
+    finally:
+        env.close()
+    return result, out
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    try:
+        ev = evaluate_checkpoint(args.checkpoint, scenario=args.scenario, episodes=args.episodes, noise=args.noise,
+                                 seed=args.seed, out=args.out, env_id=args.env, threads=args.threads,
+                                 progress=args.progress)
+    except ValueError as exc:
+        return _fail(str(exc))
+    print(f"{ev.algo} on {ev.label}, {args.episodes} episodes, deterministic policy")
+    print(format_table(ev.result))
+    print(f"written {ev.out}", file=sys.stderr)
+    return 0
+
+
+class Evaluated(NamedTuple):
+    result: Any
+    """The ``EvaluationResult``."""
+    out: Path
+    """Where its JSON was written."""
+    algo: str
+    label: str
+    """The test map (and "-noise"), or the env id for another env."""
+
+
+def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None = None, episodes: int = 1000,
+                        noise: bool | None = None, seed: int = 12345, out: str | os.PathLike | None = None,
+                        env_id: str | None = None, threads: int | None = None, progress: bool = False,
+                        extra_meta: dict[str, Any] | None = None) -> Evaluated:
+    """Evaluate the deterministic policy of ``checkpoint`` and write the result JSON.
+
+    ``scenario``/``noise``/``env_id`` default to what the run was trained on; ``out`` to
+    ``eval-LABEL-sSEED.json`` beside the checkpoint; ``extra_meta`` is added to the result's meta.
+    """
+    if episodes < 1:
+        raise ValueError(f"--episodes: must be >= 1, got {episodes}")
+    _set_threads(threads)
+    import agents
+    import uavsim
+
+    if not os.path.exists(checkpoint):
+        raise ValueError(f"CHECKPOINT {checkpoint}: no such file")
+    policy = agents.load_policy(checkpoint)
+    run = policy.run or {}
+    env_id = env_id or run.get("env_id") or DEFAULT_ENV
+    is_pursuit = env_id == uavsim.ENV_ID
+    scenario = (scenario or run.get("scenario") or "simple") if is_pursuit else scenario
+    noise = noise if noise is not None else (bool(run.get("noise")) if is_pursuit else None)
+    env = make_env(env_id, scenario, noise)
+    try:
+        if is_pursuit:
+            warn_sensor_mismatch(run.get("scenario"), env.unwrapped.scenario)
+        meta = {"checkpoint": str(checkpoint), "algo": policy.algo, "env_id": env_id, "scenario": scenario,
+                "noise": bool(noise)}
+        result = evaluate_policy(policy, env, episodes=episodes, seed=seed, progress=progress, meta=meta)
+    finally:
+        env.close()
+    result.meta.update(extra_meta or {})
+    label = f"{Path(scenario).stem}{'-noise' if noise else ''}" if is_pursuit else env_id.replace("/", "_")
+    out = Path(out) if out else Path(checkpoint).parent / f"eval-{label}-s{seed}.json"
+    write_json(out, result.to_dict())
+    return Evaluated(result, out, policy.algo, label)
