@@ -24,14 +24,14 @@ import io
 import os
 import platform
 import secrets
-import tempfile
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import torch
 
 from agents.config import config_to_dict, make_config
+from agents.fileio import atomic_write, atomic_write_text  # noqa: F401  (atomic_write_text: re-export, old import path)
 from agents.mptd3 import agent_class
 from agents.td3 import TD3
 
@@ -60,27 +60,6 @@ def package_versions() -> dict[str, str]:
     except ImportError:  # agents do not need uavsim
         pass
     return versions
-
-
-def atomic_write(path: str | os.PathLike, write: Callable[[Any], None]) -> None:
-    """Call ``write(binary_file)`` on a temp file in ``path``'s directory, then os.replace it in."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    atomic_write(path, lambda f: f.write(text.encode()))
 
 
 def _spaces(agent: TD3) -> dict[str, Any]:

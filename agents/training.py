@@ -24,7 +24,6 @@ outcome is unknown). A second Ctrl-C aborts at once.
 """
 from __future__ import annotations
 
-import csv
 import json
 import signal
 import threading
@@ -35,14 +34,14 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 
-from agents.checkpoint import CheckpointError, atomic_write_text, load_checkpoint, save_checkpoint
+from agents.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from agents.config import config_to_dict
+from agents.fileio import atomic_write_text
+from agents.metrics import METRICS_HEADER, format_row, header_line, kept_rows  # noqa: F401  (METRICS_HEADER: old import path)
+from agents.rollout import Transition, env_rng_state, run_episode, set_env_rng_state  # noqa: F401
 from agents.td3 import TD3
 
-METRICS_HEADER = ("episode", "steps", "total_steps", "return", "outcome", "success", "success_rate",
-                  "critic_loss", "actor_loss", "wall_time")
 SUCCESS_WINDOW = 100
 """Episodes in the moving success rate (metrics.csv ``success_rate``, progress bar)."""
 
@@ -59,39 +58,12 @@ class TrainResult:
     last_return: float | None
 
 
-def env_rng_state(env: gym.Env) -> dict[str, Any] | None:
-    rng = getattr(env.unwrapped, "_np_random", None)
-    return None if rng is None else rng.bit_generator.state
-
-
-def set_env_rng_state(env: gym.Env, state: dict[str, Any] | None) -> None:
-    if state is None:
-        return
-    bit_generator = getattr(np.random, state["bit_generator"])()
-    bit_generator.state = state
-    env.unwrapped.np_random = np.random.Generator(bit_generator)
-
-
-def _outcome(info: dict[str, Any], terminated: bool, truncated: bool) -> str:
-    outcome = info.get("outcome")
-    if outcome is None:  # a generic env: describe how it ended
-        outcome = "terminated" if terminated else "timeout" if truncated else "unknown"
-    return str(outcome)
-
-
-def _fmt(x: float | None) -> str:
-    return "" if x is None else repr(float(x))
-
-
 def _truncate_metrics(path: Path, last_episode: int) -> None:
     """Keep the header and the rows up to ``last_episode`` (rows written after the checkpoint go)."""
     if not path.exists():
         return
-    with path.open(newline="") as f:
-        rows = list(csv.reader(f))
-    kept = [r for r in rows[1:] if len(r) == len(METRICS_HEADER) and r[0].isdigit() and int(r[0]) <= last_episode]
-    lines = [",".join(METRICS_HEADER)] + [",".join(r) for r in kept]
-    atomic_write_text(path, "\n".join(lines) + "\n")
+    kept = kept_rows(path, last_episode)
+    atomic_write_text(path, header_line() + "".join(",".join(r) + "\n" for r in kept))
 
 
 class _StopFlag:
@@ -140,13 +112,13 @@ def train(env: gym.Env, agent: TD3, out_dir: str | Path, *, episodes: int, seed:
         progress: dict[str, Any] = {"episode": 0, "total_steps": 0, "wall_time": 0.0, "recent_success": [],
                                     "last_return": None}
         atomic_write_text(out_dir / "config.json", json.dumps({**run, "agent_config": config_to_dict(cfg)}, indent=2) + "\n")
-        metrics_path.write_text(",".join(METRICS_HEADER) + "\n")
+        metrics_path.write_text(header_line())
     else:
         progress = dict(resume_data["progress"])
         set_env_rng_state(env, resume_data.get("env_rng"))
         _truncate_metrics(metrics_path, int(progress["episode"]))
         if not metrics_path.exists():
-            metrics_path.write_text(",".join(METRICS_HEADER) + "\n")
+            metrics_path.write_text(header_line())
         config_file = out_dir / "config.json"
         saved = json.loads(config_file.read_text()) if config_file.exists() else {}
         atomic_write_text(config_file, json.dumps({**saved, **run, "agent_config": config_to_dict(cfg)}, indent=2) + "\n")
@@ -175,31 +147,33 @@ def train(env: gym.Env, agent: TD3, out_dir: str | Path, *, episodes: int, seed:
 
     from tqdm import tqdm
 
+    def act(obs):
+        return agent.random_action() if total_steps < cfg.learning_starts else agent.act(obs)
+
+    def learn(t: Transition) -> None:
+        nonlocal total_steps, steps_this_session
+        agent.store(t.obs, t.action, t.reward, t.next_obs, t.terminated)
+        total_steps += 1
+        steps_this_session += 1
+        if total_steps > cfg.learning_starts and agent.can_update():
+            for _ in range(cfg.gradient_steps):
+                agent.update()
+
+    def budget_spent() -> bool:
+        return max_total_steps is not None and total_steps >= max_total_steps
+
     bar = tqdm(total=episodes, initial=episode, unit="ep", disable=not show_progress, dynamic_ncols=True)
     interrupted = False
     saved_at = -1
     try:
         with _StopFlag() as stop, metrics_path.open("a", newline="") as metrics:
             while episode < episodes and not stop.set and (max_total_steps is None or total_steps < max_total_steps):
-                obs, info = env.reset(seed=seed if episode == 0 and total_steps == 0 else None)
-                ep_return, ep_steps, terminated, truncated = 0.0, 0, False, False
-                while not (terminated or truncated):
-                    if stop.set or (max_total_steps is not None and total_steps >= max_total_steps):
-                        break
-                    action = agent.random_action() if total_steps < cfg.learning_starts else agent.act(obs)
-                    next_obs, reward, terminated, truncated, info = env.step(action)
-                    agent.store(obs, action, reward, next_obs, terminated)
-                    obs = next_obs
-                    ep_return += float(reward)
-                    ep_steps += 1
-                    total_steps += 1
-                    steps_this_session += 1
-                    if total_steps > cfg.learning_starts and agent.can_update():
-                        for _ in range(cfg.gradient_steps):
-                            agent.update()
-                if not (terminated or truncated):  # cut short by Ctrl-C or the step budget
+                ep = run_episode(env, act, seed=seed if episode == 0 and total_steps == 0 else None,
+                                 stop=lambda: stop.set or budget_spent(), on_step=learn)
+                if not ep.done:  # cut short by Ctrl-C or the step budget
                     agent.discard_episode()
                     break
+                info, terminated, truncated, ep_return, ep_steps = ep.info, ep.terminated, ep.truncated, ep.episode_return, ep.steps
                 success = bool(info.get("is_success", False))
                 agent.end_episode(success=success, timeout=truncated and not terminated)
                 episode += 1
@@ -208,9 +182,9 @@ def train(env: gym.Env, agent: TD3, out_dir: str | Path, *, episodes: int, seed:
                 success_rate = sum(recent) / len(recent)
                 critic_loss, actor_loss = agent.pop_losses()
                 wall = wall_before + time.perf_counter() - t_start
-                metrics.write(",".join([str(episode), str(ep_steps), str(total_steps), repr(ep_return),
-                                        _outcome(info, terminated, truncated), str(int(success)), repr(success_rate),
-                                        _fmt(critic_loss), _fmt(actor_loss), f"{wall:.3f}"]) + "\n")
+                metrics.write(format_row(episode=episode, steps=ep_steps, total_steps=total_steps, episode_return=ep_return,
+                                         outcome=ep.outcome, success=success, success_rate=success_rate,
+                                         critic_loss=critic_loss, actor_loss=actor_loss, wall_time=wall))
                 metrics.flush()
                 sps = steps_this_session / max(time.perf_counter() - t_start, 1e-9)
                 if writer is not None:

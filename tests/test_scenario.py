@@ -4,6 +4,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -23,6 +24,7 @@ from uavsim.scenario import (
     episode_obstacles,
     load_scenario,
     obstacles_array,
+    scenario_hash,
     scenario_schema,
     scenario_to_dict,
 )
@@ -130,6 +132,20 @@ def test_round_trip_through_dict_and_json():
         s = load_scenario(name)
         d = scenario_to_dict(s)
         assert load_scenario(json.loads(json.dumps(d))) == dataclasses.replace(s, source=None)
+
+
+def test_scenario_hash_is_content_only_and_stable_across_processes():
+    s = load_scenario("simple")
+    digest = scenario_hash(s)
+    assert len(digest) == 64 and int(digest, 16) >= 0
+    reordered = {k: v for k, v in reversed(list(scenario_to_dict(s).items()))}
+    assert scenario_hash(load_scenario(reordered)) == digest  # key order and source are not content
+    assert scenario_hash(dataclasses.replace(s, arena=P.ArenaParams(300, 300))) == digest  # 300 == 300.0
+    assert scenario_hash(load_scenario("simple", k_T=11)) != digest
+    assert scenario_hash(load_scenario("complex")) != digest
+    code = "from uavsim.scenario import load_scenario, scenario_hash; print(scenario_hash(load_scenario('simple')))"
+    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env={**os.environ, "PYTHONHASHSEED": "123"})
+    assert other.stdout.strip() == digest, other.stderr
 
 
 def test_scenario_source_is_revalidated_and_overridable():

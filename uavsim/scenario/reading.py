@@ -1,0 +1,109 @@
+"""Reading a scenario source (bundled name, path, dict or ``Scenario``) into a plain JSON document."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from uavsim import params as P
+
+from .build import scenario_to_dict
+from .errors import JsonPath, ScenarioError, fmt_path
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent.parent / "scenarios"
+"""Where bundled scenarios live: ``load_scenario("simple")`` reads ``SCENARIO_DIR / "simple.json"``."""
+
+
+def bundled_scenarios() -> tuple[str, ...]:
+    """Names accepted by ``load_scenario`` as bundled scenarios (``scenarios/*.json``)."""
+    return tuple(sorted(p.stem for p in SCENARIO_DIR.glob("*.json")))
+
+
+def read_source(source: Any) -> tuple[dict, str, str | None]:
+    """-> (document dict, label for error messages, value for ``Scenario.source``)."""
+    if isinstance(source, P.Scenario):
+        label = source.source or source.name
+        return normalise(scenario_to_dict(source), label, ()), label, source.source
+    if isinstance(source, Mapping):
+        return normalise(dict(source), "<dict>", ()), "<dict>", None
+    if isinstance(source, (str, os.PathLike)):
+        path, label = _resolve_path(source)
+        return normalise(_parse_file(path, label), label, ()), label, str(path)
+    raise ScenarioError(
+        repr(source), "", "a scenario must be a bundled name, a path to a .json file, a dict or a Scenario"
+    )
+
+
+def _resolve_path(source: str | os.PathLike) -> tuple[Path, str]:
+    text = os.fspath(source)
+    is_name = isinstance(source, str) and not text.endswith(".json") and "/" not in text and os.sep not in text
+    if is_name:
+        path = SCENARIO_DIR / f"{text}.json"
+        if not path.is_file():
+            names = ", ".join(bundled_scenarios()) or "(none found)"
+            raise ScenarioError(
+                text, "", f"no bundled scenario of that name; bundled: {names} (or pass a path to a .json file)"
+            )
+        return path, path.name
+    path = Path(text)
+    if not path.is_file():
+        raise ScenarioError(text, "", "no such file" if not path.exists() else "not a file")
+    return path, text
+
+
+def _parse_file(path: Path, label: str) -> Any:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(label, "", f"not UTF-8 text (byte {exc.start})") from None
+    except OSError as exc:
+        raise ScenarioError(label, "", f"cannot read: {exc.strerror or exc}") from None
+    try:
+        return json.loads(text, object_pairs_hook=_JsonObject.from_pairs)
+    except json.JSONDecodeError as exc:
+        raise ScenarioError(label, f"line {exc.lineno}, column {exc.colno}", f"invalid JSON: {exc.msg}") from None
+
+
+class _JsonObject(dict):
+    """A parsed JSON object that remembers keys given twice (json keeps the last silently)."""
+
+    duplicates: tuple[str, ...] = ()
+
+    @classmethod
+    def from_pairs(cls, pairs: list[tuple[str, Any]]) -> "_JsonObject":
+        obj = cls(pairs)
+        if len(obj) < len(pairs):
+            seen: set[str] = set()
+            obj.duplicates = tuple(k for k, _ in pairs if k in seen or seen.add(k))
+        return obj
+
+
+def normalise(value: Any, label: str, path: JsonPath) -> Any:
+    """Plain JSON types (tuples -> lists, numpy -> Python), rejecting NaN/inf with their path."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    elif isinstance(value, np.generic):
+        value = value.item()
+    elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+        value = dataclasses.asdict(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        shown = "NaN" if math.isnan(value) else ("Infinity" if value > 0 else "-Infinity")
+        raise ScenarioError(label, fmt_path(path), f"must be a finite number, got {shown}")
+    if isinstance(value, _JsonObject) and value.duplicates:
+        key = value.duplicates[0]
+        raise ScenarioError(label, fmt_path(path + (key,)), "key given twice in the same object; keep one")
+    if isinstance(value, Mapping):
+        out = {}
+        for key, item in value.items():
+            if not isinstance(key, str):
+                raise ScenarioError(label, fmt_path(path), f"keys must be strings, got {key!r}")
+            out[key] = normalise(item, label, path + (key,))
+        return out
+    if isinstance(value, (list, tuple)):
+        return [normalise(item, label, path + (i,)) for i, item in enumerate(value)]
+    return value
