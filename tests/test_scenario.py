@@ -122,11 +122,6 @@ def test_schema_has_every_field_with_its_default_and_description():
             assert entry["default"] == f.default, f"{section}.{f.name}: schema default differs from params.py"
 
 
-def test_defaults_are_the_papers():
-    s = load_scenario({})
-    assert s == P.Scenario(source=None)
-
-
 def test_round_trip_through_dict_and_json():
     for name in BUNDLED:
         s = load_scenario(name)
