@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from uavsim.dynamics import EvaderMotion, EvaderState, PursuerState, pursuer_command
+from uavsim.dynamics import Evader, EvaderMotion, Pursuer, pursuer_command
 from uavsim.env import PursuitEnv
 from uavsim.params import ArenaParams, EvaderParams, PursuerParams
 from uavsim.scenario import draw_obstacles, load_scenario
@@ -15,26 +15,41 @@ from uavsim.world import World
 ZERO = np.zeros(2, np.float32)
 
 
+class EvaderState:
+    """What ``EvaderMotion.step`` reads and writes: x, y, vx, vy."""
+
+    def __init__(self, x, y, vx, vy):
+        self.x, self.y, self.vx, self.vy = x, y, vx, vy
+
+
 def test_pursuer_eq7_by_hand():
     p = PursuerParams()
-    s = PursuerState(10.0, 20.0, 1.0, 0.3)
-    vx, vy = pursuer_command(s, 0.5, -0.4, p)
-    v = 1.0 - 0.4 * 0.5
-    th = 0.3 + 0.5 * math.pi / 6
-    assert (s.v, s.theta) == (pytest.approx(v, abs=1e-15), pytest.approx(th, abs=1e-15))
-    assert (vx, vy) == (pytest.approx(v * math.cos(th), abs=1e-15), pytest.approx(v * math.sin(th), abs=1e-15))
+    v, theta = pursuer_command(1.0, 0.3, 0.5, -0.4, p)
+    assert (v, theta) == (pytest.approx(1.0 - 0.4 * 0.5, abs=1e-15), pytest.approx(0.3 + 0.5 * math.pi / 6, abs=1e-15))
 
 
 def test_pursuer_speed_is_clipped_and_heading_wraps():
     p = PursuerParams()
-    s = PursuerState(0.0, 0.0, 1.9, 2 * math.pi - 0.1)
-    pursuer_command(s, 1.0, 1.0, p)
-    assert s.v == 2.0
-    assert s.theta == pytest.approx(math.pi / 6 - 0.1)
-    s = PursuerState(0.0, 0.0, 0.2, 0.05)
-    pursuer_command(s, -1.0, -1.0, p)
-    assert s.v == 0.0
-    assert 0.0 <= s.theta < 2 * math.pi and s.theta == pytest.approx(2 * math.pi + 0.05 - math.pi / 6)
+    v, theta = pursuer_command(1.9, 2 * math.pi - 0.1, 1.0, 1.0, p)
+    assert v == 2.0
+    assert theta == pytest.approx(math.pi / 6 - 0.1)
+    v, theta = pursuer_command(0.2, 0.05, -1.0, -1.0, p)
+    assert v == 0.0
+    assert 0.0 <= theta < 2 * math.pi and theta == pytest.approx(2 * math.pi + 0.05 - math.pi / 6)
+
+
+def test_pursuer_entity_moves_its_body_by_eq7_and_reads_the_position_back():
+    world = World(np.zeros((0, 3)), 300.0, 300.0, 1.0, 1.0)
+    p = Pursuer(PursuerParams(), world, 15.0)
+    p.place(10.0, 20.0, 1.0, 0.3 + 2 * math.pi)
+    assert p.state() == (10.0, 20.0, 1.0, 0.3 + 2 * math.pi - 2 * math.pi) and tuple(world.pursuer_body.velocity) == (0, 0)
+    p.steer(0.5, -0.4)
+    assert (p.v, p.theta) == pursuer_command(1.0, (0.3 + 2 * math.pi) % (2 * math.pi), 0.5, -0.4, PursuerParams())
+    world.step()
+    assert (p.x, p.y) == (10.0, 20.0)  # not yet read back
+    p.moved()
+    assert (p.x, p.y) == (10.0 + p.v * math.cos(p.theta), 20.0 + p.v * math.sin(p.theta))
+    assert (p.x, p.y) == tuple(world.pursuer_body.position)
 
 
 def test_env_pursuer_follows_eq7_and_pymunk_agrees():
@@ -63,24 +78,28 @@ def _motion(obstacles, **evader):
     return world, EvaderMotion(world, EvaderParams(**evader), ArenaParams())
 
 
-def _move(world, state, motion, rng):
-    vx, vy = motion.step(state, rng)
-    world.move((0.0, 0.0), (vx, vy))
-    state.x += vx
-    state.y += vy
-    return vx, vy
+def _evader(obstacles, **evader):
+    world = World(np.asarray(obstacles, float).reshape(-1, 3), 300.0, 300.0, 1.0, 1.0)
+    return world, Evader(EvaderParams(**evader), ArenaParams(), world)
+
+
+def _move(world, evader, rng):
+    move = evader.steer(rng)
+    world.step()
+    evader.moved()
+    return move
 
 
 def test_evader_eq8_flips_the_component_at_an_edge():
-    world, motion = _motion([])
+    world, e = _evader([])
     rng = np.random.default_rng(0)
-    s = EvaderState(298.5, 150.0, 0.8, 0.3)
-    assert _move(world, s, motion, rng) == (-0.8, 0.3)
-    s = EvaderState(150.0, 1.5, 0.2, -0.9)
-    assert _move(world, s, motion, rng) == (0.2, 0.9)
-    s = EvaderState(150.0, 150.0, 0.7, -0.6)  # far from edges and obstacles: straight line
-    assert _move(world, s, motion, rng) == (0.7, -0.6)
-    assert (s.x, s.y) == (150.7, 149.4)
+    e.place(298.5, 150.0, 0.8, 0.3)
+    assert _move(world, e, rng) == (-0.8, 0.3)
+    e.place(150.0, 1.5, 0.2, -0.9)
+    assert _move(world, e, rng) == (0.2, 0.9)
+    e.place(150.0, 150.0, 0.7, -0.6)  # far from edges and obstacles: straight line
+    assert _move(world, e, rng) == (0.7, -0.6)
+    assert (e.x, e.y) == (150.7, 149.4) == tuple(world.evader_body.position)
 
 
 def test_evader_eq9_redraws_when_approaching_a_sensed_obstacle():
@@ -89,7 +108,6 @@ def test_evader_eq9_redraws_when_approaching_a_sensed_obstacle():
     rng = np.random.default_rng(0)
     for vx, vy in [(0.5, 0.5), (0.5, -0.2), (0.9, 0.0)]:
         s = EvaderState(150.0, 150.0, vx, vy)
-        motion.reset()
         svx, svy = motion.step(s, rng)
         assert -1.0 <= svx < 0.0  # Eq. 9: vx > 0 -> U(-v_ex_max, 0)
         assert (-1.0 <= svy < 0.0) if vy > 0 else (0.0 <= svy <= 1.0)
@@ -102,10 +120,8 @@ def test_evader_keeps_its_velocity_when_moving_away_or_out_of_range():
     s = EvaderState(150.0, 150.0, -0.5, 0.3)  # moving away: v . (c - p) < 0
     assert motion.step(s, rng) == (-0.5, 0.3)
     s = EvaderState(130.0, 150.0, 0.5, 0.3)  # surface 30 away: not sensed
-    motion.reset()
     assert motion.step(s, rng) == (0.5, 0.3)
     s = EvaderState(134.5, 150.0, 0.5, 0.0)  # surface 15.5 away: just outside the sense range
-    motion.reset()
     assert motion.step(s, rng) == (0.5, 0.0)
 
 
@@ -133,21 +149,19 @@ DENSE = {"count": 300, "radius_min": 2.0, "radius_max": 9.0, "seed": 7}
 def test_evader_never_enters_an_obstacle_nor_leaves_the_arena(name):
     sc = load_scenario("simple", generator=DENSE) if name == "dense" else load_scenario(name)
     obstacles = np.array([(o.x, o.y, o.radius) for o in sc.obstacles])
-    world, motion = _motion(obstacles)
+    world, e = _evader(obstacles)
     rng = np.random.default_rng(42)
     free = [(x, y) for x, y in rng.uniform(10, 290, (4000, 2))
             if len(obstacles) == 0 or (np.hypot(obstacles[:, 0] - x, obstacles[:, 1] - y) - obstacles[:, 2]).min() > 5]
     xs, ys = [], []
     for start in free[:10]:
-        s = EvaderState(float(start[0]), float(start[1]), *rng.uniform(-1, 1, 2).tolist())
-        world.place((0.5, 0.5), (s.x, s.y))
-        motion.reset()
+        e.place(float(start[0]), float(start[1]), *rng.uniform(-1, 1, 2).tolist())
         for _ in range(2000):
-            _move(world, s, motion, rng)
-            assert abs(s.vx) <= 1.0 and abs(s.vy) <= 1.0
-            xs.append(s.x)
-            ys.append(s.y)
-        assert tuple(world.evader_body.position) == (s.x, s.y)
+            _move(world, e, rng)
+            assert abs(e.vx) <= 1.0 and abs(e.vy) <= 1.0
+            xs.append(e.x)
+            ys.append(e.y)
+        assert tuple(world.evader_body.position) == (e.x, e.y)
     _check_invariant(xs, ys, obstacles)
 
 

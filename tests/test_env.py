@@ -118,10 +118,10 @@ def test_collision_by_a_tunnelling_step_whose_end_point_is_clear():
     # (distance sqrt(1 + 1.21) > 1 + 0.2) but the swept capsule touches it (1.1 < 1.2)
     obstacle = (150.0, 151.1, 0.2)
     env = placed([obstacle], pursuer=(149.0, 150.0, 2.0, 0.0))
-    world = env.unwrapped._world
-    assert world.move((0.0, 0.0), (0.0, 0.0)) is False  # start clear
-    world.place((151.0, 150.0), (40.0, 40.0))
-    assert world.move((0.0, 0.0), (0.0, 0.0)) is False  # end point clear: no Pymunk contact there
+    u = env.unwrapped
+    assert u._world.step() is False  # start clear (both bodies at rest after set_state)
+    u._pursuer.place(151.0, 150.0, 2.0, 0.0)
+    assert u._world.step() is False  # end point clear: no Pymunk contact there
     env.set_state(pursuer=(149.0, 150.0, 2.0, 0.0))
     _, r, term, _, info = step_once(env)
     assert info["pursuer"][:2] == (151.0, 150.0)
@@ -331,3 +331,25 @@ def test_observation_stays_in_the_box_with_a_fast_fixed_evader():
     env = PursuitEnv("simple", evader_spawn={"x": 200.0, "y": 200.0, "vx": 3.0, "vy": 0.0})
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
+
+
+def test_the_env_never_imports_torch():
+    """``import uavsim`` and a full episode of the registered env leave torch unimported."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np, gymnasium as gym, uavsim\n"
+        "env = gym.make(uavsim.ENV_ID, scenario='complex', noise=True)\n"
+        "env.reset(seed=0)\n"
+        "rng = np.random.default_rng(0)\n"
+        "done = False\n"
+        "while not done:\n"
+        "    _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))\n"
+        "    done = term or trunc\n"
+        "env.close()\n"
+        "bad = sorted(m for m in sys.modules if m == 'torch' or m.startswith(('torch.', 'agents')))\n"
+        "print(bad)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]", out

@@ -9,7 +9,8 @@ import pytest
 from uavsim.env import PursuitEnv
 from uavsim.lidar import Lidar, forward_index, ray_offsets
 from uavsim.params import LidarParams
-from uavsim.world import OBSTACLE_FILTER, RAW_QUERIES, World
+from uavsim.chipmunk import RAW_AVAILABLE, Clearance
+from uavsim.world import OBSTACLE_FILTER, World
 
 R_CAP = 15.0
 
@@ -38,6 +39,12 @@ def make_world(obstacles, width=300.0, height=300.0):
     return World(np.asarray(obstacles, dtype=float).reshape(-1, 3), width, height, 1.0, 1.0)
 
 
+def clearance_at(world, x, y, shape_filter=OBSTACLE_FILTER, fast=True):
+    clear = Clearance(world.space, shape_filter, 40.0, fast=fast)
+    clear.refresh(x, y)
+    return clear
+
+
 def random_layout(rng, n, r_lo=2.0, r_hi=20.0):
     r = rng.uniform(r_lo, r_hi, n)
     return np.column_stack([rng.uniform(r, 300 - r), rng.uniform(r, 300 - r), r])
@@ -48,8 +55,8 @@ def test_rays_match_analytic_intersection_on_random_layouts(seed):
     rng = np.random.default_rng(seed)
     obstacles = random_layout(rng, int(rng.integers(1, 60)))
     world = make_world(obstacles)
-    lidar = Lidar(world, LidarParams(), 2.0, 1.0)
-    public = Lidar(world, LidarParams(), 2.0, 1.0, raw=False)
+    lidar = Lidar(world, LidarParams())
+    public = Lidar(world, LidarParams(), fast=False)
     hits = 0
     for _ in range(50):
         # poses near obstacles so that most rays hit something
@@ -60,29 +67,29 @@ def test_rays_match_analytic_intersection_on_random_layouts(seed):
         expected = analytic_rays(x, y, theta, lidar.offsets, obstacles)
         got = lidar.cast(x, y, theta)
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
-        lidar.clearance.refresh(x, y)
-        assert lidar.scan(x, y, theta) == got  # the clearance shortcut changes nothing
+        clear = clearance_at(world, x, y)
+        assert lidar.scan(x, y, theta, clear) == got  # the clearance shortcut changes nothing
         assert public.cast(x, y, theta) == got  # Space.segment_query_first gives the same numbers
         d = world.space.point_query_nearest((x, y), 40.0, OBSTACLE_FILTER)
-        assert world.nearest_surface(x, y, 40.0) == (None if d is None else d.distance)
+        assert clear.nearest_surface(x, y, 40.0) == (None if d is None else d.distance)
+        assert clearance_at(world, x, y, fast=False).nearest_surface(x, y, 40.0) == (None if d is None else d.distance)
         hits += sum(d < R_CAP for d in got)
     assert hits >= 50  # the comparison covered many real hits
 
 
-def test_raw_chipmunk_queries_are_in_use():
-    assert RAW_QUERIES  # else the public API is used: correct, only slower (docs/BENCHMARK_ENV.md)
+def test_raw_chipmunk_queries_are_available():
+    assert RAW_AVAILABLE  # else the public API is used: correct, only slower (docs/BENCHMARK_ENV.md)
 
 
 def test_no_hit_reads_exactly_the_range():
     world = make_world([(250.0, 250.0, 10.0)])
-    lidar = Lidar(world, LidarParams(), 2.0, 1.0)
+    lidar = Lidar(world, LidarParams())
     for theta in np.linspace(0, 2 * math.pi, 17):
         assert lidar.cast(50.0, 50.0, float(theta)) == [R_CAP] * 9
-        lidar.clearance.refresh(50.0, 50.0)
-        assert lidar.scan(50.0, 50.0, float(theta)) == [R_CAP] * 9
+        assert lidar.scan(50.0, 50.0, float(theta), clearance_at(world, 50.0, 50.0)) == [R_CAP] * 9
     # an obstacle just beyond the range in front of ray 5
     world = make_world([(100.0 + R_CAP + 3.0 + 1e-6, 100.0, 3.0)])
-    assert Lidar(world, LidarParams(), 2.0, 1.0).cast(100.0, 100.0, 0.0) == [R_CAP] * 9
+    assert Lidar(world, LidarParams()).cast(100.0, 100.0, 0.0) == [R_CAP] * 9
 
 
 def test_rays_never_see_either_uav():
@@ -101,10 +108,9 @@ def test_rays_never_see_either_uav():
 
 def test_ray_starting_inside_an_obstacle_reads_zero():
     world = make_world([(100.0, 100.0, 10.0)])
-    lidar = Lidar(world, LidarParams(), 2.0, 1.0)
+    lidar = Lidar(world, LidarParams())
     assert lidar.cast(103.0, 98.0, 1.0) == [0.0] * 9
-    lidar.clearance.refresh(103.0, 98.0)
-    assert lidar.scan(103.0, 98.0, 1.0) == [0.0] * 9
+    assert lidar.scan(103.0, 98.0, 1.0, clearance_at(world, 103.0, 98.0)) == [0.0] * 9
 
 
 def test_default_layout_is_evenly_around_with_ray_5_along_the_heading():
@@ -120,7 +126,7 @@ def test_default_layout_is_evenly_around_with_ray_5_along_the_heading():
 
 def test_ray_5_measures_along_the_heading():
     world = make_world([(110.0, 100.0, 2.0)])
-    lidar = Lidar(world, LidarParams(), 2.0, 1.0)
+    lidar = Lidar(world, LidarParams())
     d = lidar.cast(100.0, 100.0, 0.0)
     assert d[4] == pytest.approx(8.0, abs=1e-12)
     assert [v for i, v in enumerate(d) if i != 4] == [R_CAP] * 8
@@ -128,10 +134,9 @@ def test_ray_5_measures_along_the_heading():
 
 def test_walls_are_seen_only_with_detect_walls():
     world = make_world([])
-    assert Lidar(world, LidarParams(), 2.0, 1.0).cast(5.0, 150.0, math.pi) == [R_CAP] * 9
-    seeing = Lidar(world, LidarParams(detect_walls=True), 2.0, 1.0)
-    seeing.clearance.refresh(5.0, 150.0)
-    d = seeing.scan(5.0, 150.0, math.pi)
+    assert Lidar(world, LidarParams()).cast(5.0, 150.0, math.pi) == [R_CAP] * 9
+    seeing = Lidar(world, LidarParams(detect_walls=True))
+    d = seeing.scan(5.0, 150.0, math.pi, clearance_at(world, 5.0, 150.0))
     assert d[4] == pytest.approx(5.0, abs=1e-12)
 
 
@@ -149,30 +154,3 @@ def test_env_lidar_equals_full_casting_along_random_runs(scenario):
         np.testing.assert_allclose(info["lidar"], expected, rtol=0, atol=1e-9)
         if term or trunc:
             env.reset()
-
-
-@pytest.mark.parametrize("scenario", ["complex", "generated-1000"])
-def test_public_pymunk_api_path_gives_identical_episodes(scenario, monkeypatch):
-    """The direct Chipmunk calls (RAW_QUERIES) change speed only: with Pymunk's public
-    methods throughout, the same seed and actions give bit-identical episodes."""
-    import uavsim.world
-
-    actions = np.random.default_rng(4).uniform(-1, 1, (400, 2)).astype(np.float32)
-
-    def episode():
-        env = PursuitEnv(scenario)
-        out = [env.reset(seed=21)]
-        for a in actions:
-            obs, r, term, trunc, info = env.step(a)
-            out.append((obs, info))
-            if term or trunc:
-                out.append(env.reset())
-        return out
-
-    fast = episode()
-    monkeypatch.setattr(uavsim.world, "RAW_QUERIES", False)
-    slow = episode()
-    assert len(fast) == len(slow)
-    for (of, inf_f), (os_, inf_s) in zip(fast, slow):
-        assert np.array_equal(of, os_) and inf_f["pursuer"] == inf_s["pursuer"]
-        assert inf_f["evader"] == inf_s["evader"] and np.array_equal(inf_f["lidar"], inf_s["lidar"])

@@ -6,8 +6,10 @@ import time
 import numpy as np
 import pytest
 
-from uavsim.scenario import ScenarioError, episode_obstacles, load_scenario, obstacles_array
-from uavsim.spawn import BATCH, _build_grid, _grid_for, sample_spawns
+from uavsim.geometry import obstacles_array
+from uavsim.scenario import ScenarioError, episode_obstacles, load_scenario
+from uavsim.chipmunk import build_grid, spawn_grid
+from uavsim.spawn import BATCH, sample_spawns
 
 
 def surface_distances(xy: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
@@ -188,7 +190,7 @@ def test_bucket_grid_sampler_is_bit_identical_to_the_reference(case):
         assert_same_as_reference(s, obstacles, seed)
     if len(obstacles) >= 1000:  # the dense maps did go through a bucket grid
         lo, hi = spawn_area(s)
-        assert _grid_for(obstacles, s.episode.spawn_clearance, (*lo, *hi)) is not None
+        assert spawn_grid(obstacles, s.episode.spawn_clearance, (*lo, *hi)) is not None
 
 
 def spawn_area(s):
@@ -241,7 +243,7 @@ def test_bucket_grid_prefilter_is_exact_on_boundaries():
     s = load_scenario("generated-1000")
     obstacles, c = obstacles_array(s), s.episode.spawn_clearance
     lo, hi = spawn_area(s)
-    grid = _build_grid(obstacles, c, lo, hi)
+    grid = build_grid(obstacles, c, lo, hi)
     inv_h = grid[1]
     rng = np.random.default_rng(1)
     m = 5000
@@ -271,7 +273,7 @@ def test_bucket_grid_keeps_obstacles_that_reach_a_cell_by_a_hair():
     reach = r + c
     rng = np.random.default_rng(3)
     probe = np.column_stack([rng.uniform(lo, hi, size=(300, 2)), np.full(300, r)])
-    inv_h = _build_grid(probe, c, lo, hi)[1]  # same radii, so the same cell size below
+    inv_h = build_grid(probe, c, lo, hi)[1]  # same radii, so the same cell size below
     h = 1.0 / inv_h
     rows, pts = [], []
     for k in range(300):
@@ -286,7 +288,7 @@ def test_bucket_grid_keeps_obstacles_that_reach_a_cell_by_a_hair():
             pts += [(np.nextafter(ex, u), np.nextafter(ey, v)) for u in (np.inf, -np.inf) for v in (np.inf, -np.inf)]
         rows.append((cx, cy, r))
     obstacles, pts = np.array(rows), np.array(pts)
-    grid = _build_grid(obstacles, c, lo, hi)
+    grid = build_grid(obstacles, c, lo, hi)
     assert grid[1] == inv_h
     d2 = (pts[:, 0, None] - obstacles[:, 0]) ** 2 + (pts[:, 1, None] - obstacles[:, 1]) ** 2
     blocked_by = d2 < (obstacles[:, 2] + c) ** 2

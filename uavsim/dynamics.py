@@ -1,47 +1,98 @@
-"""Pursuer (Eq. 7) and evader (Eq. 8, 9) motion rules.
+"""The two UAVs: each one entity holding its state, its motion rule and its Pymunk body.
 
-The functions here decide velocities; ``uavsim.world.World.move`` then moves the Pymunk bodies
-by exactly those velocities for one time unit. States are plain slotted records of floats so
-the env can keep them in step with the bodies without reading Pymunk back.
+``Pursuer`` moves by Eq. 7, ``Evader`` by Eq. 8 and 9 (``EvaderMotion``). An entity sets its
+body's velocity before the world's physics step and reads its position back from the body
+after it (``moved``): the body is the one place a position lives, nothing else computes it.
 """
 from __future__ import annotations
 
 import math
 
+from . import chipmunk
+from .geometry import TWO_PI
 from .params import ArenaParams, EvaderParams, PursuerParams
-from .world import World
-
-TWO_PI = 2.0 * math.pi
+from .world import OBSTACLE_FILTER, World
 
 
-class PursuerState:
-    """x, y (world units), v (units per step), theta (radians, in [0, 2 pi))."""
-
-    __slots__ = ("x", "y", "v", "theta")
-
-    def __init__(self, x: float, y: float, v: float, theta: float) -> None:
-        self.x, self.y, self.v, self.theta = x, y, v, theta
-
-
-class EvaderState:
-    """x, y (world units), vx, vy (units per step)."""
-
-    __slots__ = ("x", "y", "vx", "vy")
-
-    def __init__(self, x: float, y: float, vx: float, vy: float) -> None:
-        self.x, self.y, self.vx, self.vy = x, y, vx, vy
-
-
-def pursuer_command(state: PursuerState, lambda_theta: float, lambda_v: float,
+def pursuer_command(v: float, theta: float, lambda_theta: float, lambda_v: float,
                     params: PursuerParams) -> tuple[float, float]:
-    """Eq. 7: update ``state.v`` and ``state.theta`` from an action in [-1, 1]^2 and return the
-    velocity (v' cos theta', v' sin theta') that moves the pursuer this step."""
-    v = state.v + lambda_v * params.dv_max
+    """Eq. 7: the speed and heading after an action in [-1, 1]^2,
+    ``v' = clip(v + lambda_v dv_max, 0, v_max)``, ``theta' = (theta + lambda_theta dtheta_max) mod 2 pi``."""
+    v = v + lambda_v * params.dv_max
     v = 0.0 if v < 0.0 else (params.v_max if v > params.v_max else v)
-    theta = (state.theta + lambda_theta * params.dtheta_max) % TWO_PI
-    state.v = v
-    state.theta = theta
-    return v * math.cos(theta), v * math.sin(theta)
+    return v, (theta + lambda_theta * params.dtheta_max) % TWO_PI
+
+
+class Pursuer:
+    """The pursuer: x, y (world units, read from its body), v (units per step), theta (radians,
+    in [0, 2 pi)), its body, and the ``Clearance`` from it to the nearest obstacle surface
+    that lets the lidar and the swept collision check skip work when nothing is near."""
+
+    __slots__ = ("params", "body", "clearance", "x", "y", "v", "theta", "_lidar_range")
+
+    def __init__(self, params: PursuerParams, world: World, lidar_range: float, fast: bool | None = None) -> None:
+        self.params = params
+        self.body = chipmunk.Body(world.pursuer_body, world.space, fast)
+        # One clearance serves the lidar (range) and the swept check (v' + radius); query far
+        # enough to cover both and a few steps of travel.
+        horizon = max(lidar_range, params.v_max + params.radius) + 10.0
+        self.clearance = chipmunk.Clearance(world.space, OBSTACLE_FILTER, horizon, fast)
+        self._lidar_range = float(lidar_range)
+        self.x = self.y = self.v = self.theta = 0.0
+
+    def place(self, x: float, y: float, v: float, theta: float) -> None:
+        """Teleport to (x, y), at rest in the physics, with speed ``v`` and heading ``theta``."""
+        self.body.teleport(x, y)
+        self.x, self.y = self.body.position()
+        self.v, self.theta = v, theta % TWO_PI
+        self.clearance.refresh(self.x, self.y)
+
+    def steer(self, lambda_theta: float, lambda_v: float) -> None:
+        """Eq. 7: new speed and heading; the body moves ``v'`` along ``theta'`` in the next step."""
+        v, theta = self.v, self.theta = pursuer_command(self.v, self.theta, lambda_theta, lambda_v, self.params)
+        self.body.set_velocity(v * math.cos(theta), v * math.sin(theta))
+
+    @property
+    def reach(self) -> float:
+        """How far this step's swept disk reaches from its end point: v' + radius."""
+        return self.v + self.params.radius
+
+    def moved(self) -> None:
+        """After the physics step: read the position, widen (or renew) the clearance bounds."""
+        self.x, self.y = self.body.position()
+        self.clearance.moved(self.x, self.y, self.v, (self._lidar_range, self.v + self.params.radius))
+
+    def state(self) -> tuple[float, float, float, float]:
+        return self.x, self.y, self.v, self.theta
+
+
+class Evader:
+    """The evader: x, y (world units, read from its body), vx, vy (units per step: the
+    velocity of Eq. 8 / 9, which it keeps even in a step where it stays in place)."""
+
+    __slots__ = ("motion", "body", "x", "y", "vx", "vy")
+
+    def __init__(self, params: EvaderParams, arena: ArenaParams, world: World, fast: bool | None = None) -> None:
+        self.motion = EvaderMotion(world, params, arena, fast)
+        self.body = chipmunk.Body(world.evader_body, world.space, fast)
+        self.x = self.y = self.vx = self.vy = 0.0
+
+    def place(self, x: float, y: float, vx: float, vy: float) -> None:
+        self.body.teleport(x, y)
+        self.x, self.y = self.body.position()
+        self.vx, self.vy = vx, vy
+
+    def steer(self, rng) -> tuple[float, float]:
+        """Eq. 8, 9 (``EvaderMotion.step``): set and return the velocity of the next physics step."""
+        move = self.motion.step(self, rng)
+        self.body.set_velocity(*move)
+        return move
+
+    def moved(self) -> None:
+        self.x, self.y = self.body.position()
+
+    def state(self) -> tuple[float, float, float, float]:
+        return self.x, self.y, self.vx, self.vy
 
 
 class EvaderMotion:
@@ -60,7 +111,7 @@ class EvaderMotion:
     All draws come from the generator passed to ``step`` (the env's ``np_random``).
     """
 
-    def __init__(self, world: World, params: EvaderParams, arena: ArenaParams) -> None:
+    def __init__(self, world: World, params: EvaderParams, arena: ArenaParams, fast: bool | None = None) -> None:
         self.world = world
         self.params = params
         self.radius = float(params.radius)
@@ -69,35 +120,9 @@ class EvaderMotion:
         self.sense_range = float(params.sense_range)
         self.vx_max, self.vy_max = float(params.vx_max), float(params.vy_max)
         self.speed_max = math.hypot(params.vx_max, params.vy_max)
-        # Obstacles that matter this step: sensed ones, and any the move could touch.
-        self.query_range = max(self.sense_range, self.speed_max + self.radius)
         self.reach = self.speed_max + self.radius
         """How close an obstacle surface must be for a move of at most speed_max to touch it."""
-        # Candidates per grid cell: Pymunk bb_queries the first time the evader enters a cell,
-        # reused while the layout (the World) lives.
-        self._cells: dict[tuple[int, int], tuple[list, list]] = {}
-
-    CELL = 5.0
-    """Side of the candidate cache's grid cells, world units."""
-
-    def reset(self) -> None:
-        """Nothing to forget between episodes: the cache belongs to the obstacle layout."""
-
-    def _candidates(self, x: float, y: float) -> tuple[list, list]:
-        """For the cell of (x, y): ``(cx, cy, (sense_range + r)^2)`` of every obstacle that may
-        be sensed from a point of the cell, and ``(cx, cy, r)`` of every obstacle a move of at
-        most ``speed_max`` from there may touch (supersets, from the obstacles' bounding boxes)."""
-        g = self.CELL
-        key = (int(x // g), int(y // g))
-        found = self._cells.get(key)
-        if found is None:
-            cx0, cy0 = (key[0] + 0.5) * g, (key[1] + 0.5) * g
-            sense = self.sense_range
-            sensed = [(cx, cy, (sense + r) * (sense + r))
-                      for cx, cy, r in self.world.obstacle_candidates(cx0, cy0, 0.5 * g + sense)]
-            touch = self.world.obstacle_candidates(cx0, cy0, 0.5 * g + self.reach)
-            found = self._cells[key] = (sensed, touch)
-        return found
+        self.nearby = chipmunk.NearbyObstacles(world.obstacles_near, self.sense_range, self.reach, fast)
 
     def _wall_flip(self, x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
         """Eq. 8 at the arena edges."""
@@ -135,14 +160,15 @@ class EvaderMotion:
                 return True
         return False
 
-    def step(self, state: EvaderState, rng) -> tuple[float, float]:
-        """Update ``state.vx, state.vy`` for this step and return the velocity to move by."""
+    def step(self, state, rng) -> tuple[float, float]:
+        """Update ``state.vx, state.vy`` (``state``: anything with x, y, vx, vy) for this step and
+        return the velocity to move by."""
         x, y = state.x, state.y
         vx, vy = self._wall_flip(x, y, state.vx, state.vy)
-        sensed, close = self._candidates(x, y)
+        sensed, close = self.nearby.around(x, y)
         if vx * vx + vy * vy > self.speed_max * self.speed_max:
             # a fixed start velocity beyond (v_ex_max, v_ey_max): look as far as it moves
-            close = self.world.obstacle_candidates(x, y, math.sqrt(vx * vx + vy * vy) + self.radius)
+            close = self.world.obstacles_near(x, y, math.sqrt(vx * vx + vy * vy) + self.radius)
         for cx, cy, s2 in sensed:
             dx, dy = cx - x, cy - y
             if vx * dx + vy * dy > 0.0 and dx * dx + dy * dy <= s2:

@@ -1,7 +1,8 @@
 """``PursuitEnv``: the Gymnasium env, a thin shell over world, lidar, dynamics and reward.
 
 ``step`` follows a fixed template (highway-env's): simulate -> observe -> reward ->
-terminated -> truncated -> info.
+terminated -> truncated -> info. Each phase reads the simulation state and what ``step``
+hands it explicitly; none leaves values behind for another.
 """
 from __future__ import annotations
 
@@ -13,23 +14,20 @@ import numpy as np
 from gymnasium import spaces
 
 from . import reward as _reward
-from .dynamics import EvaderMotion, EvaderState, PursuerState, pursuer_command
+from .dynamics import Evader, Pursuer
+from .geometry import TWO_PI, Sight, line_of_sight, obstacles_array
 from .lidar import Lidar, forward_index, ray_offsets
+from .observation import ObservationLayout
 from .params import Scenario
 from .scenario import draw_obstacles, load_scenario
 from .snapshot import Snapshot
 from .spawn import sample_spawns
-from .world import World, obstacles_array
+from .world import World
 
-TWO_PI = 2.0 * math.pi
 _NOISE_SEED_BOUND = 2**62
 """Noise generator seeds are drawn from np_random as integers in [0, 2**62) (a bound that fits
 int64 keeps the draw on NumPy's fast path)."""
-
-
-def _wrap_pi(a: float) -> float:
-    """Wrap an angle to [-pi, pi)."""
-    return (a + math.pi) % TWO_PI - math.pi
+TERMINAL_OUTCOMES = ("captured", "collision", "out_of_bounds")
 
 
 class PursuitEnv(gym.Env):
@@ -38,7 +36,7 @@ class PursuitEnv(gym.Env):
     The pursuer steers by changing its heading and speed (Eq. 7); the evader moves in straight
     lines, bounces off the arena edges (Eq. 8) and turns away from obstacles it senses (Eq. 9).
     The pursuer sees obstacles only through a 9-ray lidar. Every equation and default is in
-    ``../shared/SPEC.md``; the scenario (arena, obstacles, constants) comes from
+    docs/MODEL.md; the scenario (arena, obstacles, constants) comes from
     ``uavsim.scenario.load_scenario``.
 
     ## Action Space
@@ -51,7 +49,9 @@ class PursuitEnv(gym.Env):
 
     ## Observation Space
 
-    ``Box(low, high, (11 + n_rays,), float32)``, 20 entries with the default 9 rays (Eq. 1-6):
+    ``Box(low, high, (11 + n_rays,), float32)``, 20 entries with the default 9 rays (Eq. 1-6),
+    described by ``env.unwrapped.layout`` (``uavsim.observation.ObservationLayout``: names,
+    indices and bounds):
 
     | index | observation | range |
     |---|---|---|
@@ -101,6 +101,14 @@ class PursuitEnv(gym.Env):
     the flat names of ``uavsim.params.OVERRIDES`` (e.g. ``noise=True, capture_radius=3``) plus
     ``obstacles``, ``generator``, ``pursuer_spawn``, ``evader_spawn``. ``render_mode`` is
     ``"rgb_array"`` or ``"human"``; ``render_size`` is the frame width in pixels.
+
+    ## Version History
+
+    * v0: initial version (the MPTD3 paper's task: Eq. 1-17; 9 rays over 360 deg; reward terms
+      in ``info["reward_terms"]``; swept collision check; per-episode obstacle generators).
+      Internal redesigns since (observation layout object, one entity per UAV, the fast path
+      behind ``uavsim.chipmunk.FAST``) left every seeded episode bit-identical, so the version
+      stays v0.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
@@ -116,7 +124,6 @@ class PursuitEnv(gym.Env):
         sc = self.scenario
         self._pp, self._ep, self._lp, self._rp = sc.pursuer, sc.evader, sc.lidar, sc.reward
         self._width, self._height = float(sc.arena.width), float(sc.arena.height)
-        self._diag = math.hypot(self._width, self._height)
         self._per_episode = sc.generator is not None and sc.generator.per_episode
         self._offsets = ray_offsets(self._lp)
         self._forward = forward_index(self._lp)
@@ -124,39 +131,35 @@ class PursuitEnv(gym.Env):
         self._capture_radius = float(sc.episode.capture_radius)
         self._max_steps = int(sc.episode.max_steps)
 
-        n = self._lp.n_rays
-        v_e_max = self._v_e_max = math.hypot(self._ep.vx_max, self._ep.vy_max)
-        low = np.array([0, 0, -1, 0, 0, 0, -1, 0] + [0] * n + [-1, 0, -1], dtype=np.float32)
-        high = np.array([1, 1, 1, 1, 1, 1, 1, v_e_max / self._pp.v_max] + [1] * n + [1, 1, 1],
-                        dtype=np.float32)
-        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.layout = ObservationLayout.for_scenario(sc)
+        self.observation_space = self.layout.space()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self._obs_low, self._obs_high = low, high
 
         self.obstacles = obstacles_array(sc.obstacles)
         self._world: World | None = None
+        self._pursuer: Pursuer | None = None
+        self._evader: Evader | None = None
         if not self._per_episode:
             self._build(self.obstacles)
         self._renderer = None
-        self._pursuer = PursuerState(0.0, 0.0, 0.0, 0.0)
-        self._evader = EvaderState(0.0, 0.0, 0.0, 0.0)
+        self._noise_rng: np.random.Generator | None = None
+        # the episode's record, for info, the snapshot and the renderer
         self._steps = 0
         self._outcome: str | None = None
         self._last_reward: float | None = None
-        self._lidar_d: list[float] = [self._r_cap] * n
+        self._ranges: list[float] = [self._r_cap] * self._lp.n_rays
         self._pursuer_trail: list[tuple[float, float]] = []
         self._evader_trail: list[tuple[float, float]] = []
-        self._noise_rng: np.random.Generator | None = None
-        self._d_t = 0.0
-        self._alpha = 0.0
 
     # ------------------------------------------------------------------ building blocks
     def _build(self, obstacles: np.ndarray) -> None:
-        """A new Pymunk world for a new obstacle layout (never for a mere new episode)."""
+        """A new Pymunk world and its two UAVs for a new obstacle layout (never for a mere
+        new episode)."""
         self.obstacles = obstacles_array(obstacles)
         self._world = World(self.obstacles, self._width, self._height, self._pp.radius, self._ep.radius)
-        self._lidar = Lidar(self._world, self._lp, self._pp.v_max, self._pp.radius)
-        self._evader_motion = EvaderMotion(self._world, self._ep, self.scenario.arena)
+        self._lidar = Lidar(self._world, self._lp)
+        self._pursuer = Pursuer(self._pp, self._world, self._r_cap)
+        self._evader = Evader(self._ep, self.scenario.arena, self._world)
 
     def _check_action(self, action) -> tuple[float, float]:
         a = np.asarray(action)
@@ -173,38 +176,6 @@ class PursuitEnv(gym.Env):
         lv = -1.0 if lv < -1.0 else (1.0 if lv > 1.0 else lv)
         return lt, lv
 
-    def _observe(self) -> np.ndarray:
-        p, e = self._pursuer, self._evader
-        w, h = self._width, self._height
-        dx, dy = e.x - p.x, e.y - p.y
-        beta = math.atan2(dy, dx)
-        alpha = self._alpha = _wrap_pi(beta - p.theta)
-        d_t = self._d_t = math.hypot(dx, dy)
-        e_speed = math.hypot(e.vx, e.vy)
-        inv_r = 1.0 / self._r_cap
-        if self._lp.noise:
-            noise = self._noise_rng.normal(0.0, self._lp.noise_sigma, len(self._lidar_d)).tolist()
-            rays = [min(1.0, max(0.0, d * inv_r + z)) for d, z in zip(self._lidar_d, noise)]
-        else:
-            rays = [d * inv_r for d in self._lidar_d]
-        obs = np.array([
-            p.x / w, p.y / h, (p.theta % TWO_PI) / math.pi - 1.0, p.v / self._pp.v_max,
-            e.x / w, e.y / h, (math.atan2(e.vy, e.vx) % TWO_PI) / math.pi - 1.0,
-            e_speed / self._pp.v_max,
-            *rays,
-            beta / math.pi, d_t / self._diag, alpha / math.pi,
-        ], dtype=np.float32)
-        # Out of the box only for a pursuer outside the arena (the terminal out-of-bounds
-        # step) or a fixed evader start velocity beyond (v_ex_max, v_ey_max): clip into it.
-        if not (0.0 <= p.x <= w and 0.0 <= p.y <= h) or e_speed > self._v_e_max:
-            np.clip(obs, self._obs_low, self._obs_high, out=obs)
-        return obs
-
-    def _info(self) -> dict[str, Any]:
-        p, e = self._pursuer, self._evader
-        return {"pursuer": (p.x, p.y, p.v, p.theta), "evader": (e.x, e.y, e.vx, e.vy),
-                "lidar": np.array(self._lidar_d), "outcome": self._outcome}
-
     # ------------------------------------------------------------------ Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -219,113 +190,128 @@ class PursuitEnv(gym.Env):
         heading = ps.heading if ps is not None and ps.heading is not None else rng.uniform(0.0, TWO_PI)
         evx = es.vx if es is not None and es.vx is not None else rng.uniform(-self._ep.vx_max, self._ep.vx_max)
         evy = es.vy if es is not None and es.vy is not None else rng.uniform(-self._ep.vy_max, self._ep.vy_max)
-
-        p, e = self._pursuer, self._evader
-        p.x, p.y, p.v, p.theta = float(pursuer_xy[0]), float(pursuer_xy[1]), float(self._pp.v0), float(heading) % TWO_PI
-        e.x, e.y, e.vx, e.vy = float(evader_xy[0]), float(evader_xy[1]), float(evx), float(evy)
-        self._world.place((p.x, p.y), (e.x, e.y))
-        self._lidar.clearance.invalidate()
-        self._lidar.clearance.refresh(p.x, p.y)
-        self._evader_motion.reset()
-        self._lidar_d = self._lidar.scan(p.x, p.y, p.theta)
-        self._steps = 0
-        self._outcome = None
-        self._last_reward = None
-        self._pursuer_trail = [(p.x, p.y)]
-        self._evader_trail = [(e.x, e.y)]
-        obs = self._observe()
+        self._pursuer.place(float(pursuer_xy[0]), float(pursuer_xy[1]), float(self._pp.v0), float(heading))
+        self._evader.place(float(evader_xy[0]), float(evader_xy[1]), float(evx), float(evy))
+        self._steps, self._outcome, self._last_reward = 0, None, None
+        ranges = self._scan()
+        self._start_record(ranges)
+        obs = self._observe(self._sight(), ranges)
         if self.render_mode == "human":
             self.render()
-        return obs, self._info()
+        return obs, self._info(None, ranges)
 
     def step(self, action):
         lambda_theta, lambda_v = self._check_action(action)
-        d_last = self._d_t
-        self._simulate(lambda_theta, lambda_v)
-        obs = self._observe()
-        terms = _reward.reward_terms(
-            self._rp, outcome=self._outcome, d_last=d_last, d_now=self._d_t, alpha=self._alpha,
-            lidar=self._lidar_d, lidar_range=self._r_cap, forward_ray=self._forward, speed=self._pursuer.v)
+        d_last = self._distance()
+        collided = self._simulate(lambda_theta, lambda_v)
+        ranges = self._scan()
+        outcome = self._outcome_of(collided)
+        sight = self._sight()
+        obs = self._observe(sight, ranges)
+        terms = self._reward_terms(outcome, d_last, sight, ranges)
         reward = float(sum(terms.values()))
-        terminated = self._outcome is not None and self._outcome != "timeout"
-        truncated = self._outcome == "timeout"
-        info = self._info()
+        terminated = outcome in TERMINAL_OUTCOMES
+        truncated = outcome == "timeout"
+        info = self._info(outcome, ranges)
         info["reward_terms"] = terms
         if terminated or truncated:
-            info["is_success"] = self._outcome == "captured"
-        self._last_reward = reward
+            info["is_success"] = outcome == "captured"
+        self._record(ranges, outcome, reward)
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, info
 
-    def _simulate(self, lambda_theta: float, lambda_v: float) -> None:
-        """Move both UAVs one step, cast the lidar, decide the outcome."""
-        p, e, world = self._pursuer, self._evader, self._world
+    # ------------------------------------------------------------------ the phases of a step
+    def _simulate(self, lambda_theta: float, lambda_v: float) -> bool:
+        """Move both UAVs one step (Eq. 7, Eq. 8-9, one Pymunk step); True if the pursuer's
+        disk touched an obstacle, at the end point or anywhere along the straight path of the
+        step (no tunnelling, D)."""
+        p, e = self._pursuer, self._evader
         x0, y0 = p.x, p.y
-        pvx, pvy = pursuer_command(p, lambda_theta, lambda_v, self._pp)  # Eq. 7
-        evx, evy = self._evader_motion.step(e, self.np_random)  # Eq. 8, 9
-        contact = world.move((pvx, pvy), (evx, evy))
-        p.x, p.y = x0 + pvx, y0 + pvy  # what Pymunk computed for the kinematic bodies
-        e.x, e.y = e.x + evx, e.y + evy
-
-        # Distance bounds from p' to the nearest obstacle surface decide two things: whether
-        # rays can hit anything (distance < r_cap) and whether the swept check is needed
-        # (distance <= v' + radius); Pymunk is asked only when the bounds leave one open.
-        clear = self._lidar.clearance
-        clear.moved(p.v)
-        reach = p.v + self._pp.radius
-        if clear.bound < self._r_cap <= clear.upper or clear.bound <= reach < clear.upper:
-            clear.refresh(p.x, p.y)
-        # No tunnelling (D): the whole straight path counts, not only the end point. Skipped
-        # only when every obstacle surface is farther from p' than the path's reach.
-        if not contact and clear.bound <= reach:
-            contact = world.swept_hit(x0, y0, p.x, p.y)
-        self._lidar_d = self._lidar.scan(p.x, p.y, p.theta)
+        p.steer(lambda_theta, lambda_v)  # Eq. 7
+        e.steer(self.np_random)  # Eq. 8, 9
+        contact = self._world.step()
+        p.moved()
+        e.moved()
         self._steps += 1
+        # The swept check is skipped only when every obstacle surface is surely farther from
+        # p' than the path's reach v' + radius.
+        return contact or (p.clearance.may_be_within(p.reach) and self._world.swept_hit(x0, y0, p.x, p.y))
+
+    def _scan(self) -> list[float]:
+        """The true lidar distances at the pursuer's pose."""
+        p = self._pursuer
+        return self._lidar.scan(p.x, p.y, p.theta, p.clearance)
+
+    def _outcome_of(self, collided: bool) -> str | None:
+        """This step's outcome, by precedence: collision, out of bounds, capture, timeout."""
+        p, e = self._pursuer, self._evader
+        if collided:
+            return "collision"
+        if not (0.0 <= p.x <= self._width and 0.0 <= p.y <= self._height):
+            return "out_of_bounds"
+        if math.hypot(e.x - p.x, e.y - p.y) <= self._capture_radius:
+            return "captured"
+        if self._steps >= self._max_steps:
+            return "timeout"
+        return None
+
+    def _distance(self) -> float:
+        p, e = self._pursuer, self._evader
+        return math.hypot(e.x - p.x, e.y - p.y)
+
+    def _sight(self) -> Sight:
+        p, e = self._pursuer, self._evader
+        return line_of_sight(p.x, p.y, p.theta, e.x, e.y)
+
+    def _observe(self, sight: Sight, ranges: list[float]) -> np.ndarray:
+        rays = self.layout.observed_rays(ranges, self._noise_rng)
+        return self.layout.build(self._pursuer, self._evader, sight, rays)
+
+    def _reward_terms(self, outcome: str | None, d_last: float, sight: Sight, ranges: list[float]) -> dict[str, float]:
+        return _reward.reward_terms(
+            self._rp, outcome=outcome, d_last=d_last, d_now=sight.distance, alpha=sight.alpha,
+            lidar=ranges, lidar_range=self._r_cap, forward_ray=self._forward, speed=self._pursuer.v)
+
+    def _info(self, outcome: str | None, ranges: list[float]) -> dict[str, Any]:
+        return {"pursuer": self._pursuer.state(), "evader": self._evader.state(),
+                "lidar": np.array(ranges), "outcome": outcome}
+
+    # ------------------------------------------------------------------ the episode record
+    def _start_record(self, ranges: list[float]) -> None:
+        p, e = self._pursuer, self._evader
+        self._ranges = ranges
+        self._pursuer_trail = [(p.x, p.y)]
+        self._evader_trail = [(e.x, e.y)]
+
+    def _record(self, ranges: list[float], outcome: str | None, reward: float) -> None:
+        p, e = self._pursuer, self._evader
+        self._ranges, self._outcome, self._last_reward = ranges, outcome, reward
         self._pursuer_trail.append((p.x, p.y))
         self._evader_trail.append((e.x, e.y))
-
-        if contact:
-            self._outcome = "collision"
-        elif not (0.0 <= p.x <= self._width and 0.0 <= p.y <= self._height):
-            self._outcome = "out_of_bounds"
-        elif math.hypot(e.x - p.x, e.y - p.y) <= self._capture_radius:
-            self._outcome = "captured"
-        elif self._steps >= self._max_steps:
-            self._outcome = "timeout"
-        else:
-            self._outcome = None
 
     def set_state(self, pursuer: tuple[float, float, float, float] | None = None,
                   evader: tuple[float, float, float, float] | None = None) -> None:
         """Place the UAVs explicitly after ``reset`` (tests, demos): ``pursuer = (x, y, v, theta)``,
-        ``evader = (x, y, vx, vy)``. Restarts the trails; draws nothing from ``np_random``."""
+        ``evader = (x, y, vx, vy)``; the one left None stays where it is, at rest in the physics.
+        Restarts the trails; draws nothing from ``np_random``."""
         p, e = self._pursuer, self._evader
-        if pursuer is not None:
-            p.x, p.y, p.v, p.theta = (float(c) for c in pursuer)
-            p.theta %= TWO_PI
-        if evader is not None:
-            e.x, e.y, e.vx, e.vy = (float(c) for c in evader)
-        self._world.place((p.x, p.y), (e.x, e.y))
-        self._lidar.clearance.refresh(p.x, p.y)
-        self._evader_motion.reset()
-        self._lidar_d = self._lidar.scan(p.x, p.y, p.theta)
-        self._d_t = math.hypot(e.x - p.x, e.y - p.y)
-        self._pursuer_trail = [(p.x, p.y)]
-        self._evader_trail = [(e.x, e.y)]
+        p.place(*(float(c) for c in (pursuer if pursuer is not None else p.state())))
+        e.place(*(float(c) for c in (evader if evader is not None else e.state())))
+        self._start_record(self._scan())
 
-    # ------------------------------------------------------------------ rendering & records
+    # ------------------------------------------------------------------ rendering
     def snapshot(self) -> Snapshot:
         """The current state as a plain record for ``uavsim.render.Renderer``."""
         p, e = self._pursuer, self._evader
         return Snapshot(
-            step=self._steps, pursuer=(p.x, p.y, p.v, p.theta), evader=(e.x, e.y, e.vx, e.vy),
-            lidar=np.array(self._lidar_d),
+            step=self._steps, pursuer=p.state(), evader=e.state(),
+            lidar=np.array(self._ranges),
             lidar_angles=np.array([p.theta + off for off in self._offsets]),
             obstacles=self.obstacles.copy(),
             pursuer_trail=np.array(self._pursuer_trail, dtype=np.float64).reshape(-1, 2),
             evader_trail=np.array(self._evader_trail, dtype=np.float64).reshape(-1, 2),
-            distance=math.hypot(e.x - p.x, e.y - p.y), outcome=self._outcome, reward=self._last_reward)
+            distance=self._distance(), outcome=self._outcome, reward=self._last_reward)
 
     def render(self):
         if self.render_mode is None:
