@@ -21,12 +21,13 @@ from __future__ import annotations
 from typing import Any
 
 from uavsim import params as P
+from uavsim.geometry import obstacles_array  # re-exported: callers import it from here too
 
 from .build import SECTIONS, build, scenario_hash, scenario_to_dict
 from .checks import PER_EPISODE_TEST_DRAWS
 from .errors import ScenarioError
 from .feasibility import FEASIBILITY_GRID, free_space_extremes, free_space_grid
-from .generator import MAX_CANDIDATES_PER_OBSTACLE, draw_obstacles, episode_obstacles, obstacles_array
+from .generator import MAX_CANDIDATES_PER_OBSTACLE, draw_obstacles, episode_obstacles
 from .messages import SCHEMA_PATH, check_document, scenario_schema
 from .overrides import EXTRA_OVERRIDES, apply_overrides, call_label
 from .reading import SCENARIO_DIR, bundled_scenarios, read_source

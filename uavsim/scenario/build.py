@@ -7,9 +7,9 @@ import json
 from typing import Any, Mapping
 
 from uavsim import params as P
+from uavsim.geometry import obstacles_array
 
 from .checks import check_obstacles_inside, check_ranges, check_spawns, draw_for_check
-from .generator import obstacles_array
 
 SECTIONS: dict[str, type] = {
     "arena": P.ArenaParams,

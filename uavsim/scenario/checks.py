@@ -7,10 +7,11 @@ import math
 import numpy as np
 
 from uavsim import params as P
+from uavsim.geometry import obstacles_array
 
 from .errors import ScenarioError, num, show
 from .feasibility import free_space_extremes
-from .generator import draw_obstacles, obstacles_array
+from .generator import draw_obstacles
 
 PER_EPISODE_TEST_DRAWS = 3
 """Per-episode generators are checked on the layouts of ``np.random.default_rng(k)``, k < this."""

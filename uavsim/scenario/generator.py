@@ -4,16 +4,12 @@ from __future__ import annotations
 import numpy as np
 
 from uavsim import params as P
+from uavsim.geometry import obstacles_array
 
 from .errors import ScenarioError, show
 
 MAX_CANDIDATES_PER_OBSTACLE = 200
 """Bound on rejection sampling of non-overlapping obstacles: candidates per requested circle."""
-
-
-def obstacles_array(scenario: P.Scenario) -> np.ndarray:
-    """``scenario.obstacles`` as an (N, 3) float array of x, y, radius (N may be 0)."""
-    return np.array([(o.x, o.y, o.radius) for o in scenario.obstacles], dtype=float).reshape(-1, 3)
 
 
 def draw_obstacles(
