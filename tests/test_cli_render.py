@@ -115,7 +115,7 @@ def test_record_argument_errors(tmp_path, capsys):
 
 
 def test_pursuit_policy_turns_toward_the_evader():
-    from uavsim.app.record_cmd import pursuit_policy
+    from uavsim.policies import pursuit_policy
 
     act = pursuit_policy(Scenario())
     obs = np.zeros(20, np.float32)

@@ -70,7 +70,7 @@ def test_train_then_evaluate_pursuit(tmp_path, capsys):
 
 
 def test_sensor_mismatch_names_each_lidar_difference():
-    from uavsim.app.evaluation import sensor_mismatch
+    from uavsim.app.runs import sensor_mismatch
     from uavsim.scenario import load_scenario
 
     assert sensor_mismatch("simple", load_scenario("complex")) is None  # other obstacles, same sensor
@@ -87,7 +87,8 @@ def test_sensor_mismatch_names_each_lidar_difference():
     (["train", "--env", "Pendulum-v1", "--set", "gamma"], "--set 'gamma': expected key=value"),
     (["train", "--env", "Pendulum-v1", "--episodes", "0"], "--episodes: must be >= 1"),
     (["train", "--env", "Pendulum-v1", "--threads", "0"], "--threads: must be >= 1"),
-    (["train", "--env", "Pendulum-v1", "--scenario", "simple"], "--scenario/--noise: only for"),
+    (["train", "--env", "Pendulum-v1", "--scenario", "simple"], "--scenario: only for"),
+    (["train", "--env", "Pendulum-v1", "--noise"], "--noise: only for"),
     (["train", "--env", "NoSuchEnv-v9"], "--env NoSuchEnv-v9"),
     (["train", "--env", "Pendulum-v1", "--config", "/nonexistent.json"], "/nonexistent.json: cannot read"),
     (["evaluate", "/nonexistent.pt"], "CHECKPOINT /nonexistent.pt: no such file"),

@@ -13,6 +13,8 @@ import uavsim  # noqa: F401  (registers the env)
 from uavsim.app import diagnose as dr
 from uavsim.app.evaluation import evaluate_policy
 from uavsim.env import PursuitEnv
+from uavsim.policies import pure_pursuit
+from uavsim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -64,15 +66,19 @@ def test_branch_returns_bootstrap_only_on_timeout():
 
 
 # ----------------------------------------------------------------------------- the chase controller
+def _chase(pursuer, evader):
+    """The diagnosis' chaser (uavsim.policies.pure_pursuit) at the default dtheta_max = pi / 6."""
+    return pure_pursuit(load_scenario("simple")).from_state(pursuer, evader)
+
+
 def test_pure_pursuit_action():
-    dtheta = math.pi / 6
     # evader straight ahead: no turn, full throttle
-    np.testing.assert_allclose(dr.pure_pursuit((0, 0, 1, 0.0), (10, 0, 0, 0), dtheta), [0.0, 1.0])
+    np.testing.assert_allclose(_chase((0, 0, 1, 0.0), (10, 0, 0, 0)), [0.0, 1.0])
     # evader 15 degrees to the left: half a maximal turn, counter-clockwise
-    a = dr.pure_pursuit((0, 0, 1, 0.0), (math.cos(math.radians(15)), math.sin(math.radians(15)), 0, 0), dtheta)
+    a = _chase((0, 0, 1, 0.0), (math.cos(math.radians(15)), math.sin(math.radians(15)), 0, 0))
     np.testing.assert_allclose(a, [0.5, 1.0], atol=1e-6)
     # evader to the right, far beyond one step's turn: saturates at -1 (heading wraps around 2 pi)
-    np.testing.assert_allclose(dr.pure_pursuit((0, 0, 1, 0.1), (0, -10, 0, 0), dtheta), [-1.0, 1.0])
+    np.testing.assert_allclose(_chase((0, 0, 1, 0.1), (0, -10, 0, 0)), [-1.0, 1.0])
 
 
 def _covered(k: int) -> float:
@@ -92,7 +98,7 @@ def test_pure_pursuit_capture_time_matches_the_closed_form(evader_vx, expected):
     assert env.scenario.pursuer.dv_max == 0.5 and env.scenario.pursuer.v_max == 2.0
     assert env.scenario.episode.capture_radius == 5.0
     obs, info = env.reset(seed=0)
-    ep = dr.run_episode(env, lambda _o, i: dr.pure_pursuit(i["pursuer"], i["evader"], math.pi / 6), obs, info)
+    ep = dr.run_episode(env, lambda _o, i: _chase(i["pursuer"], i["evader"]), obs, info)
     assert ep.outcome == "captured"
     assert ep.steps == expected
     gap_before = 50.5 + evader_vx * (expected - 1) - _covered(expected - 1)

@@ -55,7 +55,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(f"{ev.algo} on {ev.label}, {args.episodes} episodes, deterministic policy")
         print(format_table(ev.result))
         rec = record(args.model, scenario=args.scenario, out=args.out, episodes=3, seed=args.record_seed,
-                     size=480, noise=args.noise)
+                     size=480, noise=noise)
     except (ValueError, OSError) as exc:
         print(f"uavsim demo: error: {exc}", file=sys.stderr)
         return 2

@@ -19,7 +19,7 @@ Method
 
    - **follow**: pi continues to the time limit T (re-simulated, and checked to be the recorded
      tail of the episode, action for action);
-   - **chase**: ``pure_pursuit``: turn as far as Eq. 7 allows (|d theta| <= dtheta_max) towards
+   - **chase**: ``uavsim.policies.pure_pursuit``: turn as far as Eq. 7 allows (|d theta| <= dtheta_max) towards
      the evader's current position, full throttle (lambda_v = +1). No lead, no obstacle
      avoidance, no lidar: the simplest chase one can check by hand.
 
@@ -70,10 +70,11 @@ import numpy as np
 
 from uavsim.app.diagnose_replay import (CHASE_DESCRIPTION, Episode, MinQ, Policy, ReplayMismatch,  # noqa: F401
                                         crossing_angle_deg, discounted_return, evaluate, fraction,
-                                        nearest_obstacle, nearest_obstacle_surface, pure_pursuit,
+                                        nearest_obstacle, nearest_obstacle_surface,
                                         replay_actions, replay_to, rescale_terminal, run_episode, stats,
                                         wall_gap)
-from uavsim.app.evaluation import write_json
+from agents.fileio import atomic_write_json
+from uavsim.policies import PursuitPolicy, pure_pursuit
 
 DEFAULT_K_T = (10.0, 20.0, 30.0)
 
@@ -91,7 +92,7 @@ def branch_returns(branch: Episode, gamma: float, policy: Policy, min_q: MinQ, f
 
 
 def diagnose_state(env, ep: Episode, step: int, policy: Policy, min_q: MinQ, gamma: float,
-                   dtheta_max: float, factors: Sequence[float]) -> dict[str, Any]:
+                   chaser: PursuitPolicy, factors: Sequence[float]) -> dict[str, Any]:
     """Both branches from step ``step`` of the timed-out episode ``ep``: one record."""
     obs, info = replay_to(env, ep, step)
     follow = run_episode(env, lambda o, _i: policy(o), obs, info)
@@ -101,7 +102,7 @@ def diagnose_state(env, ep: Episode, step: int, policy: Policy, min_q: MinQ, gam
         raise ReplayMismatch(f"episode {ep.index}: the re-simulated follow branch differs from the recorded tail")
 
     obs, info = replay_to(env, ep, step)
-    chase = run_episode(env, lambda _o, i: pure_pursuit(i["pursuer"], i["evader"], dtheta_max), obs, info)
+    chase = run_episode(env, lambda _o, i: chaser.from_state(i["pursuer"], i["evader"]), obs, info)
     # the evader must not notice the change of pursuer (same states as in the recorded episode)
     evader_dev = max((float(np.max(np.abs(np.subtract(e, ep.evader[step + k]))))
                       for k, e in enumerate(chase.evader)), default=0.0)
@@ -236,7 +237,8 @@ def diagnose(env, policy: Policy, min_q: MinQ, *, gamma: float, episodes: int, s
         from tqdm import tqdm
 
         iterator = tqdm(timeouts, unit="state", desc="branch", dynamic_ncols=True, file=sys.stderr)
-    records = [diagnose_state(env, ep, branch_step, policy, min_q, gamma, float(sc.pursuer.dtheta_max), factors)
+    chaser = pure_pursuit(sc)
+    records = [diagnose_state(env, ep, branch_step, policy, min_q, gamma, chaser, factors)
                for ep in iterator]
     report: dict[str, Any] = {
         "meta": {"episodes": episodes, "seed": seed, "branch_step": branch_step, "gamma": gamma, "k_T": k_T,
@@ -321,9 +323,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="diagnose_reward.py", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("checkpoint", metavar="CHECKPOINT", help="training checkpoint.pt (with critics)")
-    p.add_argument("--scenario", default=None, help="scenario name or JSON path (default: the training scenario)")
+    p.add_argument("--scenario", default=None, help="scenario name or JSON path (default: the map the run trained on)")
     p.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
-                   help="lidar noise on/off (default: as the run was trained)")
+                   help="lidar noise on/off (default: as the scenario says; with no --scenario, as trained)")
     p.add_argument("--episodes", type=int, default=1000, help="test episodes (default 1000)")
     p.add_argument("--seed", type=int, default=12345, help="seed of the first test episode (default 12345)")
     p.add_argument("--branch-step", type=int, default=250, metavar="B", help="branch the timeouts at step B (default 250)")
@@ -357,32 +359,34 @@ def diagnose_checkpoint(checkpoint, *, scenario: str | None = None, noise: bool 
                         exits: bool = False, out=None, threads: int = 1, progress: bool = True,
                         extra_meta: dict[str, Any] | None = None) -> tuple[dict[str, Any], Path]:
     """``diagnose`` a training checkpoint (its critics are needed) and write the report JSON
-    (default ``diagnose-MAP[-noise]-sSEED.json`` beside it); ``(report, path written)``.
-    ``scenario`` and ``noise`` default to the run's own."""
+    (default ``diagnose-MAP[-noise]-sSEED.json`` beside it); ``(report, path written)``. The env
+    is resolved by ``uavsim.app.runs`` as for ``uavsim evaluate``: ``scenario`` defaults to the
+    map the run trained on, ``noise`` overrides the map's own only when given."""
     if episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {episodes}")
-    import gymnasium as gym
     import torch
 
     import agents
-    import uavsim
+    from uavsim.app import runs
 
     torch.set_num_threads(max(1, threads))
     agent, data = agents.load_checkpoint(checkpoint, load_replay=False)
     policy = agents.load_policy(checkpoint)  # exactly what `uavsim evaluate` runs
     run = data.get("run", {})
-    scenario = scenario or run.get("scenario") or "simple"
-    noise = noise if noise is not None else bool(run.get("noise"))
-    env = gym.make(uavsim.ENV_ID, scenario=scenario, noise=noise, disable_env_checker=True)
+    choice = runs.choose_env(env_id=runs.DEFAULT_ENV, scenario=scenario, settings=runs.env_settings(noise=noise),
+                             trained=run)
+    env = runs.make_env(choice)
     try:
+        runs.warn_training_mismatch(run, choice, env)
         report = diagnose(env, policy, critic_min_q(agent), gamma=float(agent.config.gamma), episodes=episodes,
                           seed=seed, branch_step=branch_step, k_T_values=k_T_values, exits=exits, progress=progress)
+        report["meta"].update(runs.scenario_meta(env))
     finally:
         env.close()
     report["meta"].update({"checkpoint": str(checkpoint), "algo": data["algo"],
                            "checkpoint_episode": data.get("progress", {}).get("episode"),
-                           "scenario_arg": scenario, **(extra_meta or {})})
-    label = f"{Path(scenario).stem}{'-noise' if noise else ''}"
+                           "scenario_arg": choice.label, **(extra_meta or {})})
+    label = f"{choice.stem}{'-noise' if report['meta']['noise'] else ''}"
     out = Path(out) if out else Path(checkpoint).parent / f"diagnose-{label}-s{seed}.json"
-    write_json(out, report)
+    atomic_write_json(out, report)
     return report, out

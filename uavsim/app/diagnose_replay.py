@@ -6,7 +6,6 @@ before a reset and restoring it later replays the episode exactly for the same a
 """
 from __future__ import annotations
 
-import copy
 import math
 import statistics
 import sys
@@ -16,7 +15,9 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-TWO_PI = 2.0 * math.pi
+from agents import rollout
+from agents.rollout import env_rng_state, seeded_rng_state, set_env_rng_state  # noqa: F401
+
 CHASE_DESCRIPTION = ("pure pursuit: lambda_theta = clip(alpha / dtheta_max, -1, 1) with alpha the signed angle "
                      "from the heading to the evader's current position, lambda_v = +1 (full throttle); "
                      "no lead, no obstacle avoidance, no lidar")
@@ -39,20 +40,6 @@ def discounted_return(rewards: Sequence[float], gamma: float, bootstrap: float |
 def rescale_terminal(rewards: Sequence[float], terminal: Sequence[float], factor: float) -> np.ndarray:
     """Rewards with their terminal term scaled by ``factor`` (= k_T_new / k_T): r + (factor - 1) t."""
     return np.asarray(rewards, np.float64) + (factor - 1.0) * np.asarray(terminal, np.float64)
-
-
-def wrap_pi(a: float) -> float:
-    """An angle wrapped to [-pi, pi) (as the env does for alpha)."""
-    return (a + math.pi) % TWO_PI - math.pi
-
-
-def pure_pursuit(pursuer: Sequence[float], evader: Sequence[float], dtheta_max: float) -> np.ndarray:
-    """The chase controller (``CHASE_DESCRIPTION``) from ``info["pursuer"] = (x, y, v, theta)``
-    and ``info["evader"] = (x, y, vx, vy)``: the action ``[lambda_theta, lambda_v]``."""
-    px, py, _, theta = pursuer
-    ex, ey = evader[0], evader[1]
-    alpha = wrap_pi(math.atan2(ey - py, ex - px) - theta)
-    return np.array([min(1.0, max(-1.0, alpha / dtheta_max)), 1.0], dtype=np.float32)
 
 
 def nearest_obstacle(x: float, y: float, obstacles: np.ndarray) -> tuple[float, int | None]:
@@ -105,21 +92,12 @@ def fraction(flags: Sequence[bool]) -> float | None:
 # ----------------------------------------------------------------------------- env, rng, episodes
 def rng_state(env) -> dict:
     """A deep copy of the env's ``np_random`` state (everything random in an episode)."""
-    return copy.deepcopy(env.unwrapped.np_random.bit_generator.state)
-
-
-def seeded_rng_state(seed: int) -> dict:
-    """The ``np_random`` state ``env.reset(seed=seed)`` starts from (Gymnasium's own seeding)."""
-    from gymnasium.utils import seeding
-
-    return copy.deepcopy(seeding.np_random(seed)[0].bit_generator.state)
+    return env_rng_state(env)
 
 
 def reset_from(env, state: dict):
     """``env.reset()`` from a saved ``np_random`` state: the same episode as when it was saved."""
-    bit_generator = np.random.PCG64()
-    bit_generator.state = copy.deepcopy(state)
-    env.unwrapped.np_random = np.random.Generator(bit_generator)
+    set_env_rng_state(env, state)
     return env.reset()
 
 
@@ -148,21 +126,22 @@ class Episode:
 def run_episode(env, controller: Callable[[np.ndarray, dict], np.ndarray], obs: np.ndarray, info: dict,
                 index: int = -1, rng: dict | None = None, max_steps: int | None = None) -> Episode:
     """Step ``controller(obs, info) -> action`` from (obs, info) until the episode ends (or
-    ``max_steps`` steps), recording everything ``Episode`` holds."""
+    ``max_steps`` steps), recording everything ``Episode`` holds (``agents.rollout`` steps it)."""
     ep = Episode(index=index, rng=rng or {}, outcome="running", obs=[obs], pursuer=[info["pursuer"]],
                  evader=[info["evader"]], lidar=[np.asarray(info["lidar"])])
-    terminated = truncated = False
-    while not (terminated or truncated) and (max_steps is None or ep.steps < max_steps):
-        action = np.asarray(controller(obs, info))
-        obs, reward, terminated, truncated, info = env.step(action)
-        ep.actions.append(action)
-        ep.rewards.append(float(reward))
-        ep.terms.append(dict(info["reward_terms"]))
-        ep.obs.append(obs)
-        ep.pursuer.append(info["pursuer"])
-        ep.evader.append(info["evader"])
-        ep.lidar.append(np.asarray(info["lidar"]))
-    ep.outcome = info.get("outcome") or ("running" if not (terminated or truncated) else "terminated")
+
+    def record(t) -> None:
+        ep.actions.append(t.action)
+        ep.rewards.append(float(t.reward))
+        ep.terms.append(dict(t.info["reward_terms"]))
+        ep.obs.append(t.next_obs)
+        ep.pursuer.append(t.info["pursuer"])
+        ep.evader.append(t.info["evader"])
+        ep.lidar.append(np.asarray(t.info["lidar"]))
+
+    ran = rollout.run_episode(env, lambda o, i: np.asarray(controller(o, i)), start=(obs, info), max_steps=max_steps,
+                              on_step=record, with_info=True)
+    ep.outcome = ran.info.get("outcome") or ("terminated" if ran.done else "running")
     return ep
 
 
@@ -197,11 +176,10 @@ class ReplayMismatch(RuntimeError):
 def replay_actions(env, rng: dict, actions: Sequence[np.ndarray], label: str = "replay"):
     """Reset from the ``np_random`` state ``rng`` and take ``actions``; (obs, info) after them."""
     obs, info = reset_from(env, rng)
-    for k, action in enumerate(actions):
-        obs, _, terminated, truncated, info = env.step(action)
-        if (terminated or truncated) and k + 1 < len(actions):
-            raise ReplayMismatch(f"{label}: ended at step {k + 1} of {len(actions)} ({info['outcome']})")
-    return obs, info
+    ran = rollout.run_episode(env, rollout.ActionReplay(actions), start=(obs, info), max_steps=len(actions))
+    if ran.steps < len(actions):
+        raise ReplayMismatch(f"{label}: ended at step {ran.steps} of {len(actions)} ({ran.info['outcome']})")
+    return ran.obs, ran.info
 
 
 def replay_to(env, ep: Episode, step: int):

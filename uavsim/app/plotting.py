@@ -5,73 +5,22 @@ the Agg canvas) is used: no pyplot, no global backend switch, no display needed.
 """
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
 
 import numpy as np
 
+from agents.metrics import METRICS_HEADER, MetricsError, read_metrics  # noqa: F401 (re-exported)
 from uavsim.params import Scenario
 
-METRICS_HEADER = (
-    "episode",
-    "steps",
-    "total_steps",
-    "return",
-    "outcome",
-    "success",
-    "success_rate",
-    "critic_loss",
-    "actor_loss",
-    "wall_time",
-)
-"""The exact header of a training run's ``metrics.csv`` (see docs/TEAM_CONTRACT.md)."""
-
-_NUMERIC = ("episode", "steps", "total_steps", "return", "success", "success_rate",
-            "critic_loss", "actor_loss", "wall_time")
-
-
-class RunDirError(ValueError):
-    """A run directory that cannot be plotted (no metrics.csv, wrong header, bad rows)."""
+RunDirError = MetricsError
+"""A run directory that cannot be plotted (``agents.metrics.MetricsError``)."""
+load_metrics = read_metrics
+"""``RUN_DIR/metrics.csv`` as columns (``agents.metrics.read_metrics``, the one schema and reader)."""
 
 
 # ---------------------------------------------------------------------------- training curves
-def load_metrics(run_dir: str | Path) -> dict[str, np.ndarray]:
-    """``RUN_DIR/metrics.csv`` as columns: float arrays (NaN for empty cells), ``outcome`` as str."""
-    run_dir = Path(run_dir)
-    path = run_dir / "metrics.csv"
-    if not run_dir.is_dir():
-        raise RunDirError(f"{run_dir}: not a directory")
-    if not path.is_file():
-        raise RunDirError(f"{run_dir}: no metrics.csv (is this a training run directory?)")
-    with path.open(newline="") as fh:
-        reader = csv.reader(fh)
-        header = next(reader, None)
-        if header is None:
-            raise RunDirError(f"{path}: empty file")
-        if tuple(h.strip() for h in header) != METRICS_HEADER:
-            raise RunDirError(
-                f"{path}: header must be exactly {','.join(METRICS_HEADER)}; got {','.join(header)}"
-            )
-        rows = [row for row in reader if row]
-    cols: dict[str, list] = {name: [] for name in METRICS_HEADER}
-    for lineno, row in enumerate(rows, start=2):
-        if len(row) != len(METRICS_HEADER):
-            raise RunDirError(f"{path}:{lineno}: expected {len(METRICS_HEADER)} fields, got {len(row)}")
-        for name, cell in zip(METRICS_HEADER, row):
-            if name == "outcome":
-                cols[name].append(cell)
-                continue
-            try:
-                cols[name].append(float(cell) if cell.strip() not in ("", "nan", "None") else math.nan)
-            except ValueError:
-                raise RunDirError(f"{path}:{lineno}: {name}: not a number: {cell!r}") from None
-    out = {name: np.asarray(cols[name], dtype=float) for name in _NUMERIC}
-    out["outcome"] = np.asarray(cols["outcome"], dtype=str)
-    return out
-
-
 def run_label(run_dir: str | Path) -> str:
     """``MPTD3 · simple · noise`` from config.json (algo, scenario, noise), else the dir name."""
     run_dir = Path(run_dir)

@@ -6,13 +6,14 @@ call it). Heavy libraries (pygame, imageio, matplotlib, torch) are imported insi
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
+
+from uavsim.policies import pursuit_policy
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
 
@@ -30,7 +31,8 @@ def register(groups) -> None:
     p.add_argument("--policy", choices=("random", "pursuit"),
                    help="fly without a checkpoint: random actions, or a scripted pursuit "
                    "(turn toward the evader at full speed)")
-    p.add_argument("--scenario", default="simple", help="bundled name or JSON path (default: simple)")
+    p.add_argument("--scenario", default=None,
+                   help="bundled name or JSON path (default: the map CHECKPOINT trained on; simple for --policy)")
     p.add_argument("--out", required=True, type=Path, help="output file, .gif or .mp4")
     p.add_argument("--episodes", type=int, default=1, help="episodes to record, concatenated (default 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first reset (default 0)")
@@ -38,7 +40,8 @@ def register(groups) -> None:
     p.add_argument("--size", type=int, default=600, help="frame width in pixels (default 600)")
     p.add_argument("--hold", type=float, default=1.0,
                    help="seconds to hold each episode's final frame (default 1)")
-    p.add_argument("--noise", action="store_true", help="lidar noise on (Sec. 5.2)")
+    p.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
+                   help="lidar noise on (--noise) or off (--no-noise); default: as the scenario says")
     p.add_argument("--max-steps", type=int, default=None, help="override the episode step limit")
     p.set_defaults(func=cmd_record)
 
@@ -72,35 +75,6 @@ def _fail(command: str, message: str) -> int:
 
 
 # ---------------------------------------------------------------------------- record
-def pursuit_policy(scenario, avoid_gain: float = 15.0):
-    """A scripted pursuer from the observation alone: steer toward the evader at full speed,
-    pushed away from what the lidar sees (a potential field), braking when the way ahead is short.
-
-    Observation layout (SPEC): o9.. are the rays d_i / r_cap (ray offsets from
-    ``uavsim.lidar.ray_offsets``), the last entry is alpha / pi, the signed angle from the
-    heading to the line of sight. The turn command alpha' / dtheta_max is clipped to [-1, 1].
-    """
-    from uavsim.lidar import ray_offsets
-
-    lidar = scenario.lidar
-    offsets = np.asarray(ray_offsets(lidar), dtype=float)
-    n, r_cap = lidar.n_rays, lidar.range
-    dtheta_max = scenario.pursuer.dtheta_max
-    forward = int(np.argmin(np.abs(offsets)))
-
-    def act(obs: np.ndarray) -> np.ndarray:
-        alpha = float(obs[-1]) * np.pi
-        d = np.clip(np.asarray(obs[8:8 + n], dtype=float), 0.0, 1.0) * r_cap
-        push = np.where(d < r_cap, 1.0 / np.maximum(d, 0.5) - 1.0 / r_cap, 0.0) * avoid_gain
-        gx = math.cos(alpha) - float(np.sum(push * np.cos(offsets)))
-        gy = math.sin(alpha) - float(np.sum(push * np.sin(offsets)))
-        turn = math.atan2(gy, gx)
-        throttle = 1.0 if d[forward] > 0.4 * r_cap else -1.0
-        return np.array([np.clip(turn / dtheta_max, -1.0, 1.0), throttle], dtype=np.float32)
-
-    return act
-
-
 def _pad_even(frame: np.ndarray) -> np.ndarray:
     """yuv420p needs even dimensions: pad one row/column by repeating the edge (never resize)."""
     h, w = frame.shape[:2]
@@ -145,7 +119,7 @@ def cmd_record(args: argparse.Namespace) -> int:
                      max_steps=args.max_steps)
     except (ValueError, OSError) as exc:
         return _fail("record", str(exc))
-    print(f"recorded {len(rec.episodes)} episode(s) of {rec.name} in {args.scenario!s} -> {args.out} ({rec.dims})")
+    print(f"recorded {len(rec.episodes)} episode(s) of {rec.name} in {rec.scenario} -> {args.out} ({rec.dims})")
     for ep, outcome, steps, total in rec.episodes:
         print(f"  episode {ep}: {outcome} after {steps} steps, return {total:.2f}")
     for png in rec.pngs:
@@ -162,13 +136,19 @@ class Recording(NamedTuple):
     """The final-frame PNGs, one per episode."""
     dims: str
     """Frame size as written ("600x600", and the padding an MP4 needed)."""
+    scenario: str = ""
+    """The map flown in, as named (``uavsim.app.runs.EnvChoice.label``)."""
+    scenario_hash: str = ""
+    """``uavsim.scenario.scenario_hash`` of the map as flown (settings applied)."""
 
 
-def record(policy: str | os.PathLike, *, scenario: Any = "simple", out: str | os.PathLike, episodes: int = 1,
-           seed: int = 0, fps: float = 20.0, size: int = 600, hold: float = 1.0, noise: bool = False,
+def record(policy: str | os.PathLike, *, scenario: Any = None, out: str | os.PathLike, episodes: int = 1,
+           seed: int = 0, fps: float = 20.0, size: int = 600, hold: float = 1.0, noise: bool | None = None,
            max_steps: int | None = None) -> Recording:
     """Fly ``policy`` (a policy file, or "random" / "pursuit") and write ``out`` (.gif or .mp4)
-    plus a PNG of each episode's final frame. Raises ``ValueError`` for bad arguments."""
+    plus a PNG of each episode's final frame. The env is resolved by ``uavsim.app.runs``: the
+    map defaults to the one the policy trained on (simple for "random" / "pursuit"), and
+    ``noise`` / ``max_steps`` override it only when given. Raises ``ValueError`` for bad arguments."""
     out = Path(out)
     if out.suffix.lower() not in VIDEO_SUFFIXES:
         raise ValueError(f"--out must end in .gif or .mp4, got {str(out)!r}")
@@ -178,74 +158,72 @@ def record(policy: str | os.PathLike, *, scenario: Any = "simple", out: str | os
         raise ValueError(f"--fps must be > 0, got {fps}")
     if hold < 0:
         raise ValueError(f"--hold must be >= 0, got {hold}")
-    import gymnasium as gym
+    from uavsim.app import runs
 
-    import uavsim  # noqa: F401  (registers the env)
-
-    overrides: dict[str, Any] = {}
-    if noise:
-        overrides["noise"] = True
-    if max_steps is not None:
-        overrides["max_steps"] = max_steps
-    env = gym.make(uavsim.ENV_ID, scenario=scenario, render_mode="rgb_array", render_size=size, **overrides)
+    loaded = None if policy in ("random", "pursuit") else _load(policy)
+    trained = (loaded.run or {}) if loaded is not None else {}
+    choice = runs.choose_env(env_id=runs.DEFAULT_ENV, scenario=scenario, trained=trained,
+                             settings=runs.env_settings(noise=noise, max_steps=max_steps))
+    env = runs.make_env(choice, render_mode="rgb_array", render_size=size)
     try:
-        act, name = _policy(env, policy, seed)
-        return _record_episodes(env, act, name, out, episodes, seed, fps, hold)
+        if loaded is not None:
+            runs.warn_training_mismatch(trained, choice, env)
+            act, name = loaded, str(policy)
+        elif policy == "random":
+            env.action_space.seed(seed)
+            act, name = (lambda obs: env.action_space.sample()), "random actions"
+        else:
+            act, name = pursuit_policy(env.unwrapped.scenario), "scripted pursuit"
+        rec = _record_episodes(env, act, name, out, episodes, seed, fps, hold)
+        return rec._replace(scenario=choice.label, scenario_hash=runs.scenario_meta(env)["scenario_hash"])
     finally:
         env.close()
 
 
-def _policy(env, policy: str | os.PathLike, seed: int):
-    """(obs -> action, its name) for ``record``."""
-    if policy == "random":
-        env.action_space.seed(seed)
-        return (lambda obs: env.action_space.sample()), "random actions"
-    if policy == "pursuit":
-        return pursuit_policy(env.unwrapped.scenario), "scripted pursuit"
+def _load(policy: str | os.PathLike):
     try:
         from agents import load_policy
 
-        loaded = load_policy(policy)
+        return load_policy(policy)
     except (ValueError, OSError) as exc:
         msg = str(exc)
         raise ValueError(msg if str(policy) in msg else f"{policy}: {msg}") from None
-    from uavsim.app.evaluation import warn_sensor_mismatch
-
-    warn_sensor_mismatch((loaded.run or {}).get("scenario"), env.unwrapped.scenario)
-    return loaded, str(policy)
 
 
 def _record_episodes(env, policy, name: str, out: Path, episodes: int, seed: int, fps: float,
                      hold: float) -> Recording:
+    """One frame after the reset and after every step (``agents.rollout`` hooks); the final
+    frame of each episode held for ``hold`` seconds and saved as a PNG."""
     import imageio.v3 as iio
+
+    from agents.rollout import run_episodes
 
     frame_ms = 1000.0 / fps
     hold_frames = int(round(hold * fps))
     out.parent.mkdir(parents=True, exist_ok=True)
     pngs = png_paths(out, episodes)
     sink = _FrameSink(out, fps)
+    last: list[np.ndarray] = []
+
+    def on_reset(obs, info) -> None:
+        last[:] = [env.render()]
+        sink.emit(last[0], frame_ms)
+
+    def on_step(t) -> None:
+        last[:] = [env.render()]
+        if not (t.terminated or t.truncated):
+            sink.emit(last[0], frame_ms)
+
     results = []
     try:
-        for ep in range(episodes):
-            obs, info = env.reset(seed=seed if ep == 0 else None)
-            frame = env.render()
-            sink.emit(frame, frame_ms)
-            steps, total = 0, 0.0
-            while True:
-                obs, reward, terminated, truncated, info = env.step(policy(obs))
-                steps += 1
-                total += float(reward)
-                frame = env.render()
-                if terminated or truncated:
-                    break
-                sink.emit(frame, frame_ms)
-            sink.hold(frame, frame_ms, hold_frames)
-            iio.imwrite(pngs[ep], frame)
-            results.append((ep + 1, info.get("outcome"), steps, total))
+        for ep in run_episodes(env, policy, episodes, seed=seed, on_reset=on_reset, on_step=on_step):
+            sink.hold(last[0], frame_ms, hold_frames)
+            iio.imwrite(pngs[ep.index], last[0])
+            results.append((ep.index + 1, ep.info.get("outcome"), ep.steps, ep.episode_return))
         sink.finish()
     finally:
         sink.close()
-    h, w = frame.shape[:2]
+    h, w = last[0].shape[:2]
     dims = f"{w}x{h}"
     if sink.mp4 is not None and (w % 2 or h % 2):
         dims += f", padded to {w + w % 2}x{h + h % 2} for yuv420p"

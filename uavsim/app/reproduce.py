@@ -39,7 +39,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from uavsim.app.evaluation import write_json
+from agents.fileio import atomic_write_json as write_json
+from agents.fileio import atomic_write_text as write_text
 
 ROOT = Path(__file__).resolve().parents[2]
 RUNS = ROOT / "runs" / "repro"
@@ -315,12 +316,6 @@ def report(seed: int, gifs: bool) -> int:
     write_text(RESULTS.parent / "RESULTS.md", results_md(seed, trained))
     print(f"written {_rel(RESULTS.parent / 'RESULTS.md')}")
     return 0
-
-
-def write_text(path: Path, text: str) -> None:
-    from agents.checkpoint import atomic_write_text
-
-    atomic_write_text(path, text)
 
 
 def status(seed: int) -> int:

@@ -12,9 +12,11 @@ import sys
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from uavsim.app.evaluation import evaluate_policy, format_table, warn_sensor_mismatch, write_json
+from agents.fileio import atomic_write_json
+from uavsim.app import runs
+from uavsim.app.evaluation import evaluate_policy, format_table
 
-DEFAULT_ENV = "uavsim/Pursuit-v0"
+from uavsim.app.runs import DEFAULT_ENV
 DEFAULT_THREADS = 1
 """One torch thread: on the shared 2-core box a second thread made updates several times slower
 (docs/BENCHMARK_TRAIN.md); pass --threads 2 on an idle machine."""
@@ -27,7 +29,8 @@ def register(groups) -> None:
                     "Ctrl-C saves a checkpoint; --resume continues it.")
     p.add_argument("--algo", choices=("td3", "mptd3"), default=None, help="algorithm (default mptd3)")
     p.add_argument("--scenario", default=None, help="scenario name or JSON path for the pursuit env (default simple)")
-    p.add_argument("--noise", action="store_true", default=None, help="lidar noise on (Sec. 5.2)")
+    p.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
+                   help="lidar noise on (--noise) or off (--no-noise); default: as the scenario file says")
     p.add_argument("--episodes", type=int, default=None, help="episodes in total, resumed ones included (default 2000)")
     p.add_argument("--seed", type=int, default=None, help="seed of the env and the agent (default 0)")
     p.add_argument("--out", default=None, help="run directory (default runs/ALGO-SCENARIO-sSEED)")
@@ -49,10 +52,11 @@ def register(groups) -> None:
                     "episodes; prints success/collision/out-of-bounds/timeout rates, mean steps and path length "
                     "and writes them as JSON.")
     e.add_argument("checkpoint", metavar="CHECKPOINT", help="checkpoint.pt of a run, or an exported actor file")
-    e.add_argument("--scenario", default=None, help="scenario to evaluate on (default: the training scenario)")
+    e.add_argument("--scenario", default=None, help="scenario to evaluate on (default: the map the run trained on)")
     e.add_argument("--episodes", type=int, default=1000, help="test episodes (default 1000, as the paper)")
     e.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
-                   help="lidar noise on (--noise) or off (--no-noise); default: as the run was trained")
+                   help="lidar noise on (--noise) or off (--no-noise); default: as the scenario says (with no "
+                        "--scenario: the map the run trained on, noise as trained)")
     e.add_argument("--seed", type=int, default=12345, help="seed of the first test episode (default 12345)")
     e.add_argument("--out", default=None, metavar="FILE.json", help="result JSON (default beside the checkpoint)")
     e.add_argument("--env", default=None, metavar="ID", help="Gymnasium env id (default: the training env)")
@@ -72,26 +76,6 @@ def _set_threads(threads: int | None) -> None:
     if threads is not None and threads < 1:
         raise ValueError(f"--threads: must be >= 1, got {threads}")
     torch.set_num_threads(threads or DEFAULT_THREADS)
-
-
-def make_env(env_id: str, scenario: str | None, noise: bool | None) -> Any:
-    """The pursuit env with its scenario and noise, or any registered Gymnasium env."""
-    import gymnasium as gym
-
-    import uavsim
-
-    if env_id == uavsim.ENV_ID:
-        try:
-            import uavsim.env  # noqa: F401  (a clear error while the env is missing)
-        except ImportError as exc:
-            raise ValueError(f"--env {env_id}: the pursuit env is not available ({exc})") from None
-        return gym.make(env_id, scenario=scenario or "simple", noise=bool(noise), disable_env_checker=True)
-    if scenario is not None or noise:
-        raise ValueError(f"--scenario/--noise: only for {uavsim.ENV_ID}, not --env {env_id}")
-    try:
-        return gym.make(env_id, disable_env_checker=True)
-    except gym.error.Error as exc:
-        raise ValueError(f"--env {env_id}: {exc}") from None
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -139,24 +123,25 @@ def train_run(*, algo: str | None = None, scenario: str | None = None, noise: bo
               config: str | None = None, overrides: list[str] = (), checkpoint_every: int | None = None,
               env_id: str | None = None, max_steps: int | None = None, progress: bool = True,
               tensorboard: bool = True, threads: int | None = None):
-    """Train a new run; ``(agents.TrainResult, run_dir)``. None means the command's default."""
+    """Train a new run; ``(agents.TrainResult, run_dir)``. None means the command's default;
+    ``noise`` (or any setting) overrides the scenario file only when given."""
     _set_threads(threads)
     import agents
-    import uavsim
 
     algo = algo or "mptd3"
-    env_id = env_id or DEFAULT_ENV
-    is_pursuit = env_id == uavsim.ENV_ID
-    scenario = (scenario or "simple") if is_pursuit else scenario
     agent_config = agents.load_config(algo, config, list(overrides))
-    env = make_env(env_id, scenario, noise)
-    seed = 0 if seed is None else seed
-    name = Path(scenario).stem if is_pursuit else env_id.replace("/", "_")
-    out = Path(out or f"runs/{algo}-{name}{'-noise' if noise else ''}-s{seed}")
-    if (out / "checkpoint.pt").exists() or (out / "metrics.csv").exists():
-        raise ValueError(f"--out {out}: already holds a run; use --resume {out} or another --out")
-    agent = agents.agent_class(algo)(env.observation_space, env.action_space, agent_config, seed=seed)
-    run = {"algo": algo, "scenario": scenario if is_pursuit else None, "noise": bool(noise), "env_id": env_id}
+    choice = runs.choose_env(env_id=env_id, scenario=scenario, settings=runs.env_settings(noise=noise))
+    env = runs.make_env(choice)
+    try:
+        run = {"algo": algo, **runs.run_record(choice, env)}
+        seed = 0 if seed is None else seed
+        out = Path(out or f"runs/{algo}-{choice.stem}{'-noise' if run['noise'] else ''}-s{seed}")
+        if (out / "checkpoint.pt").exists() or (out / "metrics.csv").exists():
+            raise ValueError(f"--out {out}: already holds a run; use --resume {out} or another --out")
+        agent = agents.agent_class(algo)(env.observation_space, env.action_space, agent_config, seed=seed)
+    except BaseException:
+        env.close()
+        raise
     return _train(env, agent, out, run=run, resume_data=None, episodes=episodes or 2000, seed=seed,
                   checkpoint_every=50 if checkpoint_every is None else checkpoint_every, max_steps=max_steps,
                   progress=progress, tensorboard=tensorboard)
@@ -171,7 +156,7 @@ def resume_run(run_dir: str | os.PathLike, *, episodes: int | None = None, check
 
     agent, data = agents.resume_run(run_dir)
     run = dict(data.get("run", {}))
-    env = make_env(run.get("env_id", DEFAULT_ENV), run.get("scenario"), run.get("noise"))
+    env = runs.make_env(runs.choose_env(trained=run))  # the map content (or, for old runs, name + noise) it trained on
     out = Path(run_dir)
     print(f"resuming {out} at episode {data['progress']['episode']}, {data['progress']['total_steps']} steps",
           file=sys.stderr)
@@ -223,34 +208,35 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
                         extra_meta: dict[str, Any] | None = None) -> Evaluated:
     """Evaluate the deterministic policy of ``checkpoint`` and write the result JSON.
 
-    ``scenario``/``noise``/``env_id`` default to what the run was trained on; ``out`` to
+    The env is resolved by ``uavsim.app.runs.choose_env``: ``scenario`` defaults to the map the
+    run trained on, ``noise`` overrides the map's own setting only when given; ``out`` defaults to
     ``eval-LABEL-sSEED.json`` beside the checkpoint; ``extra_meta`` is added to the result's meta.
     """
     if episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {episodes}")
     _set_threads(threads)
     import agents
-    import uavsim
 
     if not os.path.exists(checkpoint):
         raise ValueError(f"CHECKPOINT {checkpoint}: no such file")
     policy = agents.load_policy(checkpoint)
     run = policy.run or {}
-    env_id = env_id or run.get("env_id") or DEFAULT_ENV
-    is_pursuit = env_id == uavsim.ENV_ID
-    scenario = (scenario or run.get("scenario") or "simple") if is_pursuit else scenario
-    noise = noise if noise is not None else (bool(run.get("noise")) if is_pursuit else None)
-    env = make_env(env_id, scenario, noise)
+    choice = runs.choose_env(env_id=env_id, scenario=scenario, settings=runs.env_settings(noise=noise), trained=run)
+    env = runs.make_env(choice)
     try:
-        if is_pursuit:
-            warn_sensor_mismatch(run.get("scenario"), env.unwrapped.scenario)
-        meta = {"checkpoint": str(checkpoint), "algo": policy.algo, "env_id": env_id, "scenario": scenario,
-                "noise": bool(noise)}
+        meta = {"checkpoint": str(checkpoint), "algo": policy.algo, "env_id": choice.env_id,
+                "scenario": choice.label if choice.is_pursuit else None}
+        if choice.is_pursuit:
+            runs.warn_training_mismatch(run, choice, env)
+            meta.update(noise=bool(env.unwrapped.scenario.lidar.noise), **runs.scenario_meta(env),
+                        trained_scenario_hash=run.get("scenario_hash"))
+        else:
+            meta["noise"] = False
         result = evaluate_policy(policy, env, episodes=episodes, seed=seed, progress=progress, meta=meta)
     finally:
         env.close()
     result.meta.update(extra_meta or {})
-    label = f"{Path(scenario).stem}{'-noise' if noise else ''}" if is_pursuit else env_id.replace("/", "_")
+    label = f"{choice.stem}{'-noise' if result.meta['noise'] else ''}" if choice.is_pursuit else choice.stem
     out = Path(out) if out else Path(checkpoint).parent / f"eval-{label}-s{seed}.json"
-    write_json(out, result.to_dict())
+    atomic_write_json(out, result.to_dict())
     return Evaluated(result, out, policy.algo, label)

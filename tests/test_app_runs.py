@@ -1,0 +1,177 @@
+"""One env per run (uavsim.app.runs): every scenario field reaches the env of every entry point
+(gym.make, train, resume, evaluate, record, demo, reproduce, diagnose); a flag overrides the map
+only when given; runs store the map content they trained on and warn when it changed."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import pytest
+
+import uavsim
+from uavsim.app import reproduce, runs
+from uavsim.app.cli import main
+from uavsim.scenario import load_scenario, scenario_hash, scenario_to_dict
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+TINY = ["--set", "hidden_sizes=[16,16]", "--set", "batch_size=16", "--set", "learning_starts=40",
+        "--no-progress", "--no-tensorboard", "--threads", "1"]
+CHANGED = {  # every field of every section, off its default (simple.json's values)
+    "arena": {"width": 320.0, "height": 310.0},
+    "pursuer": {"v_max": 2.2, "dv_max": 0.6, "dtheta_max": 0.5, "radius": 1.2, "v0": 0.5,
+                "spawn": {"x": 30.0, "y": 40.0, "heading": 0.3}},
+    "evader": {"vx_max": 0.9, "vy_max": 1.1, "sense_range": 14.0, "radius": 0.9, "max_redraws": 19,
+               "spawn": {"x": 280.0, "y": 270.0, "vx": 0.5, "vy": -0.5}},
+    "lidar": {"n_rays": 7, "range": 17.0, "fov_deg": 300.0, "detect_walls": True, "noise": True,
+              "noise_sigma": 0.04},
+    "reward": {"k_T": 11.0, "k_D": 0.06, "k_theta": 0.25, "k_obs": 1.4, "r_clip": 0.45, "k_line": 0.15,
+               "d_thr": 9.0, "k_V": 0.25, "v_c": 0.45},
+    "episode": {"capture_radius": 4.5, "max_steps": 40, "spawn_clearance": 4.5, "min_spawn_separation": 28.0},
+}
+
+
+@pytest.fixture
+def every_field(tmp_path) -> Path:
+    data = scenario_to_dict(load_scenario("simple"))
+    data.update(name="every-field", description="every field changed")
+    for section, values in CHANGED.items():
+        data[section] = dict(values)
+    path = tmp_path / "every-field.json"
+    path.write_text(json.dumps(data, indent=2))
+    return path
+
+
+@pytest.fixture
+def built(monkeypatch) -> list[str]:
+    """The scenario hash of every env an entry point builds (all of them build it in runs.make_env)."""
+    hashes: list[str] = []
+    real = runs.make_env
+
+    def spy(choice, **kwargs):
+        env = real(choice, **kwargs)
+        if choice.is_pursuit:
+            hashes.append(scenario_hash(env.unwrapped.scenario))
+        return env
+
+    monkeypatch.setattr(runs, "make_env", spy)
+    return hashes
+
+
+def test_the_map_covers_every_field(every_field):
+    defaults = scenario_to_dict(load_scenario("simple"))
+    loaded = scenario_to_dict(load_scenario(every_field))
+    for section, values in CHANGED.items():
+        assert set(values) == set(defaults[section])  # no field forgotten
+        for key in values:
+            assert loaded[section][key] != defaults[section][key], f"{section}.{key}"
+
+
+def test_every_field_reaches_every_entry_point(every_field, built, tmp_path, capsys):
+    want = scenario_hash(load_scenario(every_field))
+    no_noise = scenario_hash(load_scenario(every_field, noise=False))
+
+    env = gym.make(uavsim.ENV_ID, scenario=str(every_field))
+    assert scenario_hash(env.unwrapped.scenario) == want
+    env.close()
+
+    run = tmp_path / "run"  # train: no --noise, and the map's noise stays on (issue 13)
+    assert main(["train", "--algo", "td3", "--scenario", str(every_field), "--episodes", "2", "--out", str(run),
+                 *TINY]) == 0
+    assert built[-1] == want
+    config = json.loads((run / "config.json").read_text())
+    assert config["noise"] is True and config["scenario_hash"] == want
+    assert config["scenario_dict"] == scenario_to_dict(load_scenario(every_field))
+    ckpt = run / "checkpoint.pt"
+
+    assert main(["train", "--resume", str(run), "--episodes", "3", "--no-progress", "--no-tensorboard"]) == 0
+    assert built[-1] == want
+
+    for flags, expected, noise in (([], want, True), (["--scenario", str(every_field)], want, True),
+                                   (["--no-noise"], no_noise, False)):
+        out = tmp_path / f"eval{len(built)}.json"
+        assert main(["evaluate", str(ckpt), "--episodes", "1", "--out", str(out), "--threads", "1", *flags]) == 0
+        meta = json.loads(out.read_text())["meta"]
+        assert built[-1] == expected and meta["scenario_hash"] == expected and meta["noise"] is noise
+        assert meta["trained_scenario_hash"] == want
+
+    from uavsim.app.record_cmd import record
+
+    assert record(str(ckpt), out=tmp_path / "a.gif", size=200).scenario_hash == want  # the map trained on
+    assert record("pursuit", scenario=str(every_field), out=tmp_path / "b.gif", size=200).scenario_hash == want
+    assert built[-1] == want
+
+    assert main(["demo", "--model", str(ckpt), "--scenario", str(every_field), "--episodes", "1",
+                 "--out", str(tmp_path / "demo" / "f.gif")]) == 0
+    assert json.loads((tmp_path / "demo" / "f-evaluation.json").read_text())["meta"]["scenario_hash"] == want
+
+    from uavsim.app.diagnose import diagnose_checkpoint
+
+    report, _ = diagnose_checkpoint(ckpt, episodes=1, branch_step=5, out=tmp_path / "d.json", progress=False)
+    assert report["meta"]["scenario_hash"] == want and built[-1] == want
+    assert "warning" not in capsys.readouterr().err
+
+
+def test_reproduce_builds_its_envs_the_same_way(every_field, built, tmp_path, monkeypatch):
+    for name, sub in (("RUNS", "runs"), ("RESULTS", "results"), ("MODELS", "models")):
+        monkeypatch.setattr(reproduce, name, tmp_path / sub)
+    monkeypatch.setattr(reproduce, "EXPERIMENTS", {
+        "x": reproduce.Experiment("td3", scenario=str(every_field), test_maps=(("m", str(every_field)),))})
+    assert reproduce.train("x", episodes=1, seed=0, threads=1, progress=False) == 0
+    want = scenario_hash(load_scenario(every_field))
+    assert built == [want]
+    assert reproduce.evaluate(["x"], 0, episodes=1, threads=1, force=False) == 0
+    assert built[1:] == [scenario_hash(load_scenario(every_field, noise=False)), want]  # noise off, then on
+
+
+def test_a_map_edited_after_training_warns_and_the_default_is_what_it_trained_on(tmp_path, built, capsys):
+    path = tmp_path / "my-map.json"
+    path.write_text(json.dumps({"name": "my-map", "lidar": {"noise": True}, "episode": {"max_steps": 30}}))
+    trained = scenario_hash(load_scenario(path))
+    run = tmp_path / "run"
+    assert main(["train", "--algo", "td3", "--scenario", str(path), "--episodes", "1", "--out", str(run), *TINY]) == 0
+    path.write_text(json.dumps({"name": "my-map", "reward": {"k_T": 30}, "episode": {"max_steps": 30}}))
+    capsys.readouterr()
+
+    out = tmp_path / "e.json"
+    assert main(["evaluate", str(run / "checkpoint.pt"), "--scenario", str(path), "--episodes", "1",
+                 "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "not the one the agent was trained on" in err and "reward.k_T 10.0 -> 30.0" in err
+    assert "noise" not in err.split("warning:")[1]  # noise is the test's choice, not map content
+    assert json.loads(out.read_text())["meta"]["noise"] is False  # the edited file says no noise
+
+    assert main(["evaluate", str(run / "checkpoint.pt"), "--episodes", "1", "--out", str(out)]) == 0
+    assert "warning" not in capsys.readouterr().err and built[-1] == trained  # the stored content
+
+    assert main(["evaluate", str(run / "checkpoint.pt"), "--scenario", "complex", "--episodes", "1",
+                 "--out", str(out)]) == 0
+    assert "warning" not in capsys.readouterr().err  # another map on purpose, same sensor
+
+
+def test_runs_from_before_the_stored_scenario_are_rebuilt_as_they_trained():
+    old = {"algo": "mptd3", "scenario": "simple", "noise": True, "env_id": uavsim.ENV_ID}
+    choice = runs.choose_env(trained=old)
+    assert choice.scenario == "simple" and choice.settings == {"noise": True}
+    assert runs.choose_env(trained=old, settings={"noise": False}).settings == {"noise": False}
+    assert runs.choose_env(trained=old, scenario="complex").settings == {}  # a map given: as the file says
+    env = runs.make_env(choice)
+    assert runs.training_mismatch(old, choice, env) == []
+    env.close()
+
+
+def test_the_shipped_actors_still_say_what_they_trained_on():
+    import agents
+
+    for actor in sorted((Path(__file__).resolve().parents[1] / "models").glob("*/actor.pt")):
+        run = agents.load_policy(actor).run
+        choice = runs.choose_env(trained=run)
+        assert choice.label == run["scenario"] and choice.settings.get("noise") == bool(run.get("noise"))
+
+
+def test_env_settings_keep_only_what_was_given():
+    assert runs.env_settings() == {}
+    assert runs.env_settings(noise=False, max_steps=None) == {"noise": False}
+    with pytest.raises(ValueError, match="--noise: only for"):
+        runs.choose_env(env_id="Pendulum-v1", settings={"noise": True})

@@ -1,0 +1,217 @@
+"""The ONE place that decides which env a command runs on: train, resume, evaluate, record, demo,
+reproduce and diagnose all build their env here, so a scenario field means the same everywhere.
+
+How the env of a command is resolved (docs/MODEL.md, "Runs"):
+
+1. The map: the ``--scenario`` given; else, for a trained agent, the map content it trained on
+   (the scenario dict its run stored; for runs older than that, its scenario name); else
+   ``simple``. Every field of the map file is used as written.
+2. Settings (``--noise``, ``--max-steps``, ...): a flag overrides the map's field only when it is
+   given (``env_settings`` drops the ones left at None). A run older than the stored scenario
+   dict is rebuilt as it trained: its recorded noise flag is applied when no map is given.
+
+A run records what it trained on (``run_record``): the map's name or path as given, the
+settings given, the full scenario dict and its hash (``uavsim.scenario.scenario_hash``). Testing
+an agent warns (``training_mismatch``) when the test lidar differs from the training one, and
+when a map of the same name has different content from the one it trained on.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import uavsim
+
+DEFAULT_ENV = uavsim.ENV_ID
+DEFAULT_SCENARIO = "simple"
+SENSOR_FIELDS = ("n_rays", "range", "fov_deg", "detect_walls")
+"""Lidar settings an agent's observation depends on (noise is chosen per test, so not listed)."""
+PER_TEST_FIELDS = (("lidar", "noise"),)
+"""Fields a test chooses for itself: not a difference of map content."""
+
+
+@dataclass(frozen=True)
+class EnvChoice:
+    """Which env to build: ``gym.make(env_id, scenario=scenario, **settings)``."""
+
+    env_id: str
+    scenario: Any
+    """A bundled name, a JSON path or a scenario dict; None for an env other than the pursuit env."""
+    label: str
+    """How the map is named in file names, tables and messages ("simple", a path, the env id)."""
+    settings: dict[str, Any] = field(default_factory=dict)
+    """Flat overrides (``uavsim.params.OVERRIDES`` names) given for this command."""
+
+    @property
+    def is_pursuit(self) -> bool:
+        return self.env_id == uavsim.ENV_ID
+
+    @property
+    def stem(self) -> str:
+        """The label as a file-name part: "simple", "my-map" for "maps/my-map.json"."""
+        return Path(self.label).stem if self.is_pursuit else self.env_id.replace("/", "_")
+
+
+def env_settings(*, noise: bool | None = None, max_steps: int | None = None, **more: Any) -> dict[str, Any]:
+    """The settings a command was given: every argument left at None is dropped, so the map's
+    own value stands."""
+    given = {"noise": noise, "max_steps": max_steps, **more}
+    return {k: v for k, v in given.items() if v is not None}
+
+
+def choose_env(*, env_id: str | None = None, scenario: Any = None, settings: dict[str, Any] | None = None,
+               trained: dict[str, Any] | None = None) -> EnvChoice:
+    """The env for a new run (``trained`` None) or for a trained agent (``trained`` = its run record)."""
+    trained = trained or {}
+    env_id = env_id or trained.get("env_id") or DEFAULT_ENV
+    settings = dict(settings or {})
+    if env_id != uavsim.ENV_ID:
+        if scenario is not None or settings:
+            given = "/".join(["--scenario"] * (scenario is not None) + [f"--{k.replace('_', '-')}" for k in settings])
+            raise ValueError(f"{given}: only for {uavsim.ENV_ID}, not --env {env_id}")
+        return EnvChoice(env_id, None, env_id)
+    if scenario is not None:
+        return EnvChoice(env_id, scenario, _label(scenario), settings)
+    content = trained.get("scenario_dict")
+    if isinstance(content, dict):  # the map content the agent trained on
+        return EnvChoice(env_id, content, _label(trained.get("scenario") or content), settings)
+    if trained.get("scenario"):  # a run from before the scenario dict was stored: rebuilt as it trained
+        settings.setdefault("noise", bool(trained.get("noise")))
+        return EnvChoice(env_id, trained["scenario"], _label(trained["scenario"]), settings)
+    return EnvChoice(env_id, DEFAULT_SCENARIO, DEFAULT_SCENARIO, settings)
+
+
+def _label(scenario: Any) -> str:
+    if isinstance(scenario, dict):
+        return str(scenario.get("name") or "scenario")
+    if hasattr(scenario, "name") and not isinstance(scenario, (str, Path)):
+        return str(scenario.name)
+    return str(scenario)
+
+
+def make_env(choice: EnvChoice, **gym_kwargs: Any):
+    """Build the chosen env (``gym_kwargs``: e.g. ``render_mode``, ``render_size``)."""
+    import gymnasium as gym
+
+    if choice.is_pursuit:
+        return gym.make(choice.env_id, scenario=choice.scenario, **choice.settings, **gym_kwargs,
+                        disable_env_checker=True)
+    try:
+        return gym.make(choice.env_id, **gym_kwargs, disable_env_checker=True)
+    except gym.error.Error as exc:
+        raise ValueError(f"--env {choice.env_id}: {exc}") from None
+
+
+def run_record(choice: EnvChoice, env) -> dict[str, Any]:
+    """What a run stores about its env (in config.json and every checkpoint's ``run``)."""
+    record: dict[str, Any] = {"env_id": choice.env_id, "scenario": None, "noise": False}
+    if choice.is_pursuit:
+        from uavsim.scenario import scenario_hash, scenario_to_dict
+
+        sc = env.unwrapped.scenario
+        record.update(scenario=choice.label, noise=bool(sc.lidar.noise), env_settings=dict(choice.settings),
+                      scenario_dict=scenario_to_dict(sc), scenario_hash=scenario_hash(sc))
+    return record
+
+
+def scenario_meta(env) -> dict[str, Any]:
+    """The tested map's name and hash, for result files."""
+    from uavsim.scenario import scenario_hash
+
+    sc = env.unwrapped.scenario
+    return {"scenario_name": sc.name, "scenario_hash": scenario_hash(sc)}
+
+
+# ---------------------------------------------------------------------------- mismatch warnings
+def trained_scenario(trained: dict[str, Any]):
+    """The ``Scenario`` a run trained on: its stored dict, else its name loaded now (None when
+    that cannot be read from here, e.g. a path relative to another directory)."""
+    from uavsim.scenario import load_scenario
+
+    source = trained.get("scenario_dict") or trained.get("scenario")
+    if source is None:
+        return None
+    try:
+        return load_scenario(source)
+    except (ValueError, OSError):
+        return None
+
+
+def sensor_mismatch(trained_on: Any, tested_on: Any) -> str | None:
+    """What differs between the lidar a policy was trained with and the one it is tested with.
+
+    ``trained_on`` is a run record (or, as before, the training scenario's name or path, or
+    None); ``tested_on`` a loaded ``Scenario``. None when they agree or the training scenario
+    cannot be read: a missing check stays silent rather than failing.
+    """
+    run = trained_on if isinstance(trained_on, dict) else {"scenario": trained_on}
+    trained = trained_scenario(run)
+    if trained is None:
+        return None
+    diffs = [f"{f} {getattr(trained.lidar, f)!r} -> {getattr(tested_on.lidar, f)!r}"
+             for f in SENSOR_FIELDS if getattr(trained.lidar, f) != getattr(tested_on.lidar, f)]
+    if not diffs:
+        return None
+    return (f"the test map's lidar differs from the one the agent was trained with ({_label(run.get('scenario'))}): "
+            + ", ".join(diffs) + "; its observations mean something else here")
+
+
+def content_mismatch(trained: dict[str, Any], tested_on: Any, settings: dict[str, Any] | None = None) -> str | None:
+    """When the test map has the training map's name but other content (say scenarios/simple.json
+    was edited after training): which fields differ. The test's own ``settings`` and per-test
+    fields (noise) are not differences. None for runs that stored no scenario dict."""
+    content = trained.get("scenario_dict")
+    if not isinstance(content, dict):
+        return None
+    from uavsim.scenario import load_scenario, scenario_hash, scenario_to_dict
+
+    if content.get("name") != tested_on.name:
+        return None  # another map, tested on purpose (the sensor check covers what matters)
+    try:
+        reference = load_scenario(content, **(settings or {}))
+    except (ValueError, OSError):
+        return None
+    if scenario_hash(reference) == scenario_hash(tested_on):
+        return None
+    diffs = _diff(scenario_to_dict(reference), scenario_to_dict(tested_on))
+    if not diffs:
+        return None
+    shown = ", ".join(diffs[:6]) + (f" and {len(diffs) - 6} more" if len(diffs) > 6 else "")
+    return (f"the map {tested_on.name!r} is not the one the agent was trained on (its content changed since): "
+            f"{shown}")
+
+
+def _diff(a: dict, b: dict, prefix: str = "") -> list[str]:
+    out = []
+    for key in sorted(set(a) | set(b)):
+        path = f"{prefix}{key}"
+        if tuple(path.split(".")) in PER_TEST_FIELDS or key == "description":
+            continue
+        va, vb = a.get(key), b.get(key)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += _diff(va, vb, path + ".")
+        elif isinstance(va, list) or isinstance(vb, list):
+            if va != vb:
+                out.append(f"{path} changed ({len(va or [])} -> {len(vb or [])} entries)")
+        elif va != vb:
+            out.append(f"{path} {va!r} -> {vb!r}")
+    return out
+
+
+def training_mismatch(trained: dict[str, Any], choice: EnvChoice, env) -> list[str]:
+    """The warnings for testing an agent that trained per ``trained`` on ``env``."""
+    if not choice.is_pursuit or not trained:
+        return []
+    sc = env.unwrapped.scenario
+    found = [sensor_mismatch(trained, sc), content_mismatch(trained, sc, choice.settings)]
+    return [w for w in found if w]
+
+
+def warn_training_mismatch(trained: dict[str, Any], choice: EnvChoice, env) -> list[str]:
+    """Print ``training_mismatch``'s warnings on stderr; return them."""
+    warnings = training_mismatch(trained, choice, env)
+    for problem in warnings:
+        print(f"uavsim: warning: {problem}", file=sys.stderr)
+    return warnings
