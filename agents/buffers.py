@@ -5,11 +5,12 @@ only in which one they build:
 
     add(obs, action, reward, next_obs, terminated)   one transition (actions normalised to [-1, 1])
     end_episode(success, timeout)                    the episode's outcome (a no-op for TD3)
+    discard_episode()                                drop what awaits an outcome (a no-op for TD3)
     can_sample(batch_size) -> bool
     sample(batch_size, rng) -> Batch                 uniform (TD3: with replacement, as SB3/CleanRL)
     state_arrays() / load_state_arrays(arrays)       for resume (numpy arrays only)
 
-A ``Batch`` holds torch tensors that are views of arrays preallocated once per batch size: the
+(``agents.protocols.Buffer`` states it as a Protocol.) A ``Batch`` holds torch tensors that are views of arrays preallocated once per batch size: the
 next ``sample`` overwrites them, so use a batch before sampling again.
 """
 from __future__ import annotations
@@ -68,6 +69,17 @@ class ReplayBuffer:
     def __len__(self) -> int:
         return self.size
 
+    @property
+    def full(self) -> bool:
+        return self.size == self.capacity
+
+    def oldest(self) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]:
+        """The oldest transition (the next to be overwritten when full), as views."""
+        if self.size == 0:
+            raise ValueError("an empty buffer has no oldest transition")
+        i = self.pos if self.full else 0
+        return self.obs[i], self.act[i], self.rew[i], self.next_obs[i], bool(self.term[i])
+
     def add(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool) -> None:
         i = self.pos
         self.obs[i] = obs
@@ -92,6 +104,9 @@ class ReplayBuffer:
 
     def end_episode(self, success: bool, timeout: bool) -> None:
         """One pool keeps everything: the outcome does not matter to TD3."""
+
+    def discard_episode(self) -> None:
+        """Nothing awaits an outcome in one pool."""
 
     def can_sample(self, batch_size: int) -> bool:
         return self.size >= batch_size
@@ -180,11 +195,9 @@ class ExperiencePools:
         return len(self.success_pool) + len(self.failure_pool)
 
     def add(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool) -> None:
-        tmp = self.temporary_pool
-        if tmp.size == tmp.capacity:  # overflow: the oldest (at pos, about to be overwritten) -> P_s
-            i = tmp.pos
-            self.success_pool.add(tmp.obs[i], tmp.act[i], tmp.rew[i], tmp.next_obs[i], bool(tmp.term[i]))
-        tmp.add(obs, action, reward, next_obs, terminated)
+        if self.temporary_pool.full:  # overflow: its oldest (about to be overwritten) -> P_s
+            self.success_pool.add(*self.temporary_pool.oldest())
+        self.temporary_pool.add(obs, action, reward, next_obs, terminated)
 
     def end_episode(self, success: bool, timeout: bool) -> None:
         """Algorithm 1 step 13: move P_t's contents to P_s on success, to P_f on failure."""
@@ -194,7 +207,7 @@ class ExperiencePools:
             destination.extend(*self.temporary_pool.ordered())
         self.temporary_pool.clear()
 
-    def discard_temporary(self) -> None:
+    def discard_episode(self) -> None:
         """Drop P_t (an episode interrupted before its outcome was known)."""
         self.temporary_pool.clear()
 

@@ -32,8 +32,8 @@ import torch
 
 from agents.config import config_to_dict, make_config
 from agents.fileio import atomic_write, atomic_write_text  # noqa: F401  (atomic_write_text: re-export, old import path)
-from agents.mptd3 import agent_class
-from agents.td3 import TD3
+from agents.protocols import Agent
+from agents.registry import agent_class
 
 FORMAT = "uavsim.agents"
 FORMAT_VERSION = 1
@@ -62,7 +62,7 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def _spaces(agent: TD3) -> dict[str, Any]:
+def _spaces(agent: Agent) -> dict[str, Any]:
     return {"obs_dim": agent.obs_dim, "act_dim": agent.act_dim,
             "action_low": agent.action_low.tolist(), "action_high": agent.action_high.tolist()}
 
@@ -77,7 +77,7 @@ def _boxes(spaces: dict[str, Any]):
     return obs, act
 
 
-def save_checkpoint(path: str | os.PathLike, agent: TD3, *, progress: dict[str, Any] | None = None,
+def save_checkpoint(path: str | os.PathLike, agent: Agent, *, progress: dict[str, Any] | None = None,
                     run: dict[str, Any] | None = None, env_rng: dict[str, Any] | None = None,
                     save_replay: bool = True) -> None:
     """Write ``path`` (and, with ``save_replay``, its compressed replay npz beside it), each atomically."""
@@ -138,7 +138,7 @@ def read_file(path: str | os.PathLike) -> dict[str, Any]:
     return data
 
 
-def _build_agent(path: str | os.PathLike, data: dict[str, Any]) -> TD3:
+def _build_agent(path: str | os.PathLike, data: dict[str, Any]) -> Agent:
     try:
         config = make_config(data["algo"], data["config"])
         obs_space, act_space = _boxes(data["spaces"])
@@ -147,7 +147,7 @@ def _build_agent(path: str | os.PathLike, data: dict[str, Any]) -> TD3:
         raise CheckpointError(path, f"invalid agent description: {exc}") from None
 
 
-def load_checkpoint(path: str | os.PathLike, *, load_replay: bool = True) -> tuple[TD3, dict[str, Any]]:
+def load_checkpoint(path: str | os.PathLike, *, load_replay: bool = True) -> tuple[Agent, dict[str, Any]]:
     """A fresh agent restored from a training checkpoint (+ its replay), and the file's dict.
 
     Raises CheckpointError if anything does not fit; the returned agent is complete or not at all.
@@ -211,12 +211,10 @@ def load_policy(path: str | os.PathLike) -> Policy:
         raise CheckpointError(path, f"unknown file kind {data['kind']!r}")
     if state is None:
         raise CheckpointError(path, "holds no actor weights")
-    from agents.networks import Actor
-
     try:
         config = make_config(data["algo"], data["config"])
         spaces = data["spaces"]
-        actor = Actor(int(spaces["obs_dim"]), int(spaces["act_dim"]), config.hidden_sizes)
+        actor = agent_class(data["algo"]).policy_network(int(spaces["obs_dim"]), int(spaces["act_dim"]), config)
         actor.load_state_dict(state, strict=True)
     except (RuntimeError, ValueError, KeyError, TypeError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__

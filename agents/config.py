@@ -107,14 +107,11 @@ class MPTD3Config(TD3Config):
             raise ValueError(f'timeout_pool: must be "failure" or "success", got {self.timeout_pool!r}')
 
 
-CONFIGS: dict[str, type[TD3Config]] = {"td3": TD3Config, "mptd3": MPTD3Config}
-
-
 def config_class(algo: str) -> type[TD3Config]:
-    try:
-        return CONFIGS[algo]
-    except KeyError:
-        raise ValueError(f"algo: must be one of {sorted(CONFIGS)}, got {algo!r}") from None
+    """The config dataclass of ``algo`` (from ``agents.registry``)."""
+    from agents.registry import config_class as registered
+
+    return registered(algo)
 
 
 def _coerce(cls: type, name: str, value: Any, where: str) -> Any:

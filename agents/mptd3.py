@@ -1,7 +1,7 @@
 """MPTD3 (Sec. 4): TD3 whose experience goes through temporary/success/failure pools.
 
 Everything else is TD3's: the update is inherited unchanged; gradient clipping (g_clip = 0.5,
-by norm) comes from ``MPTD3Config``'s defaults, which TD3's update already honours.
+by norm unless configured) comes from ``MPTD3Config``'s defaults, which TD3's update already honours.
 
 The outcome reaches MPTD3 through ``end_episode(success, timeout)`` (see ``TD3.end_episode``):
 success -> the temporary pool moves to the success pool; otherwise to the failure pool, a
@@ -33,11 +33,8 @@ class MPTD3(TD3):
         )
 
 
-ALGORITHMS: dict[str, type[TD3]] = {"td3": TD3, "mptd3": MPTD3}
+def agent_class(algo: str) -> type:
+    """The agent class of ``algo`` (old import path; read ``agents.registry``)."""
+    from agents.registry import agent_class as registered
 
-
-def agent_class(algo: str) -> type[TD3]:
-    try:
-        return ALGORITHMS[algo]
-    except KeyError:
-        raise ValueError(f"algo: must be one of {sorted(ALGORITHMS)}, got {algo!r}") from None
+    return registered(algo)

@@ -7,6 +7,12 @@ import torch
 from torch import nn
 
 
+@torch.no_grad()
+def polyak_update(targets: list[torch.Tensor], online: list[torch.Tensor], tau: float) -> None:
+    """Soft target update target <- tau * online + (1 - tau) * target, every pair in one foreach op."""
+    torch._foreach_lerp_(targets, online, tau)
+
+
 class Actor(nn.Module):
     """pi(o | theta): observation -> action in [-1, 1]^act_dim (Fig. 5b)."""
 

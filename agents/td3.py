@@ -21,7 +21,8 @@ import torch
 
 from agents.buffers import Batch, ReplayBuffer
 from agents.config import TD3Config
-from agents.networks import Actor, TwinCritic
+from agents.protocols import Buffer
+from agents.networks import Actor, TwinCritic, polyak_update
 
 
 def _adam(params: list[torch.nn.Parameter], lr: float) -> torch.optim.Adam:
@@ -60,7 +61,7 @@ class TD3:
         self.torch_rng = torch.Generator().manual_seed(seed)  # target policy smoothing noise
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
-            self.actor = Actor(self.obs_dim, self.act_dim, config.hidden_sizes)
+            self.actor = self.policy_network(self.obs_dim, self.act_dim, config)
             self.critic = TwinCritic(self.obs_dim, self.act_dim, config.hidden_sizes)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
@@ -76,7 +77,12 @@ class TD3:
         self._loss_counts = [0, 0]
 
     # -- experience: the part MPTD3 overrides --------------------------------------------
-    def _make_replay(self) -> Any:
+    @classmethod
+    def policy_network(cls, obs_dim: int, act_dim: int, config: TD3Config) -> torch.nn.Module:
+        """The deterministic actor pi(o) that ``state_dict()["actor"]`` holds (for load_policy)."""
+        return Actor(obs_dim, act_dim, config.hidden_sizes)
+
+    def _make_replay(self) -> Buffer:
         return ReplayBuffer(self.config.buffer_size, self.obs_dim, self.act_dim)
 
     def store(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool) -> None:
@@ -94,9 +100,7 @@ class TD3:
 
     def discard_episode(self) -> None:
         """An episode was abandoned before its outcome was known (Ctrl-C): drop what awaits one."""
-        discard = getattr(self.replay, "discard_temporary", None)
-        if discard is not None:
-            discard()
+        self.replay.discard_episode()
 
     # -- acting ----------------------------------------------------------------------------
     def normalize_action(self, action: np.ndarray) -> np.ndarray:
@@ -170,8 +174,7 @@ class TD3:
             with self._autocast():  # 9: ascend Q_1(o, pi(o))
                 actor_loss = -self.critic.q1(batch.observations, self.actor(batch.observations)).float().mean()
             self._gradient_step(self.actor_optimizer, actor_loss, self.actor_params)
-            with torch.no_grad():  # 10: w~ <- tau w + (1 - tau) w~, theta~ likewise
-                torch._foreach_lerp_(self._targets, self._online, cfg.tau)
+            polyak_update(self._targets, self._online, cfg.tau)  # 10: w~ <- tau w + (1 - tau) w~, theta~ likewise
             self._loss_sums[1] += actor_loss.detach()
             self._loss_counts[1] += 1
 

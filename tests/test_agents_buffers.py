@@ -40,10 +40,10 @@ def test_episode_end_routes_temporary_pool(success, timeout, timeout_to_success,
     assert _rewards(pools.failure_pool) == expected["failure"]
 
 
-def test_discard_temporary_drops_only_the_open_episode():
+def test_discard_episode_drops_only_the_open_episode():
     pools = ExperiencePools(3, 2, temporary_size=2, success_size=10, failure_size=10)
     _add(pools, [1, 2, 3])
-    pools.discard_temporary()
+    pools.discard_episode()
     assert _rewards(pools.success_pool) == [1] and len(pools.temporary_pool) == 0
 
 
