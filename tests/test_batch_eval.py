@@ -1,0 +1,86 @@
+"""Batched evaluation gives every episode exactly what the sequential path gives (same seeds)."""
+from __future__ import annotations
+
+import functools
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import uavsim  # noqa: F401  (registers the env)
+from uavsim.app import batch_eval as be
+
+torch = pytest.importorskip("torch")
+from agents.numpy_policy import NumpyPolicy  # noqa: E402
+
+MODEL = "models/mptd3-simple/actor.pt"
+
+
+@pytest.fixture(scope="module")
+def policy():
+    from pathlib import Path
+
+    from agents import load_policy
+
+    path = Path(__file__).resolve().parents[1] / MODEL
+    return NumpyPolicy.from_policy(load_policy(path))
+
+
+class CountingPolicy:
+    """Wraps a policy and records the batch size of every call."""
+
+    def __init__(self, policy):
+        self.policy, self.sizes = policy, []
+
+    def __call__(self, obs):
+        self.sizes.append(len(obs))
+        return self.policy(obs)
+
+
+@pytest.mark.parametrize("scenario, n_envs", [("complex", 4), ("complex", 5), ("simple", 16)])
+def test_batched_episodes_identical_to_sequential(policy, scenario, n_envs):
+    make_env = functools.partial(gym.make, "uavsim/Pursuit-v0", scenario=scenario)
+    seeds = range(100, 109)
+    sequential = be.run_sequential(policy, make_env(), seeds)
+    counting = CountingPolicy(policy)
+    batched = be.run_episodes(counting, make_env, seeds, n_envs=n_envs)
+    assert batched == sequential  # outcome, success, steps, return, path length: bit for bit
+    assert [r.seed for r in batched] == list(seeds)
+    # one policy call per step for all live episodes, and episodes end at different steps
+    assert counting.sizes[0] == min(n_envs, len(seeds))
+    assert sum(counting.sizes) == sum(r.steps for r in sequential)
+    assert len(set(r.steps for r in sequential)) > 1
+    assert len(set(counting.sizes)) > 1
+
+
+def test_evaluate_batched_equals_evaluate_sequential_and_workers(policy):
+    make_env = functools.partial(gym.make, "uavsim/Pursuit-v0", scenario="complex")
+    seq = be.evaluate_sequential(policy, make_env(), episodes=10, seed=7, meta={"m": 1})
+    one = be.evaluate_batched(policy, make_env, episodes=10, seed=7, n_envs=3, meta={"m": 1})
+    two = be.evaluate_batched(policy, make_env, episodes=10, seed=7, n_envs=2, workers=2, meta={"m": 1})
+    assert one == seq and two == seq
+    assert seq.episodes == 10 and sum(seq.outcomes.values()) == 10
+    assert seq.mean_path_length is not None and seq.mean_path_length > 0
+
+
+def test_generic_env_without_outcomes():
+    env_id = "Pendulum-v1"
+    make_env = functools.partial(gym.make, env_id, max_episode_steps=30)
+
+    def zero(obs):
+        return np.zeros((len(obs), 1), np.float32)
+
+    records = be.run_episodes(zero, make_env, [0, 1, 2], n_envs=2)
+    assert records == be.run_sequential(zero, make_env(), [0, 1, 2])
+    assert all(r.outcome == "timeout" and r.steps == 30 and r.path_length is None for r in records)
+    result = be.summarize(records, seed=0)
+    assert result.timeout_rate == 1.0 and result.mean_path_length is None
+
+
+def test_rejects_bad_arguments(policy):
+    make_env = functools.partial(gym.make, "uavsim/Pursuit-v0", scenario="simple")
+    with pytest.raises(ValueError, match="episodes"):
+        be.evaluate_batched(policy, make_env, episodes=0)
+    with pytest.raises(ValueError, match="n_envs"):
+        be.run_episodes(policy, make_env, [0], n_envs=0)
+    assert be.run_episodes(policy, make_env, []) == []
