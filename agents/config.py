@@ -19,6 +19,9 @@ from pathlib import Path
 from typing import Any
 
 
+TIMEOUT_MODES = ("truncate", "terminal", "fail")
+
+
 @dataclass(frozen=True)
 class TD3Config:
     """TD3 (Fujimoto et al. 2018), the paper's baseline: one replay pool, no gradient clipping."""
@@ -50,8 +53,18 @@ class TD3Config:
     """Gradient steps per env step (SPEC: one)."""
     grad_clip: float | None = None
     """g_clip: clip actor and critic gradients at this bound; None = no clipping (TD3)."""
-    grad_clip_mode: str = "norm"
-    """How grad_clip applies: "norm" (total L2 norm, default D) or "value" (each element)."""
+    grad_clip_mode: str = "value"
+    """How grad_clip applies: "value" (each gradient element clipped to [-g_clip, g_clip]: the
+    literal reading of Sec. 4.3, default) or "norm" (the total L2 norm of each optimizer's
+    parameters scaled down to g_clip: this project's earlier default, D)."""
+    timeout_mode: str = "truncate"
+    """How a timeout (truncated, not terminated) is learned from (D): "truncate" (the reward as
+    given, bootstrapped: the modern convention, default), "terminal" (done = 1 in the target,
+    as code of the paper's era treated a time limit) or "fail" (done = 1 and the reward minus
+    ``timeout_penalty``: Eq. 10 knows only success and failure). The env is unchanged by it."""
+    timeout_penalty: float | None = None
+    """Subtracted from a timeout's reward in timeout_mode "fail" (the UAV app sets it to the
+    scenario's k_T); required there, unused otherwise."""
     bf16: bool = False
     """Run the update's forward passes under torch.autocast("cpu", bfloat16) (speed option;
     see docs/BENCHMARK_TRAIN.md). Acting and the weights stay float32."""
@@ -75,7 +88,11 @@ class TD3Config:
         need(self.learning_starts >= 0, "learning_starts", "must be >= 0")
         need(self.gradient_steps >= 1, "gradient_steps", "must be >= 1")
         need(self.grad_clip is None or self.grad_clip > 0, "grad_clip", "must be > 0 or null")
-        need(self.grad_clip_mode in ("norm", "value"), "grad_clip_mode", 'must be "norm" or "value"')
+        need(self.grad_clip_mode in ("norm", "value"), "grad_clip_mode", 'must be "value" or "norm"')
+        need(self.timeout_mode in TIMEOUT_MODES, "timeout_mode", 'must be "truncate", "terminal" or "fail"')
+        need(self.timeout_penalty is None or self.timeout_penalty >= 0, "timeout_penalty", "must be >= 0 or null")
+        need(self.timeout_mode != "fail" or self.timeout_penalty is not None, "timeout_penalty",
+             'must be set (the failure penalty, e.g. k_T) when timeout_mode is "fail"')
 
 
 @dataclass(frozen=True)
@@ -83,7 +100,7 @@ class MPTD3Config(TD3Config):
     """MPTD3 (Sec. 4): TD3 + temporary/success/failure pools (Eq. 22) + gradient clipping."""
 
     grad_clip: float | None = 0.5
-    """g_clip: gradient clipping bound (Table 1); norm clipping by default (D)."""
+    """g_clip: gradient clipping bound (Table 1), applied as grad_clip_mode says (element-wise by default)."""
     temporary_pool_size: int = 200
     """M_t: FIFO capacity of the temporary pool; its overflow (oldest) goes to the success
     pool (Table 1)."""

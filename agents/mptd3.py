@@ -1,7 +1,8 @@
 """MPTD3 (Sec. 4): TD3 whose experience goes through temporary/success/failure pools.
 
 Everything else is TD3's: the update is inherited unchanged; gradient clipping (g_clip = 0.5,
-by norm unless configured) comes from ``MPTD3Config``'s defaults, which TD3's update already honours.
+element-wise by default, ``grad_clip_mode: norm`` selectable) comes from ``MPTD3Config``'s
+defaults, which TD3's update already honours.
 
 The outcome reaches MPTD3 through ``end_episode(success, timeout)`` (see ``TD3.end_episode``):
 success -> the temporary pool moves to the success pool; otherwise to the failure pool, a

@@ -85,9 +85,19 @@ class TD3:
     def _make_replay(self) -> Buffer:
         return ReplayBuffer(self.config.buffer_size, self.obs_dim, self.act_dim)
 
-    def store(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool) -> None:
-        """Store one transition; ``action`` in env units, ``terminated`` per Gymnasium (not truncated)."""
-        self.replay.add(obs, self.normalize_action(action), reward, next_obs, terminated)
+    def store(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool,
+              truncated: bool = False) -> None:
+        """Store one transition; ``action`` in env units, ``terminated``/``truncated`` per Gymnasium."""
+        reward, done = self.learned_outcome(reward, terminated, truncated)
+        self.replay.add(obs, self.normalize_action(action), reward, next_obs, done)
+
+    def learned_outcome(self, reward: float, terminated: bool, truncated: bool) -> tuple[float, bool]:
+        """(reward, done) as the target sees them: a timeout per ``config.timeout_mode``."""
+        if terminated or not truncated or self.config.timeout_mode == "truncate":
+            return reward, terminated
+        if self.config.timeout_mode == "terminal":
+            return reward, True
+        return reward - self.config.timeout_penalty, True  # "fail": Eq. 10's failure at the time limit
 
     def end_episode(self, success: bool, timeout: bool) -> None:
         """The outcome hook: call once when an episode ends.

@@ -117,7 +117,7 @@ def train(env: gym.Env, agent: Agent, out_dir: str | Path, *, episodes: int, see
         return agent.random_action() if state.total_steps < cfg.learning_starts else agent.act(obs)
 
     def learn(t: Transition) -> None:  # store, then update once the warm-up is over
-        agent.store(t.obs, t.action, t.reward, t.next_obs, t.terminated)
+        agent.store(t.obs, t.action, t.reward, t.next_obs, t.terminated, t.truncated)
         state.total_steps += 1
         state.steps_this_session += 1
         if state.total_steps > cfg.learning_starts and agent.can_update():

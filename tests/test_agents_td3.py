@@ -29,7 +29,8 @@ def test_defaults_are_table_1():
     assert (c.learning_rate, c.batch_size, c.gamma, c.tau, c.policy_delay) == (3e-4, 256, 0.99, 0.005, 2)
     assert (c.exploration_noise, c.target_noise, c.target_noise_clip) == (0.1, 0.2, 0.5)
     assert (c.temporary_pool_size, c.success_pool_size, c.failure_pool_size) == (200, 1_000_000, 1_000_000)
-    assert (c.success_ratio, c.grad_clip, c.grad_clip_mode, c.timeout_pool) == (0.85, 0.5, "norm", "failure")
+    assert (c.success_ratio, c.grad_clip, c.grad_clip_mode, c.timeout_pool) == (0.85, 0.5, "value", "failure")
+    assert (c.timeout_mode, c.timeout_penalty) == ("truncate", None)
     assert c.hidden_sizes == (400, 300) and TD3Config().grad_clip is None
 
 
@@ -136,7 +137,8 @@ def test_gradient_norm_clipping_bound_holds(algo):
     _fill(unclipped)
     unclipped.update()
     assert _grad_norm(unclipped.critic_params) > 0.5  # so clipping has work to do
-    agent = (MPTD3 if algo == "mptd3" else TD3)(OBS, ACT, small(algo, policy_delay=1, grad_clip=0.5), seed=0)
+    agent = (MPTD3 if algo == "mptd3" else TD3)(OBS, ACT, small(algo, policy_delay=1, grad_clip=0.5, grad_clip_mode="norm"),
+                                                       seed=0)
     _fill(agent)
     for _ in range(3):
         agent.update()
