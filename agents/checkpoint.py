@@ -53,11 +53,11 @@ def package_versions() -> dict[str, str]:
 
     versions = {"python": platform.python_version(), "torch": str(torch.__version__),
                 "numpy": str(np.__version__), "gymnasium": str(gymnasium.__version__)}
-    try:
-        import uavsim
+    try:  # the installed distribution's version, without importing it: agents never import uavsim
+        from importlib.metadata import PackageNotFoundError, version
 
-        versions["uavsim"] = str(uavsim.__version__)
-    except ImportError:  # agents do not need uavsim
+        versions["uavsim"] = version("uavsim")
+    except PackageNotFoundError:  # agents do not need uavsim
         pass
     return versions
 
