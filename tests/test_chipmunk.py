@@ -51,6 +51,7 @@ def test_plain_path_uses_no_private_call_and_no_cache(monkeypatch):
     env.reset(seed=1)
     u = env.unwrapped
     assert u._pursuer.body._cp is None and u._evader.body._cp is None and u._lidar._fan._raw is None
+    assert u._world._swept._raw is None
     assert u._pursuer.clearance.may_be_nearer(-1e300) and u._pursuer.clearance.may_be_within(-1e300)
     assert not u._evader.motion.nearby._cells
     assert chipmunk.spawn_grid(u.obstacles, 5.0, (5.0, 5.0, 295.0, 295.0)) is None
@@ -61,7 +62,7 @@ def test_fast_path_is_on_by_default_and_uses_the_direct_calls():
     env = PursuitEnv("generated-1000")
     env.reset(seed=0)
     u = env.unwrapped
-    assert u._pursuer.body._cp is not None and u._lidar._fan._raw is not None
+    assert u._pursuer.body._cp is not None and u._lidar._fan._raw is not None and u._world._swept._raw is not None
     env.step(np.zeros(2, np.float32))
     assert u._evader.motion.nearby._cells  # the evader's cells were cached
 
@@ -85,7 +86,7 @@ def test_clearance_bounds_hold_along_a_walk():
         step = rng.uniform(0, 2)
         a = rng.uniform(0, 2 * np.pi)
         x, y = float(np.clip(x + step * np.cos(a), 0, 300)), float(np.clip(y + step * np.sin(a), 0, 300))
-        clear.moved(x, y, step, (15.0,))
+        clear.moved(x, y, step, 15.0, 15.0)
         true = (np.hypot(obstacles[:, 0] - x, obstacles[:, 1] - y) - obstacles[:, 2]).min()
         assert clear.bound <= true + 1e-9 and (clear.upper >= true - 1e-9)
 
@@ -94,8 +95,8 @@ def test_nearby_obstacles_fast_and_plain_are_supersets_of_the_true_sets():
     rng = np.random.default_rng(1)
     obstacles = np.column_stack([rng.uniform(0, 300, 500), rng.uniform(0, 300, 500), rng.uniform(1, 3, 500)])
     world = World(obstacles, 300.0, 300.0, 1.0, 1.0)
-    fast = chipmunk.NearbyObstacles(world.obstacles_near, 15.0, 2.5, fast=True)
-    plain = chipmunk.NearbyObstacles(world.obstacles_near, 15.0, 2.5, fast=False)
+    fast = chipmunk.NearbyObstacles(obstacles, world.obstacles_near, 15.0, 2.5, fast=True)
+    plain = chipmunk.NearbyObstacles(obstacles, world.obstacles_near, 15.0, 2.5, fast=False)
     for x, y in rng.uniform(0, 300, (300, 2)).tolist():
         surface = np.hypot(obstacles[:, 0] - x, obstacles[:, 1] - y) - obstacles[:, 2]
         for near in (fast, plain):

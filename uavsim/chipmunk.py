@@ -15,11 +15,14 @@ The tools:
 - ``RayFan``: first-hit distances of a fan of radius-0 rays (``cpSpaceSegmentQueryFirst``
   called directly, without the ``SegmentQueryInfo`` and two ``Vec2d`` that
   ``Space.segment_query_first`` builds per ray: about 3.5x less overhead).
+- ``SweptProbe``: whether the capsule swept by the pursuer's move touches an obstacle
+  (``cpSpaceShapeQuery`` without the per-hit Python callback of ``Space.shape_query``).
 - ``Clearance``: bounds on the distance from the moving pursuer to the nearest obstacle
   surface (``cpSpacePointQueryNearest``), so rays are cast and the swept collision probe runs
   only when an obstacle may be close enough to matter.
 - ``NearbyObstacles``: for the evader, per 5 x 5 grid cell, the obstacles it may sense and those
-  a move may touch, from two bounding-box queries on the cell's first visit.
+  a move may touch, found on the cell's first visit from a bucket index of the obstacles
+  (instead of two Pymunk bounding-box queries, each a Python callback per shape found).
 - ``spawn_grid`` / ``sample_in_order``: a bucket grid over the spawn area, cached per obstacle
   layout, so that spawn candidates are tested one by one against their cell's obstacles only
   (the same decisions, bit for bit, as testing every candidate against every obstacle).
@@ -51,7 +54,8 @@ _CLEARANCE_EPS = 1e-7
 
 def _raw_calls_work() -> bool:
     """Whether Chipmunk's functions can be called directly and agree with Pymunk's API."""
-    names = ("cpSpaceSegmentQueryFirst", "cpSpacePointQueryNearest", "cpBodySetVelocity", "cpBodyGetPosition")
+    names = ("cpSpaceSegmentQueryFirst", "cpSpacePointQueryNearest", "cpBodySetVelocity", "cpBodyGetPosition",
+             "cpSpaceShapeQuery", "cpSegmentShapeSetEndpoints")
     if _lib is None or not all(hasattr(_lib, f) for f in names):
         return False
     try:
@@ -69,6 +73,14 @@ def _raw_calls_work() -> bool:
             near = space.point_query_nearest(start, 15.0, only)
             raw = _lib.cpSpacePointQueryNearest(space._space, start, 15.0, only, pt)
             if (near is None) != (raw == _ffi.NULL) or (near is not None and near.distance != pt.distance):
+                return False
+        probe = pymunk.Segment(pymunk.Body(body_type=pymunk.Body.KINEMATIC), (0.0, 0.0), (1.0, 0.0), 0.5)
+        probe.filter = only
+        for a, b in (((0.0, 0.0), (9.0, 0.0)), ((0.0, 0.0), (7.0, 0.0)), ((0.0, 3.0), (20.0, 3.0))):
+            probe.unsafe_set_endpoints(a, b)
+            public = bool(space.shape_query(probe))
+            _lib.cpSegmentShapeSetEndpoints(probe._shape, a, b)
+            if bool(_lib.cpSpaceShapeQuery(space._space, probe._shape, _ffi.NULL, _ffi.NULL)) != public:
                 return False
         body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         body.position = (1.25, -3.5)
@@ -94,12 +106,14 @@ def _raw(fast: bool | None) -> bool:
 class Body:
     """A kinematic Pymunk body driven by velocity: the one place that moves it and reads it."""
 
-    __slots__ = ("body", "space", "_cp", "_v")
+    __slots__ = ("body", "space", "_cp", "_v", "_set_velocity", "_get_position")
 
     def __init__(self, body: pymunk.Body, space: pymunk.Space, fast: bool | None = None) -> None:
         self.body, self.space = body, space
         self._cp = body._body if _raw(fast) else None
         self._v = (0.0, 0.0)
+        if self._cp is not None:
+            self._set_velocity, self._get_position = _lib.cpBodySetVelocity, _lib.cpBodyGetPosition
 
     def teleport(self, x: float, y: float) -> None:
         """Stop the body at (x, y), reindexed so that queries see it there at once."""
@@ -112,11 +126,11 @@ class Body:
         if self._cp is None:
             self.body.velocity = (vx, vy)
         elif (vx, vy) != self._v:  # the evader mostly keeps its velocity
-            _lib.cpBodySetVelocity(self._cp, (vx, vy))
+            self._set_velocity(self._cp, (vx, vy))
             self._v = (vx, vy)
 
     def position(self) -> tuple[float, float]:
-        p = self.body.position if self._cp is None else _lib.cpBodyGetPosition(self._cp)
+        p = self.body.position if self._cp is None else self._get_position(self._cp)
         return p.x, p.y
 
 
@@ -155,6 +169,26 @@ class RayFan:
             hit = query(start, (x + c * co - s * so, y + s * co + c * so), 0.0, shape_filter)
             out.append(r if hit is None else hit.alpha * r)
         return out
+
+
+class SweptProbe:
+    """Whether a segment shape with radius (the capsule swept by a moving disk) overlaps any
+    shape its filter admits. Fast: ``cpSpaceShapeQuery`` without a callback, which returns
+    exactly that (no sensor shapes here); plain: ``Space.shape_query``, which also builds a
+    ``ShapeQueryInfo`` with contact points per hit (about 10x the cost)."""
+
+    def __init__(self, space: pymunk.Space, segment: pymunk.Segment, fast: bool | None = None) -> None:
+        self.space, self.segment = space, segment
+        self._raw = (_lib.cpSegmentShapeSetEndpoints, _lib.cpSpaceShapeQuery, space._space, segment._shape,
+                     _ffi.NULL) if _raw(fast) else None
+
+    def hits(self, x0: float, y0: float, x1: float, y1: float) -> bool:
+        if self._raw is None:
+            self.segment.unsafe_set_endpoints((x0, y0), (x1, y1))
+            return bool(self.space.shape_query(self.segment))
+        set_endpoints, query, cp_space, cp_shape, null = self._raw
+        set_endpoints(cp_shape, (x0, y0), (x1, y1))
+        return bool(query(cp_space, cp_shape, null, null))
 
 
 class Clearance:
@@ -197,16 +231,14 @@ class Clearance:
             else:
                 self.bound = self.upper = d
 
-    def moved(self, x: float, y: float, distance: float, thresholds: tuple[float, ...]) -> None:
-        """The point moved ``distance`` to (x, y): widen the bounds, query again if one of
-        ``thresholds`` is left open."""
+    def moved(self, x: float, y: float, distance: float, threshold: float, other_threshold: float) -> None:
+        """The point moved ``distance`` to (x, y): widen the bounds, query again if either
+        threshold is left open (lies between them)."""
         if self.fast:
-            self.bound -= distance + _CLEARANCE_EPS
-            self.upper += distance + _CLEARANCE_EPS
-            for t in thresholds:
-                if self.bound <= t <= self.upper:
-                    self.refresh(x, y)
-                    return
+            bound = self.bound = self.bound - (distance + _CLEARANCE_EPS)
+            upper = self.upper = self.upper + (distance + _CLEARANCE_EPS)
+            if bound <= threshold <= upper or bound <= other_threshold <= upper:
+                self.refresh(x, y)
 
     def may_be_nearer(self, d: float) -> bool:
         return self.bound < d
@@ -220,35 +252,61 @@ class NearbyObstacles:
 
     ``around(x, y)`` -> ``(sensed, touch)``: ``(cx, cy, (sense_range + r)^2)`` of every obstacle
     whose surface may be within ``sense_range`` of (x, y), and ``(cx, cy, r)`` of every one within
-    ``reach``; supersets from bounding-box queries (``obstacles_near(x, y, half_size)``), for
-    the caller's exact tests. Fast: per grid cell of side ``CELL``, queried on the cell's first
-    visit and kept while the layout lives; plain: queried at (x, y) on every call.
+    ``reach``: supersets, for the caller's exact tests (whose decisions do not depend on the
+    order). Plain: two Pymunk bounding-box queries (``obstacles_near(x, y, half_size)``) at
+    (x, y) on every call. Fast: per grid cell of side ``CELL``, found on the cell's first visit
+    from a bucket index of the obstacle centres and kept while the layout lives.
     """
 
     CELL = 5.0
     """Side of the grid cells, world units."""
     _MARGIN = 1.0
-    """Added to the plain path's query half-size: a superset makes no decision change."""
+    """Added to the plain path's query half-size: a larger superset changes no decision."""
 
-    def __init__(self, obstacles_near, sense_range: float, reach: float, fast: bool | None = None) -> None:
+    def __init__(self, obstacles: np.ndarray, obstacles_near, sense_range: float, reach: float,
+                 fast: bool | None = None) -> None:
         self.obstacles_near = obstacles_near
         self.sense_range, self.reach = float(sense_range), float(reach)
         self.fast = _fast(fast)
         self._cells: dict[tuple[int, int], tuple[list, list]] = {}
+        rows = np.asarray(obstacles, dtype=float).reshape(-1, 3).tolist()
+        self._r_max = max((r for _, _, r in rows), default=0.0)
+        scale = max((max(abs(v) for v in row) for row in rows), default=0.0) + self.sense_range + self.reach
+        self._margin = 1e-6 * max(1.0, scale)
+        """Added to the fast path's query half-size: dwarfs the rounding in the cell centre and
+        in the callers' distance tests (~1e-15 relative), so the supersets hold."""
+        self._side = max(10.0, 2.0 * self._r_max)
+        self._buckets: dict[tuple[int, int], list] = {}
+        for row in rows:
+            self._buckets.setdefault((int(row[0] // self._side), int(row[1] // self._side)), []).append(tuple(row))
 
-    def _query(self, x: float, y: float, slack: float) -> tuple[list, list]:
+    def _bucketed(self, x: float, y: float, half: float) -> list[tuple[float, float, float]]:
+        """(cx, cy, r) of the obstacles whose bounding box meets the square of half-size
+        ``half`` around (x, y)."""
+        side, buckets, out = self._side, self._buckets, []
+        span = half + self._r_max
+        for i in range(int((x - span) // side), int((x + span) // side) + 1):
+            for j in range(int((y - span) // side), int((y + span) // side) + 1):
+                for row in buckets.get((i, j), ()):
+                    lim = half + row[2]
+                    if abs(row[0] - x) <= lim and abs(row[1] - y) <= lim:
+                        out.append(row)
+        return out
+
+    def _query(self, x: float, y: float, slack: float, near) -> tuple[list, list]:
         sense = self.sense_range
-        sensed = [(cx, cy, (sense + r) * (sense + r)) for cx, cy, r in self.obstacles_near(x, y, slack + sense)]
-        return sensed, self.obstacles_near(x, y, slack + self.reach)
+        sensed = [(cx, cy, (sense + r) * (sense + r)) for cx, cy, r in near(x, y, slack + sense)]
+        return sensed, near(x, y, slack + self.reach)
 
     def around(self, x: float, y: float) -> tuple[list, list]:
         if not self.fast:
-            return self._query(x, y, self._MARGIN)
+            return self._query(x, y, self._MARGIN, self.obstacles_near)
         g = self.CELL
         key = (int(x // g), int(y // g))
         found = self._cells.get(key)
         if found is None:
-            found = self._cells[key] = self._query((key[0] + 0.5) * g, (key[1] + 0.5) * g, 0.5 * g)
+            found = self._cells[key] = self._query((key[0] + 0.5) * g, (key[1] + 0.5) * g, 0.5 * g + self._margin,
+                                                   self._bucketed)
         return found
 
 
@@ -260,10 +318,10 @@ GRID_CACHE_SIZE = 4
 
 
 class _Entry:
-    __slots__ = ("key", "layout", "grid")
+    __slots__ = ("key", "layout", "grid", "array")
 
-    def __init__(self, key: tuple, layout: bytes) -> None:
-        self.key, self.layout, self.grid = key, layout, None
+    def __init__(self, key: tuple, layout: bytes, array: np.ndarray) -> None:
+        self.key, self.layout, self.grid, self.array = key, layout, None, array
 
 
 _grid_cache: list[_Entry] = []  # most recently used first
@@ -280,7 +338,10 @@ def spawn_grid(obstacles: np.ndarray, c: float, area: tuple[float, float, float,
     if not len(obstacles):
         return _EMPTY_GRID
     key = (obstacles.shape, c, area)
-    layout = obstacles.tobytes()
+    # The same read-only array as last time (the env's layout) cannot have changed: skip
+    # copying and comparing its bytes.
+    same = [e for e in _grid_cache if e.array is obstacles and e.key == key] if not obstacles.flags.writeable else []
+    layout = same[0].layout if same else obstacles.tobytes()
     for k, entry in enumerate(_grid_cache):
         if entry.key == key and entry.layout == layout:
             if k:
@@ -288,7 +349,7 @@ def spawn_grid(obstacles: np.ndarray, c: float, area: tuple[float, float, float,
             if entry.grid is None:
                 entry.grid = build_grid(obstacles, c, np.array(area[:2]), np.array(area[2:])) or False
             return entry.grid or None
-    _grid_cache.insert(0, _Entry(key, layout))
+    _grid_cache.insert(0, _Entry(key, layout, None if obstacles.flags.writeable else obstacles))
     del _grid_cache[GRID_CACHE_SIZE:]
     return None
 

@@ -60,7 +60,7 @@ class Pursuer:
     def moved(self) -> None:
         """After the physics step: read the position, widen (or renew) the clearance bounds."""
         self.x, self.y = self.body.position()
-        self.clearance.moved(self.x, self.y, self.v, (self._lidar_range, self.v + self.params.radius))
+        self.clearance.moved(self.x, self.y, self.v, self._lidar_range, self.v + self.params.radius)
 
     def state(self) -> tuple[float, float, float, float]:
         return self.x, self.y, self.v, self.theta
@@ -97,7 +97,7 @@ class Evader:
 
 class EvaderMotion:
     """The evader's rule for one step: Eq. 8 at the walls, Eq. 9 near obstacles, and the
-    invariant (D) that it never overlaps an obstacle nor leaves the arena.
+    invariant (ours, not the paper's) that it never overlaps an obstacle nor leaves the arena.
 
     Per step:
     1. Eq. 8: a velocity component whose move would take the evader's disk (radius
@@ -122,7 +122,7 @@ class EvaderMotion:
         self.speed_max = math.hypot(params.vx_max, params.vy_max)
         self.reach = self.speed_max + self.radius
         """How close an obstacle surface must be for a move of at most speed_max to touch it."""
-        self.nearby = chipmunk.NearbyObstacles(world.obstacles_near, self.sense_range, self.reach, fast)
+        self.nearby = chipmunk.NearbyObstacles(world.obstacles, world.obstacles_near, self.sense_range, self.reach, fast)
 
     def _wall_flip(self, x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
         """Eq. 8 at the arena edges."""

@@ -193,9 +193,9 @@ class PursuitEnv(gym.Env):
         self._pursuer.place(float(pursuer_xy[0]), float(pursuer_xy[1]), float(self._pp.v0), float(heading))
         self._evader.place(float(evader_xy[0]), float(evader_xy[1]), float(evx), float(evy))
         self._steps, self._outcome, self._last_reward = 0, None, None
-        ranges = self._scan()
+        ranges, sight = self._sense()
         self._start_record(ranges)
-        obs = self._observe(self._sight(), ranges)
+        obs = self._observe(sight, ranges)
         if self.render_mode == "human":
             self.render()
         return obs, self._info(None, ranges)
@@ -204,10 +204,9 @@ class PursuitEnv(gym.Env):
         lambda_theta, lambda_v = self._check_action(action)
         d_last = self._distance()
         collided = self._simulate(lambda_theta, lambda_v)
-        ranges = self._scan()
-        outcome = self._outcome_of(collided)
-        sight = self._sight()
+        ranges, sight = self._sense()
         obs = self._observe(sight, ranges)
+        outcome = self._outcome_of(collided, sight.distance)
         terms = self._reward_terms(outcome, d_last, sight, ranges)
         reward = float(sum(terms.values()))
         terminated = outcome in TERMINAL_OUTCOMES
@@ -225,7 +224,7 @@ class PursuitEnv(gym.Env):
     def _simulate(self, lambda_theta: float, lambda_v: float) -> bool:
         """Move both UAVs one step (Eq. 7, Eq. 8-9, one Pymunk step); True if the pursuer's
         disk touched an obstacle, at the end point or anywhere along the straight path of the
-        step (no tunnelling, D)."""
+        step (no tunnelling: a choice of ours, the paper does not say)."""
         p, e = self._pursuer, self._evader
         x0, y0 = p.x, p.y
         p.steer(lambda_theta, lambda_v)  # Eq. 7
@@ -236,21 +235,21 @@ class PursuitEnv(gym.Env):
         self._steps += 1
         # The swept check is skipped only when every obstacle surface is surely farther from
         # p' than the path's reach v' + radius.
-        return contact or (p.clearance.may_be_within(p.reach) and self._world.swept_hit(x0, y0, p.x, p.y))
+        return contact or (p.clearance.may_be_within(p.v + self._pp.radius) and self._world.swept_hit(x0, y0, p.x, p.y))
 
-    def _scan(self) -> list[float]:
-        """The true lidar distances at the pursuer's pose."""
-        p = self._pursuer
-        return self._lidar.scan(p.x, p.y, p.theta, p.clearance)
-
-    def _outcome_of(self, collided: bool) -> str | None:
-        """This step's outcome, by precedence: collision, out of bounds, capture, timeout."""
+    def _sense(self) -> tuple[list[float], Sight]:
+        """What the pursuer senses at its pose: the true lidar distances, and the evader."""
         p, e = self._pursuer, self._evader
+        return self._lidar.scan(p.x, p.y, p.theta, p.clearance), line_of_sight(p.x, p.y, p.theta, e.x, e.y)
+
+    def _outcome_of(self, collided: bool, distance: float) -> str | None:
+        """This step's outcome, by precedence: collision, out of bounds, capture, timeout."""
+        p = self._pursuer
         if collided:
             return "collision"
         if not (0.0 <= p.x <= self._width and 0.0 <= p.y <= self._height):
             return "out_of_bounds"
-        if math.hypot(e.x - p.x, e.y - p.y) <= self._capture_radius:
+        if distance <= self._capture_radius:
             return "captured"
         if self._steps >= self._max_steps:
             return "timeout"
@@ -259,10 +258,6 @@ class PursuitEnv(gym.Env):
     def _distance(self) -> float:
         p, e = self._pursuer, self._evader
         return math.hypot(e.x - p.x, e.y - p.y)
-
-    def _sight(self) -> Sight:
-        p, e = self._pursuer, self._evader
-        return line_of_sight(p.x, p.y, p.theta, e.x, e.y)
 
     def _observe(self, sight: Sight, ranges: list[float]) -> np.ndarray:
         rays = self.layout.observed_rays(ranges, self._noise_rng)
@@ -274,7 +269,8 @@ class PursuitEnv(gym.Env):
             lidar=ranges, lidar_range=self._r_cap, forward_ray=self._forward, speed=self._pursuer.v)
 
     def _info(self, outcome: str | None, ranges: list[float]) -> dict[str, Any]:
-        return {"pursuer": self._pursuer.state(), "evader": self._evader.state(),
+        p, e = self._pursuer, self._evader
+        return {"pursuer": (p.x, p.y, p.v, p.theta), "evader": (e.x, e.y, e.vx, e.vy),
                 "lidar": np.array(ranges), "outcome": outcome}
 
     # ------------------------------------------------------------------ the episode record
@@ -298,7 +294,7 @@ class PursuitEnv(gym.Env):
         p, e = self._pursuer, self._evader
         p.place(*(float(c) for c in (pursuer if pursuer is not None else p.state())))
         e.place(*(float(c) for c in (evader if evader is not None else e.state())))
-        self._start_record(self._scan())
+        self._start_record(self._sense()[0])
 
     # ------------------------------------------------------------------ rendering
     def snapshot(self) -> Snapshot:

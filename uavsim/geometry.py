@@ -47,8 +47,12 @@ class Sight(NamedTuple):
     """Signed angle from the pursuer's heading to the line of sight (CCW positive), [-pi, pi)."""
 
 
+_new_tuple = tuple.__new__
+
+
 def line_of_sight(px: float, py: float, theta: float, ex: float, ey: float) -> Sight:
     """The ``Sight`` of an evader at (ex, ey) from a pursuer at (px, py) heading ``theta``."""
     dx, dy = ex - px, ey - py
     beta = math.atan2(dy, dx)
-    return Sight(beta, math.hypot(dx, dy), wrap_pi(beta - theta))
+    # the same Sight as Sight(...), without the generated __new__'s extra Python call (once per step)
+    return _new_tuple(Sight, (beta, math.hypot(dx, dy), wrap_pi(beta - theta)))

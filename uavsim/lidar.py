@@ -17,8 +17,8 @@ from .world import OBSTACLE_AND_WALL_FILTER, OBSTACLE_FILTER, World
 def ray_offsets(params: LidarParams) -> tuple[float, ...]:
     """Ray angles relative to the heading, radians, ray 1 first.
 
-    360 deg (D): evenly around, ray i (1-based) at ``(i - 1 - n // 2) 2 pi / n``, so for 9 rays
-    ray 5 points along the heading. Less than 360 deg: evenly over ``[-fov/2, +fov/2]``.
+    360 deg (our choice; the paper gives no layout): evenly around, ray i (1-based) at
+    ``(i - 1 - n // 2) 2 pi / n``, so for 9 rays ray 5 points along the heading. Less than 360 deg: evenly over ``[-fov/2, +fov/2]``.
     """
     n = params.n_rays
     if params.fov_deg >= 360.0:

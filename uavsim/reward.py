@@ -1,8 +1,8 @@
 """The six reward terms of the paper (Eq. 10-17) as one pure function.
 
 ``reward = sum(terms.values())`` (Eq. 17). All six are computed on every step, the terminal
-one included (D). Inputs are the post-step quantities: both UAVs have moved, the lidar has
-been cast from the new pose, and ``outcome`` is already decided.
+one included (our reading of the paper). Inputs are the post-step quantities: both UAVs have
+moved, the lidar has been cast from the new pose, and ``outcome`` is already decided.
 """
 from __future__ import annotations
 

@@ -56,7 +56,9 @@ def sample_spawns(scenario: Scenario, obstacles: np.ndarray, rng: np.random.Gene
         return p_fixed, e_fixed
     ep, arena = scenario.episode, scenario.arena
     c = ep.spawn_clearance
-    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    obstacles = np.asarray(obstacles, dtype=float)
+    if obstacles.ndim != 2 or obstacles.shape[1:] != (3,):
+        obstacles = obstacles.reshape(-1, 3)
     area = (float(c), float(c), float(arena.width - c), float(arena.height - c))  # lo x, lo y, hi x, hi y
     if arena.width == arena.height:  # scalar bounds, same candidates (module docstring)
         low, high = area[0], area[2]

@@ -2,8 +2,8 @@
 
 The world builds the space and steps it; it keeps no episode logic and no positions of its own:
 each UAV entity of ``uavsim.dynamics`` drives its body (through ``uavsim.chipmunk.Body``) and
-reads its position back from it. Contacts, the swept path check and obstacle look-ups are
-answered here by Pymunk's public API; lidar rays and distance queries by ``uavsim.chipmunk``.
+reads its position back from it. Contacts and obstacle look-ups are answered here by Pymunk's
+public API; the swept path check, lidar rays and distance queries by ``uavsim.chipmunk``.
 
 Filter categories (every shape gets explicit ones: a shape left at Pymunk's
 default filter belongs to *all* categories and would be seen by an obstacle-only ray):
@@ -21,6 +21,7 @@ import numpy as np
 import pymunk
 from pymunk import ShapeFilter
 
+from . import chipmunk
 from .geometry import obstacles_array
 
 CAT_PURSUER = 0b00001
@@ -50,7 +51,7 @@ class World:
     """
 
     def __init__(self, obstacles: np.ndarray, width: float, height: float,
-                 pursuer_radius: float, evader_radius: float) -> None:
+                 pursuer_radius: float, evader_radius: float, fast: bool | None = None) -> None:
         self.obstacles = obstacles_array(obstacles)
         self.width = float(width)
         self.height = float(height)
@@ -86,6 +87,7 @@ class World:
         self._probe_body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         self._probe = pymunk.Segment(self._probe_body, (0.0, 0.0), (1.0, 0.0), float(pursuer_radius))
         self._probe.filter = ShapeFilter(categories=CAT_PROBE, mask=CAT_OBSTACLE)
+        self._swept = chipmunk.SweptProbe(space, self._probe, fast)
 
         self.contact = {"pursuer_hit": False}
         space.on_collision(CT_PURSUER, CT_OBSTACLE, begin=_on_pursuer_hits_obstacle, data=self.contact)
@@ -101,8 +103,7 @@ class World:
 
     def swept_hit(self, x0: float, y0: float, x1: float, y1: float) -> bool:
         """Whether the capsule of pursuer radius around the segment p0 -> p1 touches an obstacle."""
-        self._probe.unsafe_set_endpoints((x0, y0), (x1, y1))
-        return bool(self.space.shape_query(self._probe))
+        return self._swept.hits(x0, y0, x1, y1)
 
     def obstacles_near(self, x: float, y: float, reach: float) -> list[tuple[float, float, float]]:
         """(cx, cy, r) of the obstacles whose bounding box meets the square of half-size
