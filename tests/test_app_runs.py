@@ -175,3 +175,19 @@ def test_env_settings_keep_only_what_was_given():
     assert runs.env_settings(noise=False, max_steps=None) == {"noise": False}
     with pytest.raises(ValueError, match="--noise: only for"):
         runs.choose_env(env_id="Pendulum-v1", settings={"noise": True})
+
+
+def test_timeout_mode_fail_costs_the_maps_k_T(tmp_path):
+    import agents
+
+    try:
+        agents.load_config("mptd3", None, ["timeout_penalty=1", 'timeout_mode="fail"'])
+    except ValueError as exc:  # agents without timeout_mode, or validating each --set alone
+        pytest.skip(f"agents cannot set timeout_mode fail from --set yet: {exc}")
+    path = tmp_path / "kT30.json"
+    path.write_text(json.dumps({"name": "kT30", "reward": {"k_T": 30}, "episode": {"max_steps": 20}}))
+    for extra, penalty in (([], 30.0), (["--set", "timeout_penalty=5"], 5.0)):
+        run = tmp_path / f"run{penalty}"
+        assert main(["train", "--algo", "mptd3", "--scenario", str(path), "--episodes", "1", "--out", str(run),
+                     *extra, "--set", 'timeout_mode="fail"', *TINY]) == 0
+        assert json.loads((run / "config.json").read_text())["agent_config"]["timeout_penalty"] == penalty

@@ -108,7 +108,7 @@ def test_pure_pursuit_capture_time_matches_the_closed_form(evader_vx, expected):
 
 # ----------------------------------------------------------------------------- env assumptions
 def test_evader_trajectory_does_not_depend_on_the_pursuer():
-    """SPEC Eq. 8, 9: the evader reacts to walls and obstacles only, and its redraws come from
+    """Eq. 8, 9 (docs/MODEL.md): the evader reacts to walls and obstacles only, and its redraws come from
     np_random whatever the pursuer does. Two very different pursuers, same seed, on the complex
     map (many Eq. 9 redraws): the evader's states must agree for as long as both episodes last."""
     runs = []

@@ -45,9 +45,9 @@ Method
    its distance to the nearest wall.
 
 Assumptions (each checked, see tests/test_diagnose_reward.py):
-- the env is deterministic given the ``np_random`` state at reset and the actions (SPEC:
-  "same seed and same actions => identical episodes"); checked per branch state;
-- the evader's trajectory does not depend on the pursuer (SPEC Eq. 8, 9: it reacts to walls and
+- the env is deterministic given the ``np_random`` state at reset and the actions (docs/MODEL.md:
+  "the same seed and the same actions give the same episode"); checked per branch state;
+- the evader's trajectory does not depend on the pursuer (Eq. 8, 9, docs/MODEL.md: it reacts to walls and
   obstacles only, and its draws come from ``np_random`` whatever the pursuer does), so the chase
   branch meets the same evader as the original episode; checked on every chase step (the
   largest deviation is reported, it must be 0);

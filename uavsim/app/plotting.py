@@ -128,10 +128,6 @@ def preview_scenario(
     per-episode generator); ``note`` is added to the title.
     """
     from matplotlib.figure import Figure
-    from matplotlib.collections import PatchCollection
-    from matplotlib.patches import Circle, Patch, Rectangle
-    from matplotlib.lines import Line2D
-    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredAuxTransformBox
 
     if size < 200:
         raise ValueError(f"--size must be at least 200 pixels, got {size}")
@@ -139,9 +135,6 @@ def preview_scenario(
         obstacles = np.array([(o.x, o.y, o.radius) for o in scenario.obstacles], dtype=float)
     obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
     w, h = scenario.arena.width, scenario.arena.height
-    ep = scenario.episode
-    clear = ep.spawn_clearance
-    lidar_range = scenario.lidar.range
 
     dpi = 100
     fig_w = size / dpi
@@ -160,24 +153,54 @@ def preview_scenario(
     ax.set_xlabel("x (world units)")
     ax.set_ylabel("y (world units)")
 
-    zone = "#e9d6cc"
+    handles = _draw_obstacles(ax, scenario, obstacles) + _draw_spawns(ax, scenario)
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=9,
+              frameon=False, borderaxespad=0)
+    _draw_scale_panel(fig, ax, scenario, (left + ax_w + 0.02 * ax_w) / fig_w,
+                      (bottom + 2 * scenario.lidar.range * ax_h / h + 0.12) / fig_h)
+    ax.set_title(_preview_title(scenario, len(obstacles), note), fontsize=11)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    return out
+
+
+_ZONE = "#e9d6cc"
+_LIDAR_FACE, _LIDAR_EDGE = (0, 0.78, 0.9, 0.3), (0, 0.6, 0.78)
+
+
+def _draw_obstacles(ax, scenario: Scenario, obstacles: np.ndarray) -> list:
+    """Obstacles and the no-spawn zone around them and along the walls; their legend handles."""
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle, Patch, Rectangle
+
+    w, h = scenario.arena.width, scenario.arena.height
+    clear = scenario.episode.spawn_clearance
     for rect in ((0, 0, w, clear), (0, h - clear, w, clear), (0, 0, clear, h), (w - clear, 0, clear, h)):
-        ax.add_patch(Rectangle(rect[:2], rect[2], rect[3], facecolor=zone, edgecolor="none", zorder=1))
+        ax.add_patch(Rectangle(rect[:2], rect[2], rect[3], facecolor=_ZONE, edgecolor="none", zorder=1))
     # collections, not one patch each: a 1000-obstacle map draws in a fraction of a second
     ax.add_collection(PatchCollection([Circle((x, y), r + clear) for x, y, r in obstacles],
-                                      facecolor=zone, edgecolor="none", zorder=1))
+                                      facecolor=_ZONE, edgecolor="none", zorder=1))
     ax.add_collection(PatchCollection([Circle((x, y), r) for x, y, r in obstacles],
                                       facecolor="#56a852", edgecolor="#286e2d", lw=0.8, zorder=2))
-
-    handles = [
+    return [
         Patch(facecolor="#56a852", edgecolor="#286e2d", label=f"obstacle ({len(obstacles)})"),
-        Patch(facecolor=zone, label=f"no spawn: within {clear:g} of\nan obstacle or a wall"),
+        Patch(facecolor=_ZONE, label=f"no spawn: within {clear:g} of\nan obstacle or a wall"),
     ]
-    marker_len = 0.045 * max(w, h)
+
+
+def _draw_spawns(ax, scenario: Scenario) -> list:
+    """Fixed spawns (with the pursuer's lidar disk and the separation ring); their legend handles."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle
+
+    ep = scenario.episode
+    marker_len = 0.045 * max(scenario.arena.width, scenario.arena.height)
     p_spawn, e_spawn = scenario.pursuer.spawn, scenario.evader.spawn
+    handles = []
     if p_spawn is not None:
-        ax.add_patch(Circle((p_spawn.x, p_spawn.y), lidar_range, facecolor=(0, 0.78, 0.9, 0.3),
-                            edgecolor=(0, 0.6, 0.78), lw=0.8, zorder=3))
+        ax.add_patch(Circle((p_spawn.x, p_spawn.y), scenario.lidar.range, facecolor=_LIDAR_FACE,
+                            edgecolor=_LIDAR_EDGE, lw=0.8, zorder=3))
         ax.plot([p_spawn.x], [p_spawn.y], "o", color="#1e5ad7", ms=7, mec="k", zorder=5)
         if p_spawn.heading is not None:
             _arrow(ax, p_spawn.x, p_spawn.y, p_spawn.heading, marker_len, "#1e5ad7")
@@ -196,24 +219,30 @@ def preview_scenario(
                             edgecolor="0.35", lw=1.0, zorder=4))
         handles.append(Line2D([], [], ls="--", color="0.35",
                               label=f"min. spawn separation {ep.min_spawn_separation:g}"))
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=9,
-              frameon=False, borderaxespad=0)
+    return handles
 
-    # the lidar disk and the capture radius to the map's scale, beside it
+
+def _draw_scale_panel(fig, ax, scenario: Scenario, text_x: float, text_y: float) -> None:
+    """The lidar disk and the capture radius to the map's scale, beside it, with the key numbers."""
+    from matplotlib.patches import Circle
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredAuxTransformBox
+
+    ep, lidar_range = scenario.episode, scenario.lidar.range
     box = AnchoredAuxTransformBox(ax.transData, loc="lower left", bbox_to_anchor=(1.02, 0.0),
                                   bbox_transform=ax.transAxes, frameon=False, borderpad=0)
-    box.drawing_area.add_artist(Circle((0, 0), lidar_range, facecolor=(0, 0.78, 0.9, 0.3),
-                                       edgecolor=(0, 0.6, 0.78), lw=0.8))
+    box.drawing_area.add_artist(Circle((0, 0), lidar_range, facecolor=_LIDAR_FACE, edgecolor=_LIDAR_EDGE, lw=0.8))
     box.drawing_area.add_artist(Circle((0, 0), ep.capture_radius, fill=False, edgecolor="#d72828", lw=1.0))
     box.drawing_area.add_artist(Circle((0, 0), max(scenario.pursuer.radius, 0.4), color="#1e5ad7"))
     ax.add_artist(box)
-    fig.text((left + ax_w + 0.02 * ax_w) / fig_w,
-             (bottom + 2 * lidar_range * ax_h / h + 0.12) / fig_h,
-             f"arena {w:g} × {h:g}\n{scenario.lidar.n_rays} lidar rays, fov {scenario.lidar.fov_deg:g}°\n"
+    fig.text(text_x, text_y,
+             f"arena {scenario.arena.width:g} × {scenario.arena.height:g}\n"
+             f"{scenario.lidar.n_rays} lidar rays, fov {scenario.lidar.fov_deg:g}°\n"
              f"min. spawn separation {ep.min_spawn_separation:g}\n\n"
              f"to scale:\ncyan: lidar range {lidar_range:g}\nred ring: capture radius {ep.capture_radius:g}",
              fontsize=9, va="bottom")
 
+
+def _preview_title(scenario: Scenario, n_obstacles: int, note: str | None) -> str:
     gen = scenario.generator
     if gen is None:
         kind = "fixed"
@@ -221,14 +250,8 @@ def preview_scenario(
         kind = "generated per episode"
     else:
         kind = f"generated, seed {gen.seed}"
-    title = f"{scenario.name}: {len(obstacles)} obstacles ({kind})"
-    if note:
-        title += f"\n{note}"
-    ax.set_title(title, fontsize=11)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)
-    return out
+    title = f"{scenario.name}: {n_obstacles} obstacles ({kind})"
+    return title + (f"\n{note}" if note else "")
 
 
 def _arrow(ax, x, y, angle, length, colour):

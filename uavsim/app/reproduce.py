@@ -80,7 +80,7 @@ PAPER_EXPERIMENTS = [n for n, e in EXPERIMENTS.items() if e.ablation is None]
 GIF_EPISODES = 3
 """Consecutive episodes per GIF, as they come (no picking of seeds or outcomes)."""
 
-# The paper's reported test success rates (SPEC.md, last section); None = not reported.
+# The paper's reported test success rates (docs/MODEL.md, last section); None = not reported.
 PAPER = {
     ("td3", "simple", False): "> 97 %",
     ("mptd3", "simple", False): "> 99 %",

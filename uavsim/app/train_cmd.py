@@ -27,7 +27,9 @@ def register(groups) -> None:
         "train", help="train TD3 or MPTD3 (on the pursuit env, or any Gymnasium Box env with --env)",
         description="Train an agent; writes runs/NAME/{config.json,metrics.csv,checkpoint.pt,replay.npz,tb/}. "
                     "Ctrl-C saves a checkpoint; --resume continues it.")
-    p.add_argument("--algo", choices=("td3", "mptd3"), default=None, help="algorithm (default mptd3)")
+    from agents.registry import algorithm_names  # torch-free: the names only
+
+    p.add_argument("--algo", choices=algorithm_names(), default=None, help="algorithm (default mptd3)")
     p.add_argument("--scenario", default=None, help="scenario name or JSON path for the pursuit env (default simple)")
     p.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
                    help="lidar noise on (--noise) or off (--no-noise); default: as the scenario file says")
@@ -128,23 +130,40 @@ def train_run(*, algo: str | None = None, scenario: str | None = None, noise: bo
     _set_threads(threads)
     import agents
 
+    from agents import registry
+
     algo = algo or "mptd3"
-    agent_config = agents.load_config(algo, config, list(overrides))
     choice = runs.choose_env(env_id=env_id, scenario=scenario, settings=runs.env_settings(noise=noise))
     env = runs.make_env(choice)
     try:
+        agent_config = _agent_config(algo, config, list(overrides), env)
         run = {"algo": algo, **runs.run_record(choice, env)}
         seed = 0 if seed is None else seed
         out = Path(out or f"runs/{algo}-{choice.stem}{'-noise' if run['noise'] else ''}-s{seed}")
         if (out / "checkpoint.pt").exists() or (out / "metrics.csv").exists():
             raise ValueError(f"--out {out}: already holds a run; use --resume {out} or another --out")
-        agent = agents.agent_class(algo)(env.observation_space, env.action_space, agent_config, seed=seed)
+        agent = registry.agent_class(algo)(env.observation_space, env.action_space, agent_config, seed=seed)
     except BaseException:
         env.close()
         raise
     return _train(env, agent, out, run=run, resume_data=None, episodes=episodes or 2000, seed=seed,
                   checkpoint_every=50 if checkpoint_every is None else checkpoint_every, max_steps=max_steps,
                   progress=progress, tensorboard=tensorboard)
+
+
+def _agent_config(algo: str, config: str | None, overrides: list[str], env):
+    """The agent config. In timeout_mode "fail" a timeout costs what a failure costs (Eq. 10):
+    without a timeout_penalty of its own, it is the map's k_T."""
+    import agents
+
+    try:
+        return agents.load_config(algo, config, overrides)
+    except ValueError as exc:
+        scenario = getattr(env.unwrapped, "scenario", None)
+        given = any(o.split("=", 1)[0].strip() == "timeout_penalty" for o in overrides)
+        if scenario is None or given or "timeout_penalty" not in str(exc):
+            raise
+    return agents.load_config(algo, config, [f"timeout_penalty={float(scenario.reward.k_T)!r}", *overrides])
 
 
 def resume_run(run_dir: str | os.PathLike, *, episodes: int | None = None, checkpoint_every: int | None = None,
