@@ -8,13 +8,16 @@ take the paper's defaults. The format is ``uavsim/schemas/scenario.schema.json``
 
 Loading checks everything and fails with one ``ScenarioError`` whose message is
 ``"<source>: <json.path>: <problem>"``, e.g. ``simple.json: obstacles[3].radius: must be > 0,
-got -1``. The schema covers keys, types and ranges; code covers what a schema cannot: NaN and
-infinity, obstacles outside the arena, fixed spawns inside / near obstacles, impossible spawn
-separation, and maps where no valid spawn exists (a free-space grid search).
+got -1``. The schema covers keys, types and ranges (every number is bounded); code covers what a
+schema cannot: NaN and infinity, nesting depth and integer size, speeds and radii against the
+arena, reward terms that could overflow, obstacles outside the arena, fixed spawns inside / near
+obstacles, impossible spawn separation, maps where no valid spawn exists (a free-space grid
+search), and spawns the env's sampler cannot find (trial draws).
 
 One module per concern: ``reading`` (sources -> plain JSON), ``messages`` (the schema and its
 errors in words), ``overrides`` (``make(..., key=value)``), ``build`` (JSON <-> dataclasses),
-``checks`` and ``feasibility`` (what the schema cannot check), ``generator`` (obstacle draws).
+``checks``, ``feasibility`` and ``sampling`` (what the schema cannot check; trial resets),
+``generator`` (obstacle draws).
 """
 from __future__ import annotations
 

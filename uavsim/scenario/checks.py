@@ -12,30 +12,79 @@ from uavsim.geometry import obstacles_array
 from .errors import ScenarioError, num, show
 from .feasibility import free_space_extremes
 from .generator import draw_obstacles
+from .sampling import SPAWN_TEST_DRAWS, check_spawn_sampling
 
 PER_EPISODE_TEST_DRAWS = 3
 """Per-episode generators are checked on the layouts of ``np.random.default_rng(k)``, k < this."""
 
 
+MAX_NON_OVERLAPPING = 2000
+"""Most circles a generator places without overlap (the placement is sequential; its cost grows
+with the square of the count)."""
+REWARD_TERM_MAX = 1e6
+"""Largest magnitude any one reward term may reach per step, so sums and returns stay finite."""
+
+
 def check_ranges(s: P.Scenario, label: str) -> None:
-    """Cross-field ranges: v0 <= v_max, the generator's radii, room for spawns."""
-    w, h = s.arena.width, s.arena.height
+    """Cross-field ranges: speeds and radii against the arena, the generator's radii, room for
+    spawns, and reward constants whose terms stay finite."""
+    _check_motion(s, label)
+    if s.generator is not None:
+        _check_generator(s.generator, s.arena, label)
+    _check_spawn_room(s, label)
+    _check_reward_terms(s, label)
+
+
+def _check_motion(s: P.Scenario, label: str) -> None:
+    """v0 <= v_max; no step longer than half the arena; bodies no larger than the spawn clearance."""
+    w, h, c = s.arena.width, s.arena.height, s.episode.spawn_clearance
     if s.pursuer.v0 > s.pursuer.v_max:
         raise ScenarioError(label, "pursuer.v0", f"must be <= pursuer.v_max ({show(s.pursuer.v_max)}), got {show(s.pursuer.v0)}")
-    gen = s.generator
-    if gen is not None:
-        if gen.radius_min > gen.radius_max:
+    limits = (
+        ("pursuer.v_max", s.pursuer.v_max, min(w, h) / 2, "half the arena's shorter side"),
+        ("evader.vx_max", s.evader.vx_max, w / 2, "half the arena's width"),
+        ("evader.vy_max", s.evader.vy_max, h / 2, "half the arena's height"),
+    )
+    for path, value, limit, words in limits:
+        if value > limit:
             raise ScenarioError(
-                label, "obstacle_generator.radius_min",
-                f"must be <= radius_max ({show(gen.radius_max)}), got {show(gen.radius_min)}",
+                label, path,
+                f"{show(value)} per step is more than {words} ({show(limit)}) in the {show(w)} x {show(h)} arena; "
+                f"must be <= {show(limit)}",
             )
-        if 2 * gen.radius_max > min(w, h):
+    for who in ("pursuer", "evader"):
+        radius = getattr(s, who).radius
+        if radius > c:
             raise ScenarioError(
-                label, "obstacle_generator.radius_max",
-                f"a circle of radius {show(gen.radius_max)} cannot fit in the {show(w)} x {show(h)} arena "
-                f"(must be <= {show(min(w, h) / 2)})",
+                label, f"{who}.radius",
+                f"{show(radius)} is more than episode.spawn_clearance ({show(c)}): a {who} spawned that close to a "
+                f"wall or obstacle would overlap it; lower the radius or raise spawn_clearance",
             )
-    c = s.episode.spawn_clearance
+
+
+def _check_generator(gen: P.ObstacleGenerator, arena: P.ArenaParams, label: str) -> None:
+    w, h = arena.width, arena.height
+    if gen.radius_min > gen.radius_max:
+        raise ScenarioError(
+            label, "obstacle_generator.radius_min",
+            f"must be <= radius_max ({show(gen.radius_max)}), got {show(gen.radius_min)}",
+        )
+    if not gen.allow_overlap and gen.count > MAX_NON_OVERLAPPING:
+        raise ScenarioError(
+            label, "obstacle_generator.count",
+            f"at most {MAX_NON_OVERLAPPING} circles are placed without overlap, got {gen.count}; "
+            "lower count or set allow_overlap to true",
+        )
+    if 2 * gen.radius_max > min(w, h):
+        raise ScenarioError(
+            label, "obstacle_generator.radius_max",
+            f"a circle of radius {show(gen.radius_max)} cannot fit in the {show(w)} x {show(h)} arena "
+            f"(must be <= {show(min(w, h) / 2)})",
+        )
+
+
+def _check_spawn_room(s: P.Scenario, label: str) -> None:
+    w, h, c = s.arena.width, s.arena.height, s.episode.spawn_clearance
     if 2 * c >= min(w, h):
         raise ScenarioError(
             label, "episode.spawn_clearance",
@@ -51,6 +100,27 @@ def check_ranges(s: P.Scenario, label: str) -> None:
             f"(the diagonal of the spawn area, {diagonal:.4g}, in a {show(w)} x {show(h)} arena with "
             f"spawn_clearance {show(c)})",
         )
+
+
+def _check_reward_terms(s: P.Scenario, label: str) -> None:
+    """The largest magnitude each term of Eq. 10-17 can reach per step, at most REWARD_TERM_MAX."""
+    r = s.reward
+    closing = s.pursuer.v_max + math.hypot(s.evader.vx_max, s.evader.vy_max)  # |d_last - d_now| per step
+    reach = {
+        "k_T": ("terminal", r.k_T, "k_T"),
+        "k_D": ("distance", r.k_D * closing, "k_D * (pursuer.v_max + evader speed)"),
+        "k_theta": ("angle", r.k_theta / 2, "k_theta / 2"),
+        "r_clip": ("obstacle", r.r_clip, "r_clip"),
+        "d_thr": ("line", r.k_line * max(1.0, s.lidar.range / r.d_thr - 1.0), "k_line * (lidar.range / d_thr - 1)"),
+        "k_V": ("speed", r.k_V * r.v_c, "k_V * v_c"),
+    }
+    for key, (term, value, formula) in reach.items():
+        if not value <= REWARD_TERM_MAX:
+            raise ScenarioError(
+                label, f"reward.{key}",
+                f"the {term} term can reach {formula} = {value:.4g} per step; it must stay <= {show(REWARD_TERM_MAX)} "
+                "so that rewards and returns stay finite",
+            )
 
 
 def check_obstacles_inside(obs: np.ndarray, arena: P.ArenaParams, label: str) -> None:
@@ -102,7 +172,7 @@ def _layouts_to_check(s: P.Scenario, label: str):
 def check_spawns(s: P.Scenario, label: str) -> None:
     """Fixed spawns valid, and a valid random spawn exists, on every layout to check."""
     fixed = {"pursuer": s.pursuer.spawn, "evader": s.evader.spawn}
-    for layout, draw_words, obstacles_path in _layouts_to_check(s, label):
+    for k, (layout, draw_words, obstacles_path) in enumerate(_layouts_to_check(s, label)):
         for who, spawn in fixed.items():
             if spawn is not None:
                 _check_fixed_spawn(who, (spawn.x, spawn.y), layout, draw_words, s, label)
@@ -110,6 +180,8 @@ def check_spawns(s: P.Scenario, label: str) -> None:
             _check_fixed_pair(s, label)
         else:
             _check_feasible(s, layout, draw_words, obstacles_path, label)
+            seeds = range(k, k + 1) if draw_words else range(SPAWN_TEST_DRAWS)
+            check_spawn_sampling(s, layout, draw_words, obstacles_path, label, seeds)
 
 
 def _check_fixed_spawn(who, xy, layout, draw_words, s: P.Scenario, label: str) -> None:

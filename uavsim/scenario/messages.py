@@ -68,6 +68,8 @@ def describe(error) -> tuple[JsonPath, str]:
         known = list(error.schema.get("properties", {}))
         extra = next(k for k in value if k not in known)
         return path + (extra,), unknown_key_problem(extra, known, "key")
+    if validator == "maxItems":  # jsonschema's own message would print the whole list
+        return path, f"must have at most {limit} items, got {len(value)}"
     if validator == "required":
         missing = next(k for k in limit if k not in value)
         return path, f'missing required key "{missing}"'

@@ -17,6 +17,10 @@ from .errors import JsonPath, ScenarioError, fmt_path
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent.parent / "scenarios"
 """Where bundled scenarios live: ``load_scenario("simple")`` reads ``SCENARIO_DIR / "simple.json"``."""
+MAX_DEPTH = 32
+"""Deepest nesting of objects and lists accepted (a valid scenario needs 4: ``evader.spawn.vx``)."""
+MAX_INTEGER = 2 ** 64
+"""Integers must be smaller than this in magnitude (the schema's own bounds are far tighter)."""
 
 
 def bundled_scenarios() -> tuple[str, ...]:
@@ -64,9 +68,59 @@ def _parse_file(path: Path, label: str) -> Any:
     except OSError as exc:
         raise ScenarioError(label, "", f"cannot read: {exc.strerror or exc}") from None
     try:
-        return json.loads(text, object_pairs_hook=_JsonObject.from_pairs)
+        return json.loads(text, object_pairs_hook=_JsonObject.from_pairs, parse_int=_parse_int)
     except json.JSONDecodeError as exc:
         raise ScenarioError(label, f"line {exc.lineno}, column {exc.colno}", f"invalid JSON: {exc.msg}") from None
+    except RecursionError:  # json nests by recursion: find where the text gets too deep, without it
+        path = _too_deep_at(text)
+        raise ScenarioError(label, fmt_path(path or ()), _too_deep_problem()) from None
+
+
+class _HugeInteger:
+    """An integer literal too long to convert (Python refuses over 4300 digits); ``normalise``
+    reports it with its JSON path."""
+
+    def __init__(self, digits: int) -> None:
+        self.digits = digits
+
+
+def _parse_int(text: str) -> int | _HugeInteger:
+    digits = len(text.lstrip("-"))
+    return _HugeInteger(digits) if digits > 40 else int(text)
+
+
+def _too_deep_problem() -> str:
+    return f"nested more than {MAX_DEPTH} levels deep; a scenario needs at most 4 (as in evader.spawn.vx)"
+
+
+def _too_deep_at(text: str) -> JsonPath | None:
+    """The JSON path of the first object or list in ``text`` that opens at nesting depth
+    ``MAX_DEPTH`` (the path ``normalise`` would report), found by a scan without recursion."""
+    stack: list = []  # per open container: its current key (object) or index (list)
+    last_string, i, n = None, 0, len(text)
+    while i < n:
+        ch = text[i]
+        if ch == '"':
+            j = i + 1
+            while j < n and text[j] != '"':
+                j += 2 if text[j] == "\\" else 1
+            try:
+                last_string = json.loads(text[i : j + 1])
+            except ValueError:
+                last_string = text[i + 1 : j]
+            i = j
+        elif ch in "[{":
+            if len(stack) == MAX_DEPTH:
+                return tuple(stack)
+            stack.append(0 if ch == "[" else None)
+        elif ch in "]}" and stack:
+            stack.pop()
+        elif ch == ":" and stack:
+            stack[-1] = last_string
+        elif ch == "," and stack and isinstance(stack[-1], int):
+            stack[-1] += 1
+        i += 1
+    return None
 
 
 class _JsonObject(dict):
@@ -91,6 +145,13 @@ def normalise(value: Any, label: str, path: JsonPath) -> Any:
         value = value.item()
     elif dataclasses.is_dataclass(value) and not isinstance(value, type):
         value = dataclasses.asdict(value)
+    if isinstance(value, (Mapping, list, tuple)) and len(path) >= MAX_DEPTH:
+        raise ScenarioError(label, fmt_path(path), _too_deep_problem())
+    if isinstance(value, _HugeInteger) or (
+        isinstance(value, int) and not isinstance(value, bool) and abs(value) >= MAX_INTEGER
+    ):
+        digits = value.digits if isinstance(value, _HugeInteger) else _digits(value)
+        raise ScenarioError(label, fmt_path(path), f"must be a number of magnitude < 2^64, got an integer of {digits} digits")
     if isinstance(value, float) and not math.isfinite(value):
         shown = "NaN" if math.isnan(value) else ("Infinity" if value > 0 else "-Infinity")
         raise ScenarioError(label, fmt_path(path), f"must be a finite number, got {shown}")
@@ -107,3 +168,10 @@ def normalise(value: Any, label: str, path: JsonPath) -> Any:
     if isinstance(value, (list, tuple)):
         return [normalise(item, label, path + (i,)) for i, item in enumerate(value)]
     return value
+
+
+def _digits(value: int) -> int:
+    """Decimal digits of ``|value|``, without ``str`` (which refuses over 4300 digits)."""
+    value = abs(value)
+    estimate = max(1, int(value.bit_length() * math.log10(2)))
+    return estimate + (value >= 10 ** estimate)

@@ -1,0 +1,75 @@
+"""Trial episodes: can the env's own samplers draw this scenario's layouts and spawns?
+
+The grid of ``feasibility`` decides whether a valid spawn exists; these trials decide whether
+the rejection sampler the env uses at every reset finds one within its bounded budget (a pair
+that must lie in opposite corners exists, yet is almost never drawn), and, run over many
+episodes, estimate how often a reset of a per-episode generator fails.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavsim import params as P
+
+from .errors import ScenarioError
+from .generator import episode_obstacles
+
+SPAWN_TEST_DRAWS = 3
+"""Spawn draws (``np.random.default_rng(k)``, k < this) tried at load time on a fixed layout."""
+
+
+def _sample_spawns(s: P.Scenario, layout: np.ndarray, rng: np.random.Generator) -> None:
+    from uavsim.spawn import sample_spawns  # the env's sampler; imported late, spawn imports this package
+
+    sample_spawns(s, layout, rng)
+
+
+def check_spawn_sampling(s: P.Scenario, layout: np.ndarray, draw_words: str, obstacles_path: str, label: str,
+                         seeds: range) -> None:
+    """Raise when the env's spawn sampler fails on ``layout`` for a draw of ``default_rng(seed)``;
+    the path is ``episode.min_spawn_separation`` when it fails even without obstacles."""
+    for seed in seeds:
+        try:
+            _sample_spawns(s, layout, np.random.default_rng(seed))
+        except ScenarioError as exc:
+            path = obstacles_path
+            try:
+                _sample_spawns(s, np.zeros((0, 3)), np.random.default_rng(seed))
+            except ScenarioError:
+                path = "episode.min_spawn_separation"
+            where = f" on {draw_words}" if draw_words else ""
+            raise ScenarioError(label, path, f"random spawns could not be sampled{where}: {exc.problem}") from None
+
+
+@dataclass(frozen=True)
+class TrialReport:
+    """What ``trial_episodes`` found: how many sampled resets failed, and the first failure."""
+
+    episodes: int
+    failures: int
+    path: str = ""
+    """JSON path of the first failure."""
+    problem: str = ""
+    """Its message."""
+
+    @property
+    def rate(self) -> float:
+        return self.failures / self.episodes if self.episodes else 0.0
+
+
+def trial_episodes(s: P.Scenario, episodes: int, seed: int = 0) -> TrialReport:
+    """Draw ``episodes`` resets' obstacles and spawns as the env does, from one seeded stream."""
+    rng = np.random.default_rng(seed)
+    per_episode = s.generator is not None and s.generator.per_episode
+    failures, path, problem = 0, "", ""
+    for _ in range(episodes):
+        try:
+            _sample_spawns(s, episode_obstacles(s, rng), rng)
+        except ScenarioError as exc:
+            if not failures:
+                path = exc.path or ("obstacle_generator" if per_episode else "episode.min_spawn_separation")
+                problem = exc.problem
+            failures += 1
+    return TrialReport(episodes, failures, path, problem)
