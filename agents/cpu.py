@@ -34,8 +34,8 @@ class Bf16Support:
 
     def describe(self) -> str:
         where = ", ".join(self.flags) if self.flags else "no AMX-BF16 / AVX512-BF16"
-        cap = f", torch kernels {self.torch_capability}" if self.torch_capability else ""
-        return f"bf16 {'native' if self.native else 'NOT native (emulated)'} ({where}{cap})"
+        cap = f"; torch kernels {self.torch_capability}" if self.torch_capability else ""
+        return f"bf16 {'native' if self.native else 'NOT native, emulated'} ({where}{cap})"
 
 
 def cpu_flags(path: str = "/proc/cpuinfo") -> frozenset[str]:
@@ -80,6 +80,6 @@ def resolve_bf16(requested: bool) -> bool:
     support = bf16_support()
     if support.native:
         return True
-    warnings.warn(f"bf16=true ignored: {support.describe()} on this CPU, where bf16 runs slower than "
+    warnings.warn(f"bf16=true ignored: this CPU has {support.describe()}, where bf16 runs slower than "
                   "float32; training runs in float32", Bf16FallbackWarning, stacklevel=2)
     return False

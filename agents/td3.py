@@ -21,6 +21,7 @@ import torch
 
 from agents.buffers import Batch, ReplayBuffer
 from agents.config import TD3Config
+from agents.cpu import resolve_bf16
 from agents.protocols import Buffer
 from agents.networks import Actor, TwinCritic, polyak_update
 
@@ -49,6 +50,9 @@ class TD3:
         if not (np.all(np.isfinite(action_space.low)) and np.all(np.isfinite(action_space.high))):
             raise ValueError(f"action_space: bounds must be finite, got {action_space}")
         self.config = config
+        self.bf16_active = resolve_bf16(config.bf16)
+        """bf16 autocast in the update: config.bf16 on a CPU that computes bf16 natively (agents.cpu;
+        elsewhere a warning, and float32)."""
         self.seed = int(seed)
         self.obs_dim = int(observation_space.shape[0])
         self.act_dim = int(action_space.shape[0])
@@ -136,7 +140,7 @@ class TD3:
         return self.replay.can_sample(self.config.batch_size)
 
     def _autocast(self) -> contextlib.AbstractContextManager:
-        if self.config.bf16:
+        if self.bf16_active:
             return torch.autocast("cpu", dtype=torch.bfloat16)
         return contextlib.nullcontext()
 
