@@ -228,3 +228,22 @@ def test_every_numeric_field_has_an_upper_and_a_lower_bound():
     for path, entry in entries:
         assert "maximum" in entry or "exclusiveMaximum" in entry, f"{path} has no upper bound"
         assert "minimum" in entry or "exclusiveMinimum" in entry, f"{path} has no lower bound"
+
+
+# --------------------------------------------------------------------------------------------
+# paths that are not scenario files (issue 14 item 8): a message, never a hang
+
+
+def test_special_paths_are_named_for_what_they_are(tmp_path):
+    import os
+
+    loop = tmp_path / "loop.json"
+    loop.symlink_to(loop)
+    refused(str(loop), "", "a symbolic link loop")
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)
+    refused(str(fifo), "", "not a file (a FIFO (named pipe))")
+    folder = tmp_path / "dir.json"
+    folder.mkdir()
+    refused(str(folder), "", "not a file (a directory)")
+    refused(str(tmp_path / "none.json"), "", "no such file")

@@ -1,4 +1,4 @@
-"""The scenario data model: every parameter of ../shared/SPEC.md as a frozen dataclass field.
+"""The scenario data model: every parameter of the model (``docs/MODEL.md``) as a frozen dataclass field.
 
 This module is the contract between scenario loading (``uavsim.scenario``), the simulation
 (``uavsim.world``, ``lidar``, ``dynamics``, ``reward``, ``env``) and rendering. It holds data
@@ -6,7 +6,8 @@ only: no Pymunk, no I/O, no validation (``uavsim.scenario`` validates before it 
 
 Units: world units (the arena is ``width x height``), one env step = one time unit, angles in
 radians unless a name ends in ``_deg``. Defaults are the paper's (Table 1); decisions the paper
-leaves open are marked (D) as in SPEC.md.
+leaves open are marked (D) as in docs/MODEL.md. The schema bounds every number and the loader
+checks the limits that depend on other fields (``uavsim scenario check`` says which).
 
 JSON layout (see ``uavsim/schemas/scenario.schema.json``): one object per section, keys equal
 to the field names below, e.g. ``{"reward": {"k_T": 10}}``. ``gymnasium.make`` overrides use the

@@ -2,9 +2,11 @@
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
 import math
 import os
+import stat
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -56,8 +58,21 @@ def _resolve_path(source: str | os.PathLike) -> tuple[Path, str]:
         return path, path.name
     path = Path(text)
     if not path.is_file():
-        raise ScenarioError(text, "", "no such file" if not path.exists() else "not a file")
+        raise ScenarioError(text, "", _not_a_file(path))
     return path, text
+
+
+def _not_a_file(path: Path) -> str:
+    """Why ``path`` cannot be read as a scenario file (without opening it: a FIFO would block)."""
+    try:
+        mode = path.stat().st_mode
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "a symbolic link loop"
+        return "no such file" if exc.errno == errno.ENOENT else f"cannot read: {exc.strerror or exc}"
+    if stat.S_ISDIR(mode):
+        return "not a file (a directory)"
+    return "not a file" + (" (a FIFO (named pipe))" if stat.S_ISFIFO(mode) else "")
 
 
 def _parse_file(path: Path, label: str) -> Any:
