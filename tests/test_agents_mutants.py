@@ -331,6 +331,36 @@ def test_each_outcome_routes_the_temporary_pool(timeout_pool):
     assert _rewards(agent.replay.failure_pool) == expected_failure
 
 
+# -- timeout_mode: how a timeout is learned from ------------------------------------------------
+def _stored(agent):
+    if isinstance(agent, MPTD3):
+        agent.end_episode(success=False, timeout=True)
+        return _tags_and_done(agent.replay.failure_pool, digits=1)
+    return _tags_and_done(agent.replay, digits=1)
+
+
+@pytest.mark.parametrize("algo", ["td3", "mptd3"])
+@pytest.mark.parametrize("mode, penalty, timeout_row", [
+    ("truncate", None, (1.5, 0)),   # the reward as given, bootstrapped
+    ("terminal", None, (1.5, 1)),   # done = 1, the reward as given
+    ("fail", 10.0, (-8.5, 1)),      # done = 1 and 1.5 - 10
+])
+def test_timeout_mode_sets_what_a_timeout_stores(algo, mode, penalty, timeout_row):
+    agent = (MPTD3 if algo == "mptd3" else TD3)(OBS, ACT, small(algo, timeout_mode=mode, timeout_penalty=penalty),
+                                               seed=0)
+    o, a = np.zeros(3, np.float32), np.zeros(2, np.float32)
+    agent.store(o, a, 1.5, o, False, False)  # an ordinary step
+    agent.store(o, a, 1.5, o, False, True)   # the time limit
+    agent.store(o, a, 1.5, o, True, True)    # a capture on the last step: terminal, never a timeout
+    rewards, done = _stored(agent)
+    assert list(zip(rewards, done)) == [(1.5, 0), timeout_row, (1.5, 1)]
+
+
+def test_fail_mode_needs_a_penalty():
+    with pytest.raises(ValueError, match="timeout_penalty"):
+        small(timeout_mode="fail")
+
+
 # -- the trainer ------------------------------------------------------------------------------
 class ScriptedEnv(gym.Env):
     """Episode k lasts 3 steps and ends as SCRIPT[k % 4]; rewards tag (episode, step) as
@@ -369,9 +399,9 @@ def _train(tmp_path, agent, episodes=8):
     return env
 
 
-def _tags_and_done(buffer):
+def _tags_and_done(buffer, digits=None):
     _, _, rew, _, term = buffer.ordered()
-    return [int(round(float(r))) for r in rew], [int(t) for t in term]
+    return [round(float(r), digits) if digits else int(round(float(r))) for r in rew], [int(t) for t in term]
 
 
 def test_trainer_routes_every_outcome_and_stores_terminated_not_truncated(tmp_path):
@@ -384,6 +414,16 @@ def test_trainer_routes_every_outcome_and_stores_terminated_not_truncated(tmp_pa
     assert success_done == [0, 0, 1] * 2
     # collision and out of bounds terminate; a timeout is truncated: bootstrapped (done 0)
     assert failure_done == [0, 0, 1, 0, 0, 1, 0, 0, 0] * 2
+
+
+@pytest.mark.parametrize("mode, last", [("terminal", (303, 1)), ("fail", (293, 1)), ("truncate", (303, 0))])
+def test_trainer_hands_timeouts_to_the_agent(tmp_path, mode, last):
+    agent = TD3(OBS, ACT, small(learning_starts=10_000, timeout_mode=mode,
+                                timeout_penalty=10.0 if mode == "fail" else None), seed=0)
+    _train(tmp_path, agent, episodes=4)
+    tags, done = _tags_and_done(agent.replay)
+    assert list(zip(tags, done))[-3:] == [(301, 0), (302, 0), last]  # episode 3 timed out
+    assert done[:9] == [0, 0, 1] * 3  # the terminated episodes as they were
 
 
 def test_trainer_stores_timeouts_as_not_done_for_td3(tmp_path):
