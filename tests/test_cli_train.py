@@ -135,3 +135,16 @@ def test_evaluate_noise_defaults_to_the_run_and_can_be_switched_off(tmp_path):
     # the same seeds, so only the noise differs: with it the (untrained) policy flies differently
     assert results[()]["mean_return"] == results[("--noise",)]["mean_return"]
     assert results[("--no-noise",)]["mean_return"] != results[("--noise",)]["mean_return"]
+
+
+def test_evaluate_workers_opts_into_the_batched_protocol(tmp_path):
+    model = Path(__file__).resolve().parents[1] / "models" / "mptd3-simple" / "actor.pt"
+    out = {}
+    for flags in ([], ["--workers", "1"], ["--workers", "2"]):
+        path = tmp_path / f"e{len(out)}.json"
+        assert main(["evaluate", str(model), "--episodes", "2", "--seed", "3", "--out", str(path), *flags]) == 0
+        out[tuple(flags)] = json.loads(path.read_text())
+    batched, sequential = out[("--workers", "1")], out[()]
+    assert batched["meta"]["seeding"].startswith("batched") and "seeding" not in sequential["meta"]
+    assert out[("--workers", "2")]["outcomes"] == batched["outcomes"]  # processes do not change episodes
+    assert out[("--workers", "2")]["mean_return"] == batched["mean_return"]

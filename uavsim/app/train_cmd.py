@@ -64,6 +64,10 @@ def register(groups) -> None:
     e.add_argument("--env", default=None, metavar="ID", help="Gymnasium env id (default: the training env)")
     e.add_argument("--threads", type=int, default=None, metavar="N", help=f"torch threads (default {DEFAULT_THREADS})")
     e.add_argument("--progress", action="store_true", help="show a progress bar")
+    e.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="batched evaluation in N processes (0: one per CPU; uavsim.app.batch_eval). It seeds "
+                        "episode i with SEED + i, so its numbers differ from the default sequential protocol "
+                        "(first reset seeded, the others continue its generator: the committed results')")
     e.set_defaults(func=cmd_evaluate)
 
 
@@ -198,11 +202,24 @@ def _train(env, agent, out: Path, *, run, resume_data, episodes, seed, checkpoin
     return result, out
 
 
+def _evaluate_batched(policy, choice, episodes: int, seed: int, workers: int, progress: bool, meta: dict):
+    import functools
+
+    from agents.numpy_policy import NumpyPolicy
+    from uavsim.app.batch_eval import evaluate_batched
+
+    if workers < 0:
+        raise ValueError(f"--workers: must be >= 0, got {workers}")
+    meta = {**meta, "seeding": "batched: episode i reset with seed + i"}
+    return evaluate_batched(NumpyPolicy.from_policy(policy), functools.partial(runs.make_env, choice), episodes,
+                            seed, workers=workers, progress=progress, meta=meta)
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     try:
         ev = evaluate_checkpoint(args.checkpoint, scenario=args.scenario, episodes=args.episodes, noise=args.noise,
                                  seed=args.seed, out=args.out, env_id=args.env, threads=args.threads,
-                                 progress=args.progress)
+                                 progress=args.progress, workers=args.workers)
     except ValueError as exc:
         return _fail(str(exc))
     print(f"{ev.algo} on {ev.label}, {args.episodes} episodes, deterministic policy")
@@ -224,12 +241,13 @@ class Evaluated(NamedTuple):
 def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None = None, episodes: int = 1000,
                         noise: bool | None = None, seed: int = 12345, out: str | os.PathLike | None = None,
                         env_id: str | None = None, threads: int | None = None, progress: bool = False,
-                        extra_meta: dict[str, Any] | None = None) -> Evaluated:
+                        extra_meta: dict[str, Any] | None = None, workers: int | None = None) -> Evaluated:
     """Evaluate the deterministic policy of ``checkpoint`` and write the result JSON.
 
     The env is resolved by ``uavsim.app.runs.choose_env``: ``scenario`` defaults to the map the
     run trained on, ``noise`` overrides the map's own setting only when given; ``out`` defaults to
     ``eval-LABEL-sSEED.json`` beside the checkpoint; ``extra_meta`` is added to the result's meta.
+    ``workers`` (None: sequential) runs ``uavsim.app.batch_eval`` instead, episode i seeded SEED + i.
     """
     if episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {episodes}")
@@ -251,7 +269,10 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
                         trained_scenario_hash=run.get("scenario_hash"))
         else:
             meta["noise"] = False
-        result = evaluate_policy(policy, env, episodes=episodes, seed=seed, progress=progress, meta=meta)
+        if workers is None:
+            result = evaluate_policy(policy, env, episodes=episodes, seed=seed, progress=progress, meta=meta)
+        else:
+            result = _evaluate_batched(policy, choice, episodes, seed, workers, progress, meta)
     finally:
         env.close()
     result.meta.update(extra_meta or {})
