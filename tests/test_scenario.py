@@ -138,6 +138,9 @@ def test_scenario_hash_is_content_only_and_stable_across_processes():
     assert scenario_hash(dataclasses.replace(s, arena=P.ArenaParams(300, 300))) == digest  # 300 == 300.0
     assert scenario_hash(load_scenario("simple", k_T=11)) != digest
     assert scenario_hash(load_scenario("complex")) != digest
+    gen = {"count": 3, "radius_min": 1, "radius_max": 2}
+    big = [scenario_hash(load_scenario({"obstacle_generator": dict(gen, seed=2 ** 60 + i)})) for i in range(2)]
+    assert big[0] != big[1]  # seeds past float precision stay distinct
     code = "from uavsim.scenario import load_scenario, scenario_hash; print(scenario_hash(load_scenario('simple')))"
     other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env={**os.environ, "PYTHONHASHSEED": "123"})
     assert other.stdout.strip() == digest, other.stderr

@@ -247,3 +247,53 @@ def test_special_paths_are_named_for_what_they_are(tmp_path):
     folder.mkdir()
     refused(str(folder), "", "not a file (a directory)")
     refused(str(tmp_path / "none.json"), "", "no such file")
+
+
+# --------------------------------------------------------------------------------------------
+# the catalogue: every case above as a file, through gym.make and the real command line
+
+CATALOGUE = [  # (case, file text, JSON path of the error)
+    ("n_rays", '{"lidar": {"n_rays": 10000000}}', "lidar.n_rays"),
+    ("max_redraws", '{"evader": {"radius": 100, "max_redraws": 1000000000}}', "evader.max_redraws"),
+    ("evader-radius", '{"evader": {"radius": 100}}', "evader.radius"),
+    ("separation", '{"episode": {"min_spawn_separation": 410}}', "episode.min_spawn_separation"),
+    ("nesting", '{"description": ' + "[" * 600 + "]" * 600 + "}", "description" + "[0]" * 31),
+    ("int-literal", '{"arena": {"width": 1' + "0" * 400 + "}}", "arena.width"),
+    ("count", '{"obstacle_generator": {"count": 1000000000000, "radius_min": 1, "radius_max": 2}}',
+     "obstacle_generator.count"),
+    ("vx_max", '{"evader": {"vx_max": 1.7e308}}', "evader.vx_max"),
+    ("non-overlap-count", '{"obstacle_generator": {"count": 1000000, "radius_min": 1, "radius_max": 2, '
+     '"allow_overlap": false}}', "obstacle_generator.count"),
+    ("non-overlap-area", '{"obstacle_generator": {"count": 2000, "radius_min": 5, "radius_max": 5, '
+     '"allow_overlap": false}}', "obstacle_generator"),
+    ("k_V-v_c", '{"reward": {"k_V": 1e308, "v_c": 1e308}}', "reward.v_c"),
+    ("k_D", '{"reward": {"k_D": 1e308}}', "reward.k_D"),
+]
+
+
+@pytest.mark.parametrize("case,text,path", CATALOGUE, ids=[c[0] for c in CATALOGUE])
+def test_catalogue_through_gym_make(tmp_path, case, text, path):
+    file = tmp_path / f"{case}.json"
+    file.write_text(text)
+    start = time.perf_counter()
+    with pytest.raises(ScenarioError) as info:
+        gym.make("uavsim/Pursuit-v0", scenario=str(file))
+    assert time.perf_counter() - start < FAST
+    assert info.value.path == path and str(info.value).startswith(f"{file}: {path}: ")
+
+
+def test_catalogue_through_the_real_command_line(tmp_path):
+    import subprocess
+    import sys
+
+    files = []
+    for case, text, _ in CATALOGUE:
+        files.append(tmp_path / f"{case}.json")
+        files[-1].write_text(text)
+    run = subprocess.run([sys.executable, "-m", "uavsim", "scenario", "check", "--episodes", "0", *map(str, files)],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 1 and run.stderr == "", run.stderr
+    lines = run.stdout.splitlines()
+    assert len(lines) == len(CATALOGUE)
+    for line, file, (_, _, path) in zip(lines, files, CATALOGUE):
+        assert line.startswith(f"ERROR {file}: {path}: "), line

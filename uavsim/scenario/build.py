@@ -85,7 +85,7 @@ def scenario_to_dict(scenario: P.Scenario) -> dict[str, Any]:
 
 def scenario_hash(scenario: P.Scenario) -> str:
     """sha256 hex digest of the scenario's content: the canonical JSON of ``scenario_to_dict``
-    (keys sorted, no whitespace, every number written as a float, so ``300`` and ``300.0`` agree),
+    (keys sorted, no whitespace, integers below 2^53 written as floats, so ``300`` and ``300.0`` agree),
     the same in every process whatever order its keys were written in. ``source`` is not content."""
     text = json.dumps(_canonical(scenario_to_dict(scenario)), sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode("ascii")).hexdigest()
@@ -96,6 +96,6 @@ def _canonical(value: Any) -> Any:
         return {key: _canonical(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
         return [_canonical(item) for item in value]
-    if isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) < 2 ** 53:
+        return float(value)  # exact; larger ints (a seed) stay ints, as floats they could collide
     return value

@@ -41,11 +41,15 @@ def draw_obstacles(
 
 def episode_obstacles(scenario: P.Scenario, rng: np.random.Generator) -> np.ndarray:
     """The obstacles of one episode, (N, 3): the fixed layout, or a fresh draw for a
-    per-episode generator (consuming ``rng`` as ``draw_obstacles`` documents)."""
+    per-episode generator (consuming ``rng`` as ``draw_obstacles`` documents; a failed draw's
+    ``ScenarioError`` names the scenario's file or name)."""
     gen = scenario.generator
-    if gen is not None and gen.per_episode:
+    if gen is None or not gen.per_episode:
+        return obstacles_array(scenario)
+    try:
         return draw_obstacles(gen, scenario.arena, rng)
-    return obstacles_array(scenario)
+    except ScenarioError as exc:  # name the scenario, not this function
+        raise ScenarioError(scenario.source or scenario.name, exc.path, exc.problem) from None
 
 
 def _draw_circles(gen: P.ObstacleGenerator, arena: P.ArenaParams, rng: np.random.Generator, n: int) -> np.ndarray:
