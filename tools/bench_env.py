@@ -8,12 +8,15 @@ episode ends (the resets are inside the timing). Each env is timed ``--repeats``
 interleaved round-robin so that load drifts hit all of them alike. Times are the CPU time of
 this thread (``time.thread_time``), which other processes on a shared machine barely disturb;
 the median wall time is shown beside it. The table also gives the mean episode length and how
-much of a step goes to ``uavsim.spawn.sample_spawns`` at the resets (diagnostic only). Targets (issue 2, part 6): a step on simple costs at most 2.5x a Pendulum-v1 step, and
-a step on generated-1000 at most 2x a step on simple. Prints FAIL and exits 1 if one is missed.
+much of a step goes to ``uavsim.spawn.sample_spawns`` at the resets (diagnostic only), and the
+CPU model and load average. Targets: a step on simple costs at most 2.5x a Pendulum-v1 step,
+and a step on generated-1000 at most 1.8x a step on simple. Prints FAIL and exits 1 if one is
+missed. ``UAVSIM_FAST=0`` measures the plain path (no caches, public Pymunk API only).
 """
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import sys
@@ -24,9 +27,10 @@ import numpy as np
 
 import uavsim
 import uavsim.env as uavsim_env
+from uavsim import chipmunk
 
 TARGET_SIMPLE_VS_PENDULUM = 2.5
-TARGET_1000_VS_SIMPLE = 2.0
+TARGET_1000_VS_SIMPLE = 1.8
 CASES = [("Pendulum-v1", "Pendulum-v1", {}),
          ("simple", uavsim.ENV_ID, {"scenario": "simple"}),
          ("complex", uavsim.ENV_ID, {"scenario": "complex"}),
@@ -70,6 +74,24 @@ def make_runner(env_id: str, kwargs: dict, steps: int):
     return run, state
 
 
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def load_average() -> str:
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "unknown"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=5000, help="steps per timed run")
@@ -96,6 +118,8 @@ def main(argv=None) -> int:
     pend, simple = med["Pendulum-v1"], med["simple"]
     print(f"python {platform.python_version()}, numpy {np.__version__}, gymnasium {gym.__version__}, "
           f"{platform.machine()}; {args.steps} steps x {args.repeats} runs per env, median")
+    print(f"CPU {cpu_model()}, {os.cpu_count()} logical CPUs, load average {load_average()}; "
+          f"fast path {'on' if chipmunk.FAST else 'off (UAVSIM_FAST=0)'}")
     print(f"{'env':<16}{'us/step':>9}{'steps/s':>9}{'x Pendulum':>12}{'x simple':>10}{'wall us/step':>14}"
           f"{'steps/episode':>15}{'spawns us/step':>16}")
     for name in runners:

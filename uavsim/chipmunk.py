@@ -121,13 +121,13 @@ class Body:
         self.body.position = (x, y)
         self.space.reindex_shapes_for_body(self.body)
 
-    def set_velocity(self, vx: float, vy: float) -> None:
-        """The velocity of the next ``space.step``."""
+    def set_velocity(self, velocity: tuple[float, float]) -> None:
+        """The velocity (vx, vy) of the next ``space.step``."""
         if self._cp is None:
-            self.body.velocity = (vx, vy)
-        elif (vx, vy) != self._v:  # the evader mostly keeps its velocity
-            self._set_velocity(self._cp, (vx, vy))
-            self._v = (vx, vy)
+            self.body.velocity = velocity
+        elif velocity != self._v:  # the evader mostly keeps its velocity
+            self._set_velocity(self._cp, velocity)
+            self._v = velocity
 
     def position(self) -> tuple[float, float]:
         p = self.body.position if self._cp is None else self._get_position(self._cp)

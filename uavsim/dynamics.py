@@ -50,7 +50,7 @@ class Pursuer:
     def steer(self, lambda_theta: float, lambda_v: float) -> None:
         """Eq. 7: new speed and heading; the body moves ``v'`` along ``theta'`` in the next step."""
         v, theta = self.v, self.theta = pursuer_command(self.v, self.theta, lambda_theta, lambda_v, self.params)
-        self.body.set_velocity(v * math.cos(theta), v * math.sin(theta))
+        self.body.set_velocity((v * math.cos(theta), v * math.sin(theta)))
 
     @property
     def reach(self) -> float:
@@ -85,7 +85,7 @@ class Evader:
     def steer(self, rng) -> tuple[float, float]:
         """Eq. 8, 9 (``EvaderMotion.step``): set and return the velocity of the next physics step."""
         move = self.motion.step(self, rng)
-        self.body.set_velocity(*move)
+        self.body.set_velocity(move)
         return move
 
     def moved(self) -> None:

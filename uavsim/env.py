@@ -168,7 +168,8 @@ class PursuitEnv(gym.Env):
                              f"{a.shape}: action={action!r}")
         if a.dtype.kind not in "biuf":
             raise ValueError(f"action must be numeric, got dtype {a.dtype}: action={action!r}")
-        lt, lv = float(a[0]), float(a[1])
+        lt, lv = a.tolist()  # Python numbers, the same values as float(a[0]), float(a[1])
+        lt, lv = float(lt), float(lv)
         if not (math.isfinite(lt) and math.isfinite(lv)):
             raise ValueError(f"action must be finite (no NaN/inf), got action={action!r}")
         # Gymnasium Box convention: out-of-range actions are clipped
@@ -202,12 +203,16 @@ class PursuitEnv(gym.Env):
 
     def step(self, action):
         lambda_theta, lambda_v = self._check_action(action)
-        d_last = self._distance()
+        p, e = self._pursuer, self._evader
+        d_last = math.hypot(e.x - p.x, e.y - p.y)  # before the move: the distance term (Eq. 11)
         collided = self._simulate(lambda_theta, lambda_v)
-        ranges, sight = self._sense()
+        # what the pursuer senses at its new pose: the true ray distances, and the evader
+        ranges = self._lidar.scan(p.x, p.y, p.theta, p.clearance)
+        sight = line_of_sight(p.x, p.y, p.theta, e.x, e.y)
         obs = self._observe(sight, ranges)
         outcome = self._outcome_of(collided, sight.distance)
-        terms = self._reward_terms(outcome, d_last, sight, ranges)
+        terms = _reward.reward_terms(self._rp, outcome, d_last, sight.distance, sight.alpha, ranges,
+                                     self._r_cap, self._forward, p.v)
         reward = float(sum(terms.values()))
         terminated = outcome in TERMINAL_OUTCOMES
         truncated = outcome == "timeout"
@@ -255,18 +260,9 @@ class PursuitEnv(gym.Env):
             return "timeout"
         return None
 
-    def _distance(self) -> float:
-        p, e = self._pursuer, self._evader
-        return math.hypot(e.x - p.x, e.y - p.y)
-
     def _observe(self, sight: Sight, ranges: list[float]) -> np.ndarray:
-        rays = self.layout.observed_rays(ranges, self._noise_rng)
-        return self.layout.build(self._pursuer, self._evader, sight, rays)
-
-    def _reward_terms(self, outcome: str | None, d_last: float, sight: Sight, ranges: list[float]) -> dict[str, float]:
-        return _reward.reward_terms(
-            self._rp, outcome=outcome, d_last=d_last, d_now=sight.distance, alpha=sight.alpha,
-            lidar=ranges, lidar_range=self._r_cap, forward_ray=self._forward, speed=self._pursuer.v)
+        p, e = self._pursuer, self._evader
+        return self.layout.build(p, e, sight, ranges, self._noise_rng)
 
     def _info(self, outcome: str | None, ranges: list[float]) -> dict[str, Any]:
         p, e = self._pursuer, self._evader
@@ -307,7 +303,7 @@ class PursuitEnv(gym.Env):
             obstacles=self.obstacles.copy(),
             pursuer_trail=np.array(self._pursuer_trail, dtype=np.float64).reshape(-1, 2),
             evader_trail=np.array(self._evader_trail, dtype=np.float64).reshape(-1, 2),
-            distance=self._distance(), outcome=self._outcome, reward=self._last_reward)
+            distance=math.hypot(e.x - p.x, e.y - p.y), outcome=self._outcome, reward=self._last_reward)
 
     def render(self):
         if self.render_mode is None:

@@ -50,6 +50,8 @@ class ObservationLayout:
     """Standard deviation of the Gaussian noise on the observed rays; None: no noise."""
 
     names: tuple[str, ...] = field(init=False)
+    diagonal: float = field(init=False)
+    """sqrt(w^2 + h^2): the distance entry's scale."""
     low: np.ndarray = field(init=False, repr=False)
     high: np.ndarray = field(init=False, repr=False)
 
@@ -71,6 +73,7 @@ class ObservationLayout:
                         dtype=np.float32)
         low.flags.writeable = high.flags.writeable = False
         object.__setattr__(self, "names", names)
+        object.__setattr__(self, "diagonal", math.hypot(self.width, self.height))
         object.__setattr__(self, "low", low)
         object.__setattr__(self, "high", high)
 
@@ -126,9 +129,16 @@ class ObservationLayout:
         noise = noise_rng.normal(0.0, self.noise_sigma, len(ranges)).tolist()
         return [min(1.0, max(0.0, d * inv_r + z)) for d, z in zip(ranges, noise)]
 
-    def build(self, pursuer, evader, sight: Sight, rays: list[float]) -> np.ndarray:
+    def build(self, pursuer, evader, sight: Sight, ranges: list[float],
+              noise_rng: np.random.Generator | None = None) -> np.ndarray:
         """The observation of ``pursuer`` (x, y, v, theta) and ``evader`` (x, y, vx, vy),
-        ``sight`` between them and the ray entries ``rays`` (``observed_rays``)."""
+        ``sight`` between them and the true ray distances ``ranges`` (``observed_rays``; the
+        noise, if any, drawn from ``noise_rng``)."""
+        if self.noise_sigma is None:
+            inv_r = 1.0 / self.lidar_range
+            rays = [d * inv_r for d in ranges]
+        else:
+            rays = self.observed_rays(ranges, noise_rng)
         w, h, v_max = self.width, self.height, self.v_p_max
         e_speed = math.hypot(evader.vx, evader.vy)
         obs = np.array([
@@ -136,7 +146,7 @@ class ObservationLayout:
             evader.x / w, evader.y / h, (math.atan2(evader.vy, evader.vx) % TWO_PI) / math.pi - 1.0,
             e_speed / v_max,
             *rays,
-            sight.beta / math.pi, sight.distance / math.hypot(w, h), sight.alpha / math.pi,
+            sight.beta / math.pi, sight.distance / self.diagonal, sight.alpha / math.pi,
         ], dtype=np.float32)
         # Out of the box only for a pursuer outside the arena (the terminal out-of-bounds
         # step) or a fixed evader start velocity beyond (v_ex_max, v_ey_max): clip into it.

@@ -14,7 +14,7 @@ from .params import RewardParams
 _HALF_PI = math.pi / 2.0
 
 
-def reward_terms(params: RewardParams, *, outcome: str | None, d_last: float, d_now: float,
+def reward_terms(params: RewardParams, outcome: str | None, d_last: float, d_now: float,
                  alpha: float, lidar: Sequence[float], lidar_range: float, forward_ray: int,
                  speed: float) -> dict[str, float]:
     """The six terms by name, in ``uavsim.params.REWARD_TERMS`` order.
