@@ -14,7 +14,7 @@ import pytest
 from jsonschema import Draft202012Validator
 
 from uavsim import params as P
-from uavsim.cli import main as cli_main
+from uavsim.app.cli import main as cli_main
 from uavsim.scenario import (
     SCENARIO_DIR,
     SECTIONS,

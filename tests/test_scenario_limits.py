@@ -13,7 +13,7 @@ import pytest
 
 import uavsim  # noqa: F401  (registers the env)
 from uavsim import params as P
-from uavsim.cli import main as cli_main
+from uavsim.app.cli import main as cli_main
 from uavsim.scenario import ScenarioError, draw_obstacles, load_scenario, scenario_schema
 
 FAST = 3.0  # seconds: every case here must fail (or pass) well within this

@@ -17,8 +17,10 @@ from uavsim import params as P
 from .build import scenario_to_dict
 from .errors import JsonPath, ScenarioError, fmt_path
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent.parent / "scenarios"
-"""Where bundled scenarios live: ``load_scenario("simple")`` reads ``SCENARIO_DIR / "simple.json"``."""
+_PACKAGED = Path(__file__).resolve().parent.parent / "scenarios"  # uavsim/scenarios/ in an installed wheel
+SCENARIO_DIR = _PACKAGED if _PACKAGED.is_dir() else Path(__file__).resolve().parent.parent.parent / "scenarios"
+"""Where bundled scenarios live: ``load_scenario("simple")`` reads ``SCENARIO_DIR / "simple.json"``
+(``scenarios/`` beside the package in a source checkout, ``uavsim/scenarios/`` in a wheel)."""
 MAX_DEPTH = 32
 """Deepest nesting of objects and lists accepted (a valid scenario needs 4: ``evader.spawn.vx``)."""
 MAX_INTEGER = 2 ** 64
