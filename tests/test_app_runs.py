@@ -122,7 +122,8 @@ def test_reproduce_builds_its_envs_the_same_way(every_field, built, tmp_path, mo
     want = scenario_hash(load_scenario(every_field))
     assert built == [want]
     assert reproduce.evaluate(["x"], 0, episodes=1, threads=1, force=False) == 0
-    assert built[1:] == [scenario_hash(load_scenario(every_field, noise=False)), want]  # noise off, then on
+    # every env of the evaluations (the checks' and the batched evaluator's): noise off, then on
+    assert list(dict.fromkeys(built[1:])) == [scenario_hash(load_scenario(every_field, noise=False)), want]
 
 
 def test_a_map_edited_after_training_warns_and_the_default_is_what_it_trained_on(tmp_path, built, capsys):

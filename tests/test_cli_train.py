@@ -137,14 +137,16 @@ def test_evaluate_noise_defaults_to_the_run_and_can_be_switched_off(tmp_path):
     assert results[("--no-noise",)]["mean_return"] != results[("--noise",)]["mean_return"]
 
 
-def test_evaluate_workers_opts_into_the_batched_protocol(tmp_path):
+def test_evaluate_batched_and_sequential_give_the_same_numbers(tmp_path):
     model = Path(__file__).resolve().parents[1] / "models" / "mptd3-simple" / "actor.pt"
     out = {}
-    for flags in ([], ["--workers", "1"], ["--workers", "2"]):
+    for flags in ([], ["--sequential"], ["--workers", "2"]):
         path = tmp_path / f"e{len(out)}.json"
-        assert main(["evaluate", str(model), "--episodes", "2", "--seed", "3", "--out", str(path), *flags]) == 0
+        assert main(["evaluate", str(model), "--episodes", "3", "--seed", "3", "--out", str(path), *flags]) == 0
         out[tuple(flags)] = json.loads(path.read_text())
-    batched, sequential = out[("--workers", "1")], out[()]
-    assert batched["meta"]["seeding"].startswith("batched") and "seeding" not in sequential["meta"]
-    assert out[("--workers", "2")]["outcomes"] == batched["outcomes"]  # processes do not change episodes
-    assert out[("--workers", "2")]["mean_return"] == batched["mean_return"]
+    batched, sequential = out[()], out[("--sequential",)]
+    assert batched["meta"]["seeding"] == sequential["meta"]["seeding"] == "per-episode seed+i"
+    assert (batched["meta"]["evaluator"], sequential["meta"]["evaluator"]) == ("batched", "sequential")
+    for result in (sequential, out[("--workers", "2")]):  # neither the path nor the processes change episodes
+        for key in ("outcomes", "mean_steps", "mean_return", "mean_path_length"):
+            assert result[key] == batched[key], key

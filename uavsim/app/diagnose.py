@@ -8,10 +8,10 @@ Method
 ------
 1. **Evaluate.** The deterministic policy pi of CHECKPOINT (a training ``checkpoint.pt``; its
    critics are needed) runs N test episodes seeded exactly as ``uavsim evaluate --seed SEED``
-   (``uavsim.app.evaluation.evaluate_policy``: the first reset is seeded, the others continue the
-   env's ``np_random``), so episode i here is episode i there. Before each reset the state of
-   ``np_random`` is saved, which is all an episode's randomness (obstacles of a per-episode
-   generator, noise seed, spawns, evader redraws).
+   (episode i reset with SEED + i, ``uavsim.app.evaluation.SEEDING``) with the same numpy actor,
+   so episode i here is episode i there. Before each reset the state of ``np_random`` is saved,
+   which is all an episode's randomness (obstacles of a per-episode generator, noise seed,
+   spawns, evader redraws).
 2. **Branch the timeouts.** For each timed-out episode the env is put back into that saved RNG
    state, reset, and the recorded actions are replayed up to step B; the observation and the
    pursuer's and evader's states at B must equal the recorded ones bit for bit (checked, the
@@ -74,6 +74,7 @@ from uavsim.app.diagnose_replay import (CHASE_DESCRIPTION, Episode, MinQ, Policy
                                         replay_actions, replay_to, rescale_terminal, run_episode, stats,
                                         wall_gap)
 from agents.fileio import atomic_write_json
+from uavsim.app.evaluation import SEEDING, numpy_actor
 from uavsim.policies import PursuitPolicy, pure_pursuit
 
 DEFAULT_K_T = (10.0, 20.0, 30.0)
@@ -241,7 +242,8 @@ def diagnose(env, policy: Policy, min_q: MinQ, *, gamma: float, episodes: int, s
     records = [diagnose_state(env, ep, branch_step, policy, min_q, gamma, chaser, factors)
                for ep in iterator]
     report: dict[str, Any] = {
-        "meta": {"episodes": episodes, "seed": seed, "branch_step": branch_step, "gamma": gamma, "k_T": k_T,
+        "meta": {"episodes": episodes, "seed": seed, "seeding": SEEDING, "branch_step": branch_step, "gamma": gamma,
+                 "k_T": k_T,
                  "k_T_values": list(k_T_values), "max_steps": max_steps, "scenario": sc.name,
                  "noise": bool(sc.lidar.noise), "detect_walls": bool(sc.lidar.detect_walls),
                  "lidar_range": float(sc.lidar.range), "chase": CHASE_DESCRIPTION,
@@ -371,7 +373,7 @@ def diagnose_checkpoint(checkpoint, *, scenario: str | None = None, noise: bool 
 
     torch.set_num_threads(max(1, threads))
     agent, data = agents.load_checkpoint(checkpoint, load_replay=False)
-    policy = agents.load_policy(checkpoint)  # exactly what `uavsim evaluate` runs
+    policy = numpy_actor(agents.load_policy(checkpoint))  # exactly what `uavsim evaluate` runs
     run = data.get("run", {})
     choice = runs.choose_env(env_id=runs.DEFAULT_ENV, scenario=scenario, settings=runs.env_settings(noise=noise),
                              trained=run)

@@ -158,9 +158,9 @@ def evaluate(env, policy: Policy, episodes: int, seed: int, keep: Callable[[Epis
         from tqdm import tqdm
 
         iterator = tqdm(iterator, unit="ep", desc="evaluate", dynamic_ncols=True, file=sys.stderr)
-    for i in iterator:
-        state = seeded_rng_state(seed) if i == 0 else rng_state(env)
-        obs, info = env.reset(seed=seed if i == 0 else None)
+    for i in iterator:  # episode i reset with seed + i (uavsim.app.evaluation.SEEDING)
+        state = seeded_rng_state(seed + i)
+        obs, info = env.reset(seed=seed + i)
         ep = run_episode(env, lambda o, _info: policy(o), obs, info, index=i, rng=state)
         counts[ep.outcome] += 1
         if keep(ep):

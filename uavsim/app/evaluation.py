@@ -3,13 +3,13 @@
 This module knows the UAV env's outcomes (``info["outcome"]``) and the pursuer's pose
 (``info["pursuer"] = (x, y, v, theta)``); it also runs on any Gymnasium env, where an episode
 without ``info["outcome"]`` counts as "timeout" when truncated and "terminated" otherwise, and
-the path length is None. No torch here: the policy is any callable obs -> action, the episodes
-are stepped by ``agents.rollout`` (torch-free).
+the path length is None. No torch here: the policy is any callable obs -> action.
+``uavsim evaluate`` runs ``uavsim.app.batch_eval`` (many episodes at once); ``evaluate_policy``
+is its sequential reference, with the same protocol (``SEEDING``).
 """
 from __future__ import annotations
 
 import math
-from collections import Counter
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
 
@@ -40,49 +40,60 @@ class EvaluationResult:
         return asdict(self)
 
 
+SEEDING = "per-episode seed+i"
+"""The evaluation protocol, recorded in every result: episode i is reset with ``seed + i``, so an
+episode's outcome depends only on (policy, env settings, seed + i), whichever path ran it."""
+
+
 def evaluate_policy(policy: Callable[[np.ndarray], np.ndarray], env, episodes: int = 1000, seed: int = 0,
                     progress: bool = False, meta: dict[str, Any] | None = None) -> EvaluationResult:
-    """Run ``episodes`` episodes (``agents.rollout.run_episodes``): the first reset is seeded with
-    ``seed``, the rest continue its RNG."""
-    from agents.rollout import run_episodes
+    """The sequential reference path: one episode after another on ``env``, stepped by
+    ``agents.rollout``, episode i reset with ``seed + i`` (``SEEDING``). It gives the numbers of
+    ``uavsim.app.batch_eval.evaluate_batched`` for a policy whose batched rows equal its single
+    calls (``agents.numpy_policy.NumpyPolicy``)."""
+    from agents.rollout import run_episode
+    from uavsim.app.batch_eval import EpisodeRecord, summarize
 
     if episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {episodes}")
-    outcomes: Counter[str] = Counter({o: 0 for o in OUTCOMES})
-    steps_total, successes = 0, 0
-    path = _PathLength()
-    runs = run_episodes(env, policy, episodes, seed=seed, on_reset=path.reset, on_step=path.step)
+    indices = range(episodes)
     if progress:
         from tqdm import tqdm
 
-        runs = tqdm(runs, total=episodes, unit="ep", dynamic_ncols=True)
-    for ep in runs:
-        steps_total += ep.steps
-        outcomes[ep.outcome] += 1
-        successes += bool(ep.info.get("is_success", ep.outcome == "captured"))
-    n = episodes
-    path_total, has_path, return_total = path.total, path.known, path.return_total
-    return EvaluationResult(
-        episodes=n, seed=seed, success_rate=successes / n, collision_rate=outcomes["collision"] / n,
-        out_of_bounds_rate=outcomes["out_of_bounds"] / n, timeout_rate=outcomes["timeout"] / n,
-        mean_steps=steps_total / n, mean_return=return_total / n,
-        mean_path_length=path_total / n if has_path else None, outcomes=dict(outcomes), meta=dict(meta or {}),
-    )
+        indices = tqdm(indices, unit="ep", dynamic_ncols=True)
+    records = []
+    for i in indices:
+        path = _PathLength()
+        ep = run_episode(env, policy, seed=seed + i, index=i, on_reset=path.reset, on_step=path.step)
+        success = bool(ep.info.get("is_success", ep.outcome == "captured"))
+        records.append(EpisodeRecord(i, seed + i, ep.outcome, success, ep.steps, ep.episode_return,
+                                     path.total if path.known else None))
+    return summarize(records, seed, {"seeding": SEEDING, **(meta or {})})
+
+
+def numpy_actor(policy):
+    """``agents.load_policy``'s policy as ``agents.numpy_policy.NumpyPolicy``, whose batched rows
+    equal its single calls, so the batched and the sequential path (and the diagnosis) fly the
+    same episodes; a policy it cannot convert is returned as it is."""
+    from agents.numpy_policy import NumpyPolicy
+
+    try:
+        return NumpyPolicy.from_policy(policy)
+    except (AttributeError, TypeError, ValueError):
+        return policy
 
 
 class _PathLength:
-    """Sums the pursuer's step lengths from ``info["pursuer"]`` (unknown once an info lacks it),
-    and the rewards of all episodes in step order (one running sum, as the mean return always was)."""
+    """Sums one episode's pursuer step lengths from ``info["pursuer"]`` (None once an info lacks it)."""
 
     def __init__(self) -> None:
-        self.total, self.known, self._last, self.return_total = 0.0, True, None, 0.0
+        self.total, self.known, self._last = 0.0, True, None
 
     def reset(self, obs, info: dict[str, Any]) -> None:
         self._last = _xy(info)
-        self.known = self.known and self._last is not None
+        self.known = self._last is not None
 
     def step(self, t) -> None:
-        self.return_total += float(t.reward)
         xy = _xy(t.info) if self.known else None
         if xy is None:
             self.known = False

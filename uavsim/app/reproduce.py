@@ -41,6 +41,7 @@ from pathlib import Path
 
 from agents.fileio import atomic_write_json as write_json
 from agents.fileio import atomic_write_text as write_text
+from uavsim.app.evaluation import SEEDING
 
 ROOT = Path(__file__).resolve().parents[2]
 RUNS = ROOT / "runs" / "repro"
@@ -170,7 +171,7 @@ def evaluate(names: list[str], seed: int, episodes: int, threads: int, force: bo
             out = _eval_path(name, seed, label, noise)
             if out.exists() and not force:
                 done = json.loads(out.read_text())
-                if done.get("episodes") == episodes and done.get("meta", {}).get("trained_episodes") == trained:
+                if _current(done.get("meta", {}), done.get("episodes"), episodes, trained):
                     continue  # this test of this agent is done; a longer-trained agent is tested anew
             _log(f"uavsim evaluate {_rel(ckpt)} --scenario {scenario} --episodes {episodes} --seed {EVAL_SEED} "
                  f"--out {_rel(out)} --threads {threads} {'--noise' if noise else '--no-noise'}")
@@ -183,6 +184,12 @@ def evaluate(names: list[str], seed: int, episodes: int, threads: int, force: bo
             data["meta"]["trained_episodes"] = trained
             write_json(out, data)
     return 0
+
+
+def _current(meta: dict, done_episodes, episodes: int, trained: int) -> bool:
+    """A result file that needs no redoing: as many episodes, the agent as trained now, and the
+    evaluation protocol of today (files from before episode i was seeded seed + i are redone)."""
+    return done_episodes == episodes and meta.get("trained_episodes") == trained and meta.get("seeding") == SEEDING
 
 
 DIAGNOSE_MAPS = (("simple", False), ("complex", True))
@@ -211,7 +218,7 @@ def diagnose(names: list[str], seed: int, episodes: int, threads: int, force: bo
             out = _diagnose_path(name, seed, label)
             if out.exists() and not force:
                 meta = json.loads(out.read_text())["meta"]
-                if meta.get("trained_episodes") == trained and meta["episodes"] == episodes:
+                if _current(meta, meta.get("episodes"), episodes, trained):
                     continue  # this agent is diagnosed; a longer-trained one is diagnosed anew
             _log(f"python tools/diagnose_reward.py {_rel(ckpt)} --scenario {scenario} --no-noise --episodes {episodes} "
                  f"--seed {EVAL_SEED} --out {_rel(out)} --threads {threads}{' --exits' if exits else ''}")

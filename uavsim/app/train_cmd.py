@@ -14,7 +14,7 @@ from typing import Any, NamedTuple
 
 from agents.fileio import atomic_write_json
 from uavsim.app import runs
-from uavsim.app.evaluation import evaluate_policy, format_table
+from uavsim.app.evaluation import SEEDING, evaluate_policy, format_table, numpy_actor
 
 from uavsim.app.runs import DEFAULT_ENV
 DEFAULT_THREADS = 1
@@ -64,10 +64,10 @@ def register(groups) -> None:
     e.add_argument("--env", default=None, metavar="ID", help="Gymnasium env id (default: the training env)")
     e.add_argument("--threads", type=int, default=None, metavar="N", help=f"torch threads (default {DEFAULT_THREADS})")
     e.add_argument("--progress", action="store_true", help="show a progress bar")
-    e.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="batched evaluation in N processes (0: one per CPU; uavsim.app.batch_eval). It seeds "
-                        "episode i with SEED + i, so its numbers differ from the default sequential protocol "
-                        "(first reset seeded, the others continue its generator: the committed results')")
+    e.add_argument("--workers", type=int, default=0, metavar="N",
+                   help="processes stepping the batched evaluation (default 0: one per CPU)")
+    e.add_argument("--sequential", action="store_true",
+                   help="one episode after another (the reference path; the same numbers)")
     e.set_defaults(func=cmd_evaluate)
 
 
@@ -205,21 +205,19 @@ def _train(env, agent, out: Path, *, run, resume_data, episodes, seed, checkpoin
 def _evaluate_batched(policy, choice, episodes: int, seed: int, workers: int, progress: bool, meta: dict):
     import functools
 
-    from agents.numpy_policy import NumpyPolicy
     from uavsim.app.batch_eval import evaluate_batched
 
     if workers < 0:
         raise ValueError(f"--workers: must be >= 0, got {workers}")
-    meta = {**meta, "seeding": "batched: episode i reset with seed + i"}
-    return evaluate_batched(NumpyPolicy.from_policy(policy), functools.partial(runs.make_env, choice), episodes,
-                            seed, workers=workers, progress=progress, meta=meta)
+    return evaluate_batched(policy, functools.partial(runs.make_env, choice), episodes, seed, workers=workers,
+                            progress=progress, meta={"seeding": SEEDING, **meta, "evaluator": "batched"})
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     try:
         ev = evaluate_checkpoint(args.checkpoint, scenario=args.scenario, episodes=args.episodes, noise=args.noise,
                                  seed=args.seed, out=args.out, env_id=args.env, threads=args.threads,
-                                 progress=args.progress, workers=args.workers)
+                                 progress=args.progress, workers=args.workers, sequential=args.sequential)
     except ValueError as exc:
         return _fail(str(exc))
     print(f"{ev.algo} on {ev.label}, {args.episodes} episodes, deterministic policy")
@@ -241,13 +239,17 @@ class Evaluated(NamedTuple):
 def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None = None, episodes: int = 1000,
                         noise: bool | None = None, seed: int = 12345, out: str | os.PathLike | None = None,
                         env_id: str | None = None, threads: int | None = None, progress: bool = False,
-                        extra_meta: dict[str, Any] | None = None, workers: int | None = None) -> Evaluated:
+                        extra_meta: dict[str, Any] | None = None, workers: int = 0,
+                        sequential: bool = False) -> Evaluated:
     """Evaluate the deterministic policy of ``checkpoint`` and write the result JSON.
 
     The env is resolved by ``uavsim.app.runs.choose_env``: ``scenario`` defaults to the map the
     run trained on, ``noise`` overrides the map's own setting only when given; ``out`` defaults to
     ``eval-LABEL-sSEED.json`` beside the checkpoint; ``extra_meta`` is added to the result's meta.
-    ``workers`` (None: sequential) runs ``uavsim.app.batch_eval`` instead, episode i seeded SEED + i.
+    Episode i is reset with ``seed + i`` (``evaluation.SEEDING``); the episodes run batched
+    (``uavsim.app.batch_eval``, ``workers`` processes, 0 = one per CPU), or one after another
+    with ``sequential``, the reference path: the same numbers (the policy runs as a numpy actor
+    in both, whose batched rows equal its single calls).
     """
     if episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {episodes}")
@@ -269,10 +271,12 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
                         trained_scenario_hash=run.get("scenario_hash"))
         else:
             meta["noise"] = False
-        if workers is None:
-            result = evaluate_policy(policy, env, episodes=episodes, seed=seed, progress=progress, meta=meta)
+        actor = numpy_actor(policy)
+        if sequential:
+            result = evaluate_policy(actor, env, episodes=episodes, seed=seed, progress=progress,
+                                     meta={**meta, "evaluator": "sequential"})
         else:
-            result = _evaluate_batched(policy, choice, episodes, seed, workers, progress, meta)
+            result = _evaluate_batched(actor, choice, episodes, seed, workers, progress, meta)
     finally:
         env.close()
     result.meta.update(extra_meta or {})
