@@ -353,3 +353,71 @@ def test_the_env_never_imports_torch():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]", out
+
+
+# ---------------------------------------------------------------------------- misuse is refused
+
+def test_step_before_reset_raises_for_the_raw_env_and_through_gym_make():
+    from gymnasium.error import ResetNeeded
+
+    for env in (PursuitEnv("simple"), PursuitEnv("simple", generator={"count": 20, "radius_min": 2, "radius_max": 5, "per_episode": True})):
+        with pytest.raises(ResetNeeded, match="before reset"):
+            env.step(ZERO)
+    with pytest.raises(ResetNeeded):
+        gym.make(uavsim.ENV_ID).step(ZERO)
+
+
+@pytest.mark.parametrize("how", ["terminated", "truncated"])
+def test_step_after_the_episode_ended_raises_until_reset(how):
+    from gymnasium.error import ResetNeeded
+
+    if how == "terminated":
+        env = placed(pursuer=(150.0, 150.0, 1.0, 0.0), evader=(155.5, 150.0, 0.0, 0.0))
+    else:
+        env = placed(max_steps=1)
+    _, _, term, trunc, info = env.step(ZERO)
+    assert (term, trunc) == ((True, False) if how == "terminated" else (False, True))
+    for _ in range(2):
+        with pytest.raises(ResetNeeded, match=f"after the episode ended \\(outcome '{info['outcome']}'\\)"):
+            env.step(ZERO)
+    assert env._steps == 1  # the refused steps changed nothing
+    env.reset(seed=1)
+    env.step(ZERO)
+
+
+def test_unknown_reset_options_raise_naming_them():
+    env = PursuitEnv("simple")
+    with pytest.raises(ValueError, match=r"unknown option\(s\) 'bogus', 'seed2'"):
+        env.reset(seed=0, options={"seed2": 1, "bogus": True})
+    env.reset(seed=0, options={})
+    env.reset(seed=0, options=None)
+
+
+@pytest.mark.parametrize("size", [0, -600, 2.5, "wide", True, None])
+def test_bad_render_size_is_refused_at_construction(size):
+    with pytest.raises(ValueError, match="render_size must be a positive whole number"):
+        PursuitEnv("simple", render_mode="rgb_array", render_size=size)
+
+
+def test_whole_float_render_size_is_accepted():
+    assert PursuitEnv("simple", render_size=320.0).render_size == 320
+
+
+def test_a_non_finite_reward_raises_naming_the_constants():
+    import dataclasses
+
+    from uavsim.scenario import ScenarioError
+
+    env = placed(pursuer=(150.0, 150.0, 1.0, 0.0))
+    env._rp = dataclasses.replace(env._rp, k_V=1e308, v_c=1e308)  # constants the loader may bound
+    with pytest.raises(ScenarioError, match=r"reward: the reward is not finite at step 1: term\(s\) speed = -inf "
+                                            r"overflow with reward.k_V = 1e\+308, reward.v_c = 1e\+308"):
+        env.step(ZERO)
+
+
+def test_a_non_finite_observation_raises_instead_of_returning_nan():
+    from uavsim.scenario import ScenarioError
+
+    env = placed(pursuer=(150.0, 150.0, 1.0, math.nan))  # what an overflowing constant leads to
+    with pytest.raises(ScenarioError, match="the state left floating-point range at step 1"):
+        env.step(ZERO)

@@ -97,7 +97,9 @@ def test_the_simulator_runs_without_torch_installed(blocked):
         "import gymnasium as gym, uavsim\n"
         "env = gym.make('uavsim/Pursuit-v0', scenario='complex', noise=True)\n"
         "obs, info = env.reset(seed=0)\n"
-        "for _ in range(30): obs, *_ = env.step(env.action_space.sample())\n"
+        "for _ in range(30):\n"
+        "    obs, _, term, trunc, _ = env.step(env.action_space.sample())\n"
+        "    if term or trunc: obs, info = env.reset()  # stepping past the end raises\n"
         "from uavsim.app.cli import main\n"
         "assert main(['scenario', 'check', 'simple']) == 0\n"
     )

@@ -12,6 +12,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 from . import reward as _reward
 from .dynamics import Evader, Pursuer
@@ -19,7 +20,7 @@ from .geometry import TWO_PI, Sight, line_of_sight, obstacles_array
 from .lidar import Lidar, forward_index, ray_offsets
 from .observation import ObservationLayout
 from .params import Scenario
-from .scenario import draw_obstacles, load_scenario
+from .scenario import ScenarioError, draw_obstacles, load_scenario
 from .snapshot import Snapshot
 from .spawn import sample_spawns
 from .world import World
@@ -28,6 +29,23 @@ _NOISE_SEED_BOUND = 2**62
 """Noise generator seeds are drawn from np_random as integers in [0, 2**62) (a bound that fits
 int64 keeps the draw on NumPy's fast path)."""
 TERMINAL_OUTCOMES = ("captured", "collision", "out_of_bounds")
+RESET_OPTIONS: tuple[str, ...] = ()
+"""The keys ``reset(options=...)`` accepts (none yet); any other key raises ``ValueError``."""
+REWARD_CONSTANTS = {"terminal": ("k_T",), "distance": ("k_D",), "angle": ("k_theta",),
+                    "obstacle": ("k_obs", "r_clip"), "line": ("k_line", "d_thr"), "speed": ("k_V", "v_c")}
+"""The ``reward`` section's constants behind each term, for the message when a term is not finite."""
+
+
+def _check_render_size(render_size: Any) -> int:
+    try:
+        size = int(render_size)
+        ok = size == render_size and size > 0 and not isinstance(render_size, bool)
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise ValueError(f"render_size must be a positive whole number (the frame width in pixels), "
+                         f"got {render_size!r}")
+    return size
 
 
 class PursuitEnv(gym.Env):
@@ -93,6 +111,10 @@ class PursuitEnv(gym.Env):
     terminating, or ``"timeout"`` (step ``max_steps`` reached: truncated, not terminated).
     Precedence within one step: collision, then out of bounds, then capture, then timeout.
     ``info["is_success"]`` (outcome == "captured") is present on the final step only.
+    After the final step (and before the first reset) ``step`` raises
+    ``gymnasium.error.ResetNeeded`` until ``reset`` is called. A reward or observation that
+    would not be finite (constants so large that floats overflow) raises
+    ``uavsim.scenario.ScenarioError`` naming the constants, instead of reaching a replay buffer.
 
     ## Arguments
 
@@ -100,7 +122,9 @@ class PursuitEnv(gym.Env):
     ``scenario`` is a bundled name, a JSON path, a dict or a ``Scenario``; ``overrides`` are
     the flat names of ``uavsim.params.OVERRIDES`` (e.g. ``noise=True, capture_radius=3``) plus
     ``obstacles``, ``generator``, ``pursuer_spawn``, ``evader_spawn``. ``render_mode`` is
-    ``"rgb_array"`` or ``"human"``; ``render_size`` is the frame width in pixels.
+    ``"rgb_array"`` or ``"human"``; ``render_size`` is the frame width in pixels (a positive
+    whole number). ``reset(seed=None, options=None)`` accepts no options yet: any key in
+    ``options`` raises ``ValueError`` naming it.
 
     ## Version History
 
@@ -108,7 +132,9 @@ class PursuitEnv(gym.Env):
       in ``info["reward_terms"]``; swept collision check; per-episode obstacle generators).
       Internal redesigns since (observation layout object, one entity per UAV, the fast path
       behind ``uavsim.chipmunk.FAST``) left every seeded episode bit-identical, so the version
-      stays v0.
+      stays v0. Misuse that used to pass silently now raises: ``step`` before ``reset`` or
+      after the final step, unknown ``reset`` options, ``render_size <= 0``, a non-finite
+      reward or observation.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
@@ -119,7 +145,7 @@ class PursuitEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
                              f"got {render_mode!r}")
         self.render_mode = render_mode
-        self.render_size = int(render_size)
+        self.render_size = _check_render_size(render_size)
         self.scenario: Scenario = load_scenario(scenario, **overrides)
         sc = self.scenario
         self._pp, self._ep, self._lp, self._rp = sc.pursuer, sc.evader, sc.lidar, sc.reward
@@ -143,6 +169,8 @@ class PursuitEnv(gym.Env):
             self._build(self.obstacles)
         self._renderer = None
         self._noise_rng: np.random.Generator | None = None
+        self._needs_reset = True
+        """Before the first reset and after an episode's last step: ``step`` refuses to run."""
         # the episode's record, for info, the snapshot and the renderer
         self._steps = 0
         self._outcome: str | None = None
@@ -179,6 +207,10 @@ class PursuitEnv(gym.Env):
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        unknown = sorted(set(options or ()) - set(RESET_OPTIONS), key=str)
+        if unknown:
+            raise ValueError(f"reset(options=...): unknown option(s) {', '.join(map(repr, unknown))}; "
+                             f"PursuitEnv.reset accepts {list(RESET_OPTIONS) or 'no options'}")
         super().reset(seed=seed)
         rng = self.np_random
         if self._per_episode:
@@ -197,11 +229,14 @@ class PursuitEnv(gym.Env):
         ranges, sight = self._sense()
         self._start_record(ranges)
         obs = self._observe(sight, ranges)
+        self._needs_reset = False
         if self.render_mode == "human":
             self.render()
         return obs, self._info(None, ranges)
 
     def step(self, action):
+        if self._needs_reset:
+            self._refuse_step()
         lambda_theta, lambda_v = self._check_action(action)
         p, e = self._pursuer, self._evader
         d_last = math.hypot(e.x - p.x, e.y - p.y)  # before the move: the distance term (Eq. 11)
@@ -214,8 +249,11 @@ class PursuitEnv(gym.Env):
         terms = _reward.reward_terms(self._rp, outcome, d_last, sight.distance, sight.alpha, ranges,
                                      self._r_cap, self._forward, p.v)
         reward = float(sum(terms.values()))
+        if not math.isfinite(reward):
+            self._refuse_non_finite_reward(terms)
         terminated = outcome in TERMINAL_OUTCOMES
         truncated = outcome == "timeout"
+        self._needs_reset = terminated or truncated
         info = self._info(outcome, ranges)
         info["reward_terms"] = terms
         if terminated or truncated:
@@ -262,12 +300,42 @@ class PursuitEnv(gym.Env):
 
     def _observe(self, sight: Sight, ranges: list[float]) -> np.ndarray:
         p, e = self._pursuer, self._evader
+        # Every entry is finite when these are (a sum of floats is finite only if each one is),
+        # and this costs a fraction of a numpy isfinite over the observation.
+        if not math.isfinite(p.x + p.y + p.v + p.theta + e.x + e.y + e.vx + e.vy + sight.distance + sight.alpha):
+            self._refuse_non_finite_state()
         return self.layout.build(p, e, sight, ranges, self._noise_rng)
 
     def _info(self, outcome: str | None, ranges: list[float]) -> dict[str, Any]:
         p, e = self._pursuer, self._evader
         return {"pursuer": (p.x, p.y, p.v, p.theta), "evader": (e.x, e.y, e.vx, e.vy),
                 "lidar": np.array(ranges), "outcome": outcome}
+
+    # ------------------------------------------------------------------ refusals
+    def _refuse_step(self) -> None:
+        if self._pursuer is None or not self._pursuer_trail:
+            raise ResetNeeded("PursuitEnv.step() called before reset(); call env.reset() first")
+        raise ResetNeeded(f"PursuitEnv.step() called after the episode ended (outcome {self._outcome!r}) "
+                          "without reset(); call env.reset() to start the next episode")
+
+    def _refuse_non_finite_reward(self, terms: dict[str, float]) -> None:
+        self._needs_reset = True
+        rp, bad = self._rp, [name for name, value in terms.items() if not math.isfinite(value)]
+        bad = bad or list(terms)  # every term finite, their sum not: all of them share the blame
+        constants = ", ".join(f"reward.{c} = {getattr(rp, c)!r}" for name in bad for c in REWARD_CONSTANTS[name])
+        raise ScenarioError(self.scenario.name, "reward",
+                            f"the reward is not finite at step {self._steps}: term(s) "
+                            f"{', '.join(f'{n} = {terms[n]!r}' for n in bad)} overflow with {constants}; "
+                            "lower these constants")
+
+    def _refuse_non_finite_state(self) -> None:
+        self._needs_reset = True
+        p, e, ep, pp = self._pursuer, self._evader, self._ep, self._pp
+        raise ScenarioError(self.scenario.name, "",
+                            f"the state left floating-point range at step {self._steps} (pursuer {p.state()}, "
+                            f"evader {e.state()}), so the observation would not be finite: the constants are "
+                            f"too large (evader.vx_max = {ep.vx_max!r}, evader.vy_max = {ep.vy_max!r}, "
+                            f"pursuer.v_max = {pp.v_max!r}, pursuer.dv_max = {pp.dv_max!r}); lower them")
 
     # ------------------------------------------------------------------ the episode record
     def _start_record(self, ranges: list[float]) -> None:
