@@ -99,10 +99,10 @@ def _bar(total: int, progress: bool, desc: str | None):
     return tqdm(total=total, unit="ep", desc=desc, dynamic_ncols=True, disable=not progress)
 
 
-def _run_chunk(policy: BatchPolicy, make_env: Callable[[], Any], jobs: Sequence[tuple[int, int]], n_envs: int,
+def _run_chunk(policy: BatchPolicy, envs: list[Any], jobs: Sequence[tuple[int, int]],
                on_done: Callable[[EpisodeRecord], None] | None = None) -> list[EpisodeRecord]:
-    """Run the episodes ``jobs`` = [(index, seed), ...] on up to ``n_envs`` envs; records in job order."""
-    envs = [make_env() for _ in range(max(1, min(n_envs, len(jobs))))]
+    """Run the episodes ``jobs`` = [(index, seed), ...] on ``envs`` (reused); records in job order."""
+    envs = envs[:max(1, min(len(envs), len(jobs)))]
     pending = iter(jobs)
     running: list[_Episode | None] = [None] * len(envs)
     obs: list[np.ndarray | None] = [None] * len(envs)
@@ -117,35 +117,44 @@ def _run_chunk(policy: BatchPolicy, make_env: Callable[[], Any], jobs: Sequence[
         o, info = envs[slot].reset(seed=seed)
         running[slot], obs[slot] = _Episode(index, seed, info), o
 
-    try:
-        for slot in range(len(envs)):
-            start(slot)
-        while True:
+    for slot in range(len(envs)):
+        start(slot)
+    live = [s for s in range(len(envs)) if running[s] is not None]
+    while live:
+        actions = np.asarray(policy(np.stack([obs[s] for s in live])))
+        ended = False
+        for j, slot in enumerate(live):
+            o, reward, terminated, truncated, info = envs[slot].step(actions[j])
+            ep = running[slot]
+            ep.step(reward, info)
+            obs[slot] = o
+            if terminated or truncated:
+                record = ep.finish(info, terminated)
+                done.append(record)
+                if on_done is not None:
+                    on_done(record)
+                start(slot)
+                ended = True
+        if ended:
             live = [s for s in range(len(envs)) if running[s] is not None]
-            if not live:
-                break
-            actions = np.asarray(policy(np.stack([obs[s] for s in live])))
-            for j, slot in enumerate(live):
-                o, reward, terminated, truncated, info = envs[slot].step(actions[j])
-                ep = running[slot]
-                ep.step(reward, info)
-                obs[slot] = o
-                if terminated or truncated:
-                    record = ep.finish(info, terminated)
-                    done.append(record)
-                    if on_done is not None:
-                        on_done(record)
-                    start(slot)
-    finally:
-        for env in envs:
-            env.close()
     order = {index: k for k, (index, _) in enumerate(jobs)}
     return sorted(done, key=lambda r: order[r.index])
 
 
-def _worker(args: tuple) -> list[EpisodeRecord]:
-    policy, make_env, jobs, n_envs = args
-    return _run_chunk(policy, make_env, jobs, n_envs)
+_WORKER: dict[str, Any] = {}
+"""A worker process's policy, env factory and envs, built once and reused by every chunk it runs
+(building an env loads and checks its scenario: about 25 ms for complex)."""
+
+
+def _init_worker(policy: BatchPolicy, make_env: Callable[[], Any], n_envs: int) -> None:
+    _WORKER.update(policy=policy, make_env=make_env, n_envs=n_envs, envs=[])
+
+
+def _worker(jobs: Sequence[tuple[int, int]]) -> list[EpisodeRecord]:
+    envs = _WORKER["envs"]
+    while len(envs) < min(_WORKER["n_envs"], len(jobs)):
+        envs.append(_WORKER["make_env"]())
+    return _run_chunk(_WORKER["policy"], envs, jobs)
 
 
 def run_episodes(policy: BatchPolicy, make_env: Callable[[], Any], seeds: Iterable[int], *, n_envs: int = 32,
@@ -154,8 +163,9 @@ def run_episodes(policy: BatchPolicy, make_env: Callable[[], Any], seeds: Iterab
 
     ``policy``: batch callable (N, obs_dim) -> (N, act_dim); ``make_env``: zero-argument env
     factory (picklable when ``workers`` > 1, e.g. ``functools.partial(gym.make, ...)``).
-    ``workers``: processes (forked; 1 = this process, 0 = one per CPU). Records come back in
-    seed order.
+    ``workers``: processes (forked; 1 = this process, 0 = one per CPU). With workers, pass a
+    numpy policy (``NumpyPolicy``): a torch forward inside a forked child can hang on the
+    parent's OpenMP state. Records come back in seed order.
     """
     seeds = [int(s) for s in seeds]
     if not seeds:
@@ -168,15 +178,22 @@ def run_episodes(policy: BatchPolicy, make_env: Callable[[], Any], seeds: Iterab
     bar = _bar(len(jobs), progress, desc)
     try:
         if workers == 1:
-            return _run_chunk(policy, make_env, jobs, n_envs, on_done=lambda _r: bar.update(1))
+            envs = [make_env() for _ in range(min(n_envs, len(jobs)))]
+            try:
+                return _run_chunk(policy, envs, jobs, on_done=lambda _r: bar.update(1))
+            finally:
+                for env in envs:
+                    env.close()
         import multiprocessing
 
-        # chunks of n_envs episodes, several per worker, so that the bar moves and the cores stay busy
+        # chunks of up to 4 * n_envs episodes, several per worker, so that the bar moves and the
+        # cores stay busy; each worker builds its envs once
         size = max(1, min(n_envs * 4, math.ceil(len(jobs) / (workers * 4))))
         chunks = [jobs[i:i + size] for i in range(0, len(jobs), size)]
         records: list[EpisodeRecord] = []
-        with multiprocessing.get_context("fork").Pool(workers) as pool:
-            for part in pool.imap(_worker, [(policy, make_env, c, n_envs) for c in chunks]):
+        context = multiprocessing.get_context("fork")
+        with context.Pool(workers, initializer=_init_worker, initargs=(policy, make_env, n_envs)) as pool:
+            for part in pool.imap(_worker, chunks):
                 records.extend(part)
                 bar.update(len(part))
         return records
