@@ -24,6 +24,7 @@ import io
 import os
 import platform
 import secrets
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +32,7 @@ import numpy as np
 import torch
 
 from agents.config import config_to_dict, make_config
-from agents.fileio import atomic_write, atomic_write_text  # noqa: F401  (atomic_write_text: re-export, old import path)
+from agents.fileio import atomic_write, atomic_write_text, file_problem  # noqa: F401  (atomic_write_text: old path)
 from agents.protocols import Agent
 from agents.registry import agent_class
 
@@ -97,7 +98,7 @@ def save_checkpoint(path: str | os.PathLike, agent: Agent, *, progress: dict[str
         "progress": dict(progress or {}), "env_rng": env_rng, "versions": package_versions(),
         "replay_file": replay_file, "replay_id": replay_id,
     }
-    atomic_write(path, lambda f: torch.save(payload, f))
+    _write_torch(path, payload)
     for stale in path.parent.glob(f"{path.stem}-replay-*.npz"):
         if stale.name != replay_file:
             with contextlib.suppress(OSError):
@@ -113,16 +114,56 @@ def export_actor(checkpoint: str | os.PathLike, path: str | os.PathLike) -> None
         "config": data["config"], "spaces": data["spaces"], "run": data.get("run", {}),
         "actor": policy.actor.state_dict(), "versions": package_versions(),
     }
-    atomic_write(path, lambda f: torch.save(payload, f))
+    _write_torch(path, payload)
+
+
+def _write_torch(path: Path | str | os.PathLike, payload: dict[str, Any]) -> None:
+    # serialised in memory first: torch's zip writer turns a full disk into "RuntimeError:
+    # unexpected pos", a plain file write into an OSError that says ENOSPC
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    atomic_write(path, lambda f: f.write(buffer.getbuffer()))
+
+
+def _is_sb3_zip(raw: bytes) -> bool:
+    if not raw.startswith(b"PK"):
+        return False
+    with contextlib.suppress(Exception):
+        with zipfile.ZipFile(io.BytesIO(raw)) as z:
+            names = set(z.namelist())
+            return "data" in names and any(n.endswith("policy.pth") for n in names)
+    return False
+
+
+def _non_finite(state: dict[str, Any]) -> str | None:
+    """The first tensor name in a state dict holding NaN or inf, or None."""
+    for name, value in state.items():
+        if isinstance(value, torch.Tensor) and value.is_floating_point() and not bool(torch.isfinite(value).all()):
+            return name
+    return None
+
+
+def _check_finite(path: str | os.PathLike, networks: dict[str, Any]) -> None:
+    for network, state in networks.items():
+        bad = _non_finite(state) if isinstance(state, dict) else None
+        if bad is not None:
+            raise CheckpointError(path, f"{network} weights {bad!r} hold NaN or inf (training diverged?); "
+                                        "refusing to use them")
 
 
 def read_file(path: str | os.PathLike) -> dict[str, Any]:
     """torch.load(weights_only=True) with every failure turned into a CheckpointError."""
     path = Path(path)
+    problem = file_problem(path)
+    if problem is not None:
+        raise CheckpointError(path, f"cannot read: {problem}")
     try:
         raw = path.read_bytes()
     except OSError as exc:
         raise CheckpointError(path, f"cannot read: {exc.strerror or exc}") from None
+    if _is_sb3_zip(raw):
+        raise CheckpointError(path, "is a Stable-Baselines3 model zip, not a checkpoint or actor file of this "
+                                    "package (uavsim trains its own agents: uavsim train)")
     try:
         data = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as exc:  # truncated zip, random bytes, pickled code: all unreadable
@@ -157,6 +198,8 @@ def load_checkpoint(path: str | os.PathLike, *, load_replay: bool = True) -> tup
     if data["kind"] != "checkpoint":
         raise CheckpointError(path, f"is an {data['kind']} file, not a training checkpoint")
     agent = _build_agent(path, data)
+    if isinstance(data.get("agent"), dict):
+        _check_finite(path, {k: data["agent"].get(k) for k in ("actor", "critic", "actor_target", "critic_target")})
     try:
         agent.load_state_dict(data["agent"])
     except (RuntimeError, KeyError, ValueError, TypeError, IndexError) as exc:
@@ -211,6 +254,7 @@ def load_policy(path: str | os.PathLike) -> Policy:
         raise CheckpointError(path, f"unknown file kind {data['kind']!r}")
     if state is None:
         raise CheckpointError(path, "holds no actor weights")
+    _check_finite(path, {"actor": state})
     try:
         config = make_config(data["algo"], data["config"])
         spaces = data["spaces"]

@@ -189,10 +189,22 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, value
 
 
-def load_config(algo: str, path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> TD3Config:
-    """The config of ``algo``: defaults, then the JSON object in ``path``, then ``key=value`` overrides."""
+def _check_part(algo: str, values: dict[str, Any], where: str) -> None:
+    """Report a file's or one --set's errors against it; whether timeout_mode "fail" has its
+    timeout_penalty is a property of the whole config, checked once everything is merged."""
+    probe = dict(values)
+    if probe.get("timeout_mode") == "fail":
+        probe.setdefault("timeout_penalty", 0.0)
+    make_config(algo, probe, where=where)
+
+
+def load_config(algo: str, path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = (), *,
+                timeout_penalty: float | None = None) -> TD3Config:
+    """The config of ``algo``: defaults, then the JSON object in ``path``, then ``key=value`` overrides.
+
+    ``timeout_penalty``: used when the result has timeout_mode "fail" and sets no penalty itself
+    (an application passes its task's failure penalty, e.g. the UAV map's k_T)."""
     values: dict[str, Any] = {}
-    where = ""
     if path is not None:
         try:
             data = json.loads(Path(path).read_text())
@@ -200,13 +212,15 @@ def load_config(algo: str, path: str | Path | None = None, overrides: list[str] 
             raise ValueError(f"{path}: cannot read config JSON: {exc}") from None
         if not isinstance(data, dict):
             raise ValueError(f"{path}: the config must be a JSON object of {algo} config keys")
-        make_config(algo, data, where=f"{path}: ")  # report file errors against the file
+        _check_part(algo, data, f"{path}: ")
         values.update(data)
     for text in overrides:
         key, value = parse_override(text)
-        make_config(algo, {key: value}, where="--set ")
+        _check_part(algo, {key: value}, "--set ")
         values[key] = value
-    return make_config(algo, values, where=where)
+    if values.get("timeout_mode") == "fail" and values.get("timeout_penalty") is None and timeout_penalty is not None:
+        values["timeout_penalty"] = timeout_penalty
+    return make_config(algo, values)
 
 
 def config_to_dict(config: TD3Config) -> dict[str, Any]:

@@ -8,13 +8,51 @@ behind, and ``remove_stale_temp_files`` (called when a run starts) removes them.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import Any, BinaryIO, Callable
 
 TEMP_SUFFIX = ".tmp"
+
+
+class StorageError(ValueError):
+    """Writing a run's files failed (full disk, read-only file system, ...): ``"<path>: <what>"``."""
+
+    @classmethod
+    def from_os_error(cls, exc: OSError, fallback_path: str | os.PathLike) -> "StorageError":
+        path = exc.filename or fallback_path
+        reason = exc.strerror or str(exc) or type(exc).__name__
+        hint = {errno.ENOSPC: "the disk is full", errno.EDQUOT: "the disk quota is exceeded",
+                errno.EFBIG: "the file size limit was reached", errno.EROFS: "the file system is read-only",
+                errno.EACCES: "no permission to write there", errno.EPERM: "no permission to write there"}.get(exc.errno)
+        return cls(f"{path}: cannot write ({reason}{'; ' + hint if hint else ''})")
+
+
+_KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"))
+
+
+def file_problem(path: str | os.PathLike) -> str | None:
+    """Why ``path`` cannot be read as a regular file, or None if it can. Checked before opening,
+    so a FIFO never blocks the reader and a symlink loop is named as one."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return "a dangling symbolic link (its target does not exist)" if os.path.islink(path) else "no such file"
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "a symbolic link loop (following its links never reaches a file)"
+        return str(exc.strerror or exc)
+    if stat.S_ISDIR(st.st_mode):
+        return "is a directory, not a file"
+    for test, kind in _KINDS:
+        if test(st.st_mode):
+            return f"not a regular file ({kind})"
+    return None
 
 
 def fsync_directory(directory: str | os.PathLike) -> None:
@@ -37,6 +75,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[BinaryIO], Any]) -> N
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=TEMP_SUFFIX)
     try:
+        os.fchmod(fd, 0o644)  # mkstemp's 0600 would make run files private to their writer
         with os.fdopen(fd, "wb") as f:
             write(f)
             f.flush()

@@ -17,6 +17,7 @@ outcome is unknown). A second Ctrl-C aborts at once.
 """
 from __future__ import annotations
 
+import signal
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -29,10 +30,11 @@ from agents.callbacks import (CallbackList, Checkpointer, EpisodeSummary, Metric
                               TensorBoard)
 from agents.checkpoint import CheckpointError, load_checkpoint
 from agents.config import config_to_dict
+from agents.fileio import StorageError, file_problem
 from agents.metrics import METRICS_HEADER  # noqa: F401  (old import path)
 from agents.protocols import Agent
 from agents.rollout import Episode, Transition, env_rng_state, run_episode, set_env_rng_state
-from agents.rundir import RunDir
+from agents.rundir import RunDir, RunLockedError  # noqa: F401  (RunLockedError: for callers)
 
 SUCCESS_WINDOW = 100
 """Episodes in the moving success rate (metrics.csv ``success_rate``, progress bar)."""
@@ -48,6 +50,8 @@ class TrainResult:
     success_rate: float
     """Over the last SUCCESS_WINDOW episodes."""
     last_return: float | None
+    signal: int | None = None
+    """The signal (SIGINT, SIGTERM) that stopped the run, or None (a command exits 128 + it)."""
 
 
 @dataclass
@@ -60,6 +64,8 @@ class TrainState:
     recent: deque = field(default_factory=lambda: deque(maxlen=SUCCESS_WINDOW))
     last_return: float | None = None
     steps_this_session: int = 0
+    open_steps: int = 0
+    """Steps taken in the episode in progress (counted in total_steps, taken out again if it is abandoned)."""
     t_start: float = field(default_factory=time.perf_counter)
 
     @classmethod
@@ -81,6 +87,7 @@ class TrainState:
 
     def finish_episode(self, ep: Episode, losses: tuple[float | None, float | None]) -> EpisodeSummary:
         self.episode += 1
+        self.open_steps = 0
         self.recent.append(int(ep.success))
         self.last_return = ep.episode_return
         sps = self.steps_this_session / max(time.perf_counter() - self.t_start, 1e-9)
@@ -97,28 +104,58 @@ def train(env: gym.Env, agent: Agent, out_dir: str | Path, *, episodes: int, see
     ``run``: what config.json records (e.g. algo, scenario, env id). ``resume_data``: the dict
     ``load_checkpoint`` returned with ``agent`` (then ``out_dir`` is that run's directory).
     ``max_total_steps``: also stop (and save) once this many env steps were taken in total.
+    An episode cut short (signal, budget) is dropped: ``total_steps`` counts finished ones only.
+    Raises ``RunLockedError`` if another process trains in ``out_dir``, ``StorageError`` when a
+    file cannot be written (full disk, read-only); the last checkpoint then stays intact.
     """
-    cfg, folder = agent.config, RunDir(out_dir)
+    folder = RunDir(out_dir)
     run = dict(run or {})
     run.setdefault("algo", agent.algo)
     run.update(seed=seed, episodes=episodes, checkpoint_every=checkpoint_every)
-    record = {**run, "agent_config": config_to_dict(cfg)}
-    if resume_data is None:
-        folder.create(record)
-        state = TrainState()
-    else:
-        state = TrainState.from_progress(resume_data["progress"])
-        set_env_rng_state(env, resume_data.get("env_rng"))
-        folder.reopen(record, state.episode)
+    try:
+        with folder.locked():
+            state, saver = _open_run(folder, env, agent, run, resume_data, checkpoint_every, save_replay)
+            interrupted, signum = _loop(env, agent, state, folder, saver, episodes=episodes, seed=seed,
+                                        max_total_steps=max_total_steps, show_progress=show_progress,
+                                        tensorboard=tensorboard)
+            saver.finish(state.episode, interrupted)
+    except OSError as exc:
+        raise StorageError.from_os_error(exc, folder.path) from None
+    return TrainResult(out_dir=folder.path, episodes=state.episode, total_steps=state.total_steps,
+                       interrupted=interrupted, success_rate=state.success_rate, last_return=state.last_return,
+                       signal=signum)
+
+
+def _open_run(folder: RunDir, env: gym.Env, agent: Agent, run: dict[str, Any], resume_data: dict[str, Any] | None,
+              checkpoint_every: int, save_replay: bool) -> tuple[TrainState, Checkpointer]:
+    """The counters and the checkpointer of a new run (saved before its first episode, so a kill
+    at any later point leaves it resumable) or of a resumed one."""
+    record = {**run, "agent_config": config_to_dict(agent.config)}
+    state = TrainState() if resume_data is None else TrainState.from_progress(resume_data["progress"])
     saver = Checkpointer(folder.checkpoint, agent, every=checkpoint_every, run=run, save_replay=save_replay,
                          progress=lambda: state.progress(agent), env_rng=lambda: env_rng_state(env))
+    if resume_data is None:
+        folder.check_new()
+        saver.save()
+        folder.create(record)
+    else:
+        set_env_rng_state(env, resume_data.get("env_rng"))
+        folder.reopen(record, state.episode)
+    return state, saver
 
-    def act(obs):  # Algorithm 1: uniformly random actions during the warm-up
+
+def _loop(env: gym.Env, agent: Agent, state: TrainState, folder: RunDir, saver: Checkpointer, *, episodes: int,
+          seed: int, max_total_steps: int | None, show_progress: bool, tensorboard: bool) -> tuple[bool, int | None]:
+    """The RL loop (Algorithm 1); returns (interrupted, the signal that stopped it or None)."""
+    cfg = agent.config
+
+    def act(obs):  # uniformly random actions during the warm-up
         return agent.random_action() if state.total_steps < cfg.learning_starts else agent.act(obs)
 
     def learn(t: Transition) -> None:  # store, then update once the warm-up is over
         agent.store(t.obs, t.action, t.reward, t.next_obs, t.terminated, t.truncated)
         state.total_steps += 1
+        state.open_steps += 1
         state.steps_this_session += 1
         if state.total_steps > cfg.learning_starts and agent.can_update():
             for _ in range(cfg.gradient_steps):
@@ -127,31 +164,31 @@ def train(env: gym.Env, agent: Agent, out_dir: str | Path, *, episodes: int, see
     def out_of_budget() -> bool:
         return max_total_steps is not None and state.total_steps >= max_total_steps
 
-    interrupted = False
-    with StopOnSignal() as signals, CallbackList([
+    with StopOnSignal((signal.SIGINT, signal.SIGTERM)) as signals, CallbackList([
             MetricsCSV(folder.metrics), ProgressBar(episodes, state.episode, show_progress), saver,
             *([TensorBoard(folder.tensorboard, state.episode)] if tensorboard else [])]) as callbacks:
         try:
             while state.episode < episodes and not signals.stop and not out_of_budget():
                 ep = run_episode(env, act, seed=seed if state.episode == 0 and state.total_steps == 0 else None,
                                  stop=lambda: signals.stop or out_of_budget(), on_step=learn)
-                if not ep.done:  # cut short by Ctrl-C or the step budget: its outcome is unknown
-                    agent.discard_episode()
+                if not ep.done:  # cut short by a signal or the step budget: its outcome is unknown
                     break
                 agent.end_episode(success=ep.success, timeout=ep.timeout)
                 callbacks.on_episode_end(state.finish_episode(ep, agent.pop_losses()))
-            interrupted = signals.stop
-        except KeyboardInterrupt:  # a second Ctrl-C, or one outside the main thread's handler
-            interrupted = True
+        except KeyboardInterrupt:  # a second signal, or one outside the main thread's handler
+            signals.stop = True
+        if state.open_steps:  # drop the unfinished episode: not counted, nothing awaits its outcome
             agent.discard_episode()
-    saver.finish(state.episode, interrupted)
-    return TrainResult(out_dir=folder.path, episodes=state.episode, total_steps=state.total_steps,
-                       interrupted=interrupted, success_rate=state.success_rate, last_return=state.last_return)
+            state.total_steps -= state.open_steps
+            state.open_steps = 0
+    return signals.stop, signals.received
 
 
 def resume_run(out_dir: str | Path) -> tuple[Agent, dict[str, Any]]:
     """The agent and checkpoint dict of the run in ``out_dir`` (raises CheckpointError)."""
     path = RunDir(out_dir).checkpoint
-    if not path.exists():
-        raise CheckpointError(path, "no checkpoint to resume from")
+    problem = file_problem(path)
+    if problem == "no such file":
+        raise CheckpointError(path, "no checkpoint to resume from (a run killed before its first save "
+                                    "holds none: start it again with the same output folder)")
     return load_checkpoint(path)

@@ -92,3 +92,19 @@ def test_the_trainer_passes_the_timeout_to_the_agent(tmp_path, mode, done_at_lim
     train(env, agent, tmp_path / "run", episodes=2, show_progress=False, tensorboard=False, save_replay=False)
     term = agent.replay.term[:20]
     assert term[[9, 19]].tolist() == [done_at_limit] * 2 and term.sum() == 2 * done_at_limit
+
+
+def test_load_config_checks_the_penalty_on_the_merged_config(tmp_path):
+    from agents.config import load_config
+
+    assert load_config("mptd3", None, ['timeout_mode="fail"', "timeout_penalty=3"]).timeout_penalty == 3.0
+    assert load_config("mptd3", None, ["timeout_mode=fail"], timeout_penalty=10.0).timeout_penalty == 10.0
+    assert load_config("mptd3", None, ["timeout_mode=fail", "timeout_penalty=2"], timeout_penalty=10.0).timeout_penalty == 2.0
+    assert load_config("mptd3", None, [], timeout_penalty=10.0).timeout_penalty is None  # only for "fail"
+    f = tmp_path / "c.json"
+    f.write_text('{"timeout_mode": "fail"}')
+    with pytest.raises(ValueError, match="^timeout_penalty: must be set"):
+        load_config("mptd3", f)
+    assert load_config("mptd3", f, timeout_penalty=1).timeout_penalty == 1.0
+    with pytest.raises(ValueError, match="^--set timeout_penalty: must be >= 0"):
+        load_config("mptd3", None, ["timeout_mode=fail", "timeout_penalty=-1"])

@@ -136,20 +136,24 @@ def test_resume_drops_rows_after_the_checkpoint(tmp_path):
 
 def test_ctrl_c_saves_and_resume_continues(tmp_path):
     agent, result = _run(tmp_path / "run", 50, sigint_at=100)
-    assert result.interrupted and result.total_steps == 100 and result.episodes < 50
+    rows = _rows(tmp_path / "run")
+    finished = sum(int(r[1]) for r in rows[1:])  # the cut episode's steps are not counted (issue 14)
+    assert result.interrupted and result.total_steps == finished < 100 and result.episodes < 50
+    assert int(rows[-1][2]) == finished and result.signal == signal.SIGINT
     assert len(agent.replay.temporary_pool) == 0  # the cut episode's pool dropped
     resumed, data = resume_run(tmp_path / "run")
-    assert data["progress"]["total_steps"] == 100 and data["progress"]["episode"] == result.episodes
+    assert data["progress"]["total_steps"] == finished and data["progress"]["episode"] == result.episodes
     wall = float(_rows(tmp_path / "run")[-1][-1])
     result2 = train(TinyEnv(), resumed, tmp_path / "run", episodes=result.episodes + 3, seed=5, resume_data=data,
                     show_progress=False, tensorboard=False)
     rows = _rows(tmp_path / "run")
     assert not result2.interrupted and [int(r[0]) for r in rows[1:]] == list(range(1, result.episodes + 4))
-    assert int(rows[-3][2]) > 100 and float(rows[-1][-1]) >= wall
+    assert int(rows[-3][2]) > finished and float(rows[-1][-1]) >= wall
 
 
 def test_max_total_steps_stops_and_saves(tmp_path):
     agent, result = _run(tmp_path / "run", 1000, max_total_steps=50)
-    assert result.total_steps == 50 and not result.interrupted
+    finished = sum(int(r[1]) for r in _rows(tmp_path / "run")[1:])  # the episode cut at step 50 is dropped
+    assert result.total_steps == finished <= 50 and not result.interrupted
     _, data = resume_run(tmp_path / "run")
-    assert data["progress"]["total_steps"] == 50
+    assert data["progress"]["total_steps"] == finished
