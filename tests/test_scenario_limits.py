@@ -86,6 +86,19 @@ def test_check_reports_the_rate_of_a_good_per_episode_generator(tmp_path, capsys
     assert line == f"OK  {path} (unnamed: 20 obstacles drawn per episode; 0 of 50 sampled episodes failed)"
 
 
+def test_trial_episodes_stop_after_enough_failures():
+    import dataclasses
+
+    from uavsim.scenario.sampling import STOP_AFTER_FAILURES, trial_episodes
+
+    s = load_scenario({})
+    never = dataclasses.replace(s, episode=dataclasses.replace(s.episode, min_spawn_separation=405.0))  # unchecked
+    report = trial_episodes(never, 1000)
+    assert report.failures == report.episodes == STOP_AFTER_FAILURES and report.rate == 1.0
+    assert report.path == "episode.min_spawn_separation" and "could not sample valid spawns" in report.problem
+    assert trial_episodes(s, 30).failures == 0
+
+
 def test_a_failing_per_episode_draw_at_reset_is_a_scenario_error():
     env = gym.make("uavsim/Pursuit-v0", scenario=jamming_generator())
     failures = 0

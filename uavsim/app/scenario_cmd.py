@@ -2,9 +2,9 @@
 
 Prints ``OK  path (name: N obstacles)`` or ``ERROR path: message`` and exits 1 if any file has
 an error. Besides the load-time checks it samples episodes' obstacle layouts and spawns as the
-env draws them at reset (``--episodes``, default 200), and reports the estimated failure rate of
-a per-episode generator: any failure is an error, since a training run stops at its first failed
-reset. Imports only the scenario loader (numpy, jsonschema), and only when the command runs.
+env draws them at reset (``--episodes``, default 200; it stops early after 20 failures), and
+reports the estimated failure rate of a per-episode generator: any failure is an error, since a
+training run stops at its first failed reset. Imports only the scenario loader (numpy, jsonschema), and only when the command runs.
 """
 from __future__ import annotations
 

@@ -16,6 +16,8 @@ from uavsim import params as P
 from .errors import ScenarioError
 from .generator import episode_obstacles
 
+STOP_AFTER_FAILURES = 20
+"""``trial_episodes`` stops once this many resets failed: enough for a rate, without drawing on."""
 SPAWN_TEST_DRAWS = 3
 """Spawn draws (``np.random.default_rng(k)``, k < this) tried at load time on a fixed layout."""
 
@@ -60,11 +62,13 @@ class TrialReport:
 
 
 def trial_episodes(s: P.Scenario, episodes: int, seed: int = 0) -> TrialReport:
-    """Draw ``episodes`` resets' obstacles and spawns as the env does, from one seeded stream."""
+    """Draw up to ``episodes`` resets' obstacles and spawns as the env does, from one seeded
+    stream, stopping after ``STOP_AFTER_FAILURES`` failures (``episodes`` then says how many were drawn)."""
     rng = np.random.default_rng(seed)
     per_episode = s.generator is not None and s.generator.per_episode
-    failures, path, problem = 0, "", ""
-    for _ in range(episodes):
+    failures, path, problem, drawn = 0, "", "", 0
+    while drawn < episodes and failures < STOP_AFTER_FAILURES:
+        drawn += 1
         try:
             _sample_spawns(s, episode_obstacles(s, rng), rng)
         except ScenarioError as exc:
@@ -72,4 +76,4 @@ def trial_episodes(s: P.Scenario, episodes: int, seed: int = 0) -> TrialReport:
                 path = exc.path or ("obstacle_generator" if per_episode else "episode.min_spawn_separation")
                 problem = exc.problem
             failures += 1
-    return TrialReport(episodes, failures, path, problem)
+    return TrialReport(drawn, failures, path, problem)
