@@ -46,7 +46,14 @@ def test_probability_of_improvement_by_hand():
     assert poi[("bad", "good")].point == pytest.approx(0.0)
     # overlapping: x = (3, 5), y = (1, 4): pairs with x > y are 3>1, 5>1, 5>4 -> 3 of 4
     overlap = {"x": np.array([[3.0], [5.0]]), "y": np.array([[1.0], [4.0]])}
-    assert ag.probability_of_improvement(overlap, reps=REPS)[("x", "y")].point == pytest.approx(0.75)
+    both = ag.probability_of_improvement(overlap, reps=REPS)
+    assert both[("x", "y")].point == pytest.approx(0.75)
+    # ties count half, so the two directions always add up to 1, interval included
+    assert both[("y", "x")].point == pytest.approx(0.25)
+    assert (both[("y", "x")].low, both[("y", "x")].high) == pytest.approx((1 - both[("x", "y")].high,
+                                                                           1 - both[("x", "y")].low))
+    ties = ag.probability_of_improvement({"a": np.array([[1.0], [2.0]]), "b": np.array([[1.0], [3.0]])}, reps=REPS)
+    assert ties[("a", "b")].point == pytest.approx(0.25 + 0.125)  # 1>1 half, 2>1: (0.5 + 1 + 0 + 0) / 4
 
 
 def test_trailing_success_by_hand():
@@ -85,9 +92,9 @@ def test_runs_are_grouped_into_arms_by_config_but_the_seed(tmp_path):
     _write_run(tmp_path / "runs" / "mptd3-norm-s0", algo="mptd3", seed=0, clip="norm", success=[1] * 10)
     arms = ag.group_arms(ag.find_run_dirs([tmp_path / "runs"]))
     assert sorted(len(runs) for runs in arms.values()) == [1, 3, 3]
-    labels = set(arms)
-    assert "td3 simple grad_clip_mode=\"value\"" in labels and "mptd3 simple grad_clip_mode=\"norm\"" in labels
-    assert [r.seed for r in arms["td3 simple grad_clip_mode=\"value\""]] == [0, 1, 2]
+    # labelled by algo, map and what differs between arms of the same algorithm
+    assert set(arms) == {"td3 simple", 'mptd3 simple grad_clip_mode="value"', 'mptd3 simple grad_clip_mode="norm"'}
+    assert [r.seed for r in arms["td3 simple"]] == [0, 1, 2]
     assert ag.tasks_of(arms) == ["test:complex-s12345", "test:simple-s12345", ag.TRAIN_TASK]
 
 

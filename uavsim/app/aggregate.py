@@ -141,12 +141,15 @@ def group_arms(run_dirs: Iterable[str | os.PathLike]) -> dict[str, list[RunScore
 
 
 def _arm_labels(configs: dict[str, dict[str, Any]]) -> dict[str, str]:
-    """A sweep's arm name when the runs have one; else algo · scenario and the settings that differ."""
+    """A sweep's arm name when the runs have one; else algo, scenario and the settings that differ
+    between arms of the same algorithm (the full map content is left to stats.json)."""
     labels: dict[str, str] = {}
-    flat = {k: _flatten(c) for k, c in configs.items()}
-    differing = {name for f in flat.values() for name in f
-                 if len({json.dumps(g.get(name), sort_keys=True) for g in flat.values()}) > 1}
+    flat = {k: {n: v for n, v in _flatten(c).items() if not n.startswith(("scenario_dict.", "scenario_hash"))}
+            for k, c in configs.items()}
     for key, config in configs.items():
+        same_algo = [flat[k] for k, c in configs.items() if c.get("algo") == config.get("algo")]
+        differing = {name for f in same_algo for name in f
+                     if len({json.dumps(g.get(name), sort_keys=True) for g in same_algo}) > 1}
         sweep = config.get("sweep")
         if isinstance(sweep, dict) and sweep.get("arm"):
             labels[key] = str(sweep["arm"])
@@ -253,18 +256,25 @@ def interval_estimates(scores: dict[str, np.ndarray], reps: int = DEFAULT_REPS,
 
 def probability_of_improvement(scores: dict[str, np.ndarray], reps: int = DEFAULT_REPS,
                                seed: int = 0) -> dict[tuple[str, str], Estimate]:
-    """P(X > Y) for every ordered pair of arms (X, Y), with its 95 % bootstrap interval."""
+    """P(X > Y) for every ordered pair of arms (X, Y), with its 95 % bootstrap interval.
+
+    Bootstrapped once per unordered pair: the Mann-Whitney statistic counts ties half, so
+    P(Y > X) = 1 - P(X > Y) on every resample, and Y over X's interval is X's mirrored."""
     from rliable import library as rly, metrics
 
-    pairs = [(x, y) for x in scores for y in scores if x != y]
+    arms = list(scores)
+    pairs = [(x, y) for i, x in enumerate(arms) for y in arms[:i]]
     if not pairs:
         return {}
     keyed = {f"{i}": (scores[x], scores[y]) for i, (x, y) in enumerate(pairs)}
     point, interval = _bootstrap(rly, keyed, metrics.probability_of_improvement, reps=reps,
-                                                 confidence_interval_size=CONFIDENCE, seed=seed)
-    return {pair: Estimate(float(np.squeeze(point[k])), float(np.squeeze(interval[k][0])),
-                           float(np.squeeze(interval[k][1])))
-            for k, pair in zip(keyed, pairs)}
+                                 confidence_interval_size=CONFIDENCE, seed=seed)
+    out: dict[tuple[str, str], Estimate] = {}
+    for k, (x, y) in zip(keyed, pairs):
+        e = Estimate(float(np.squeeze(point[k])), float(np.squeeze(interval[k][0])), float(np.squeeze(interval[k][1])))
+        out[(x, y)] = e
+        out[(y, x)] = Estimate(1.0 - e.point, 1.0 - e.high, 1.0 - e.low)
+    return {pair: out[pair] for pair in ((x, y) for x in arms for y in arms if x != y)}
 
 
 @dataclass(frozen=True)

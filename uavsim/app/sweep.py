@@ -734,7 +734,7 @@ def _fit(sweep: Sweep, out: Path, *, address: str | None, num_cpus: int | None, 
                 tune_config=tune.TuneConfig(max_concurrent_trials=max_concurrent, trial_name_creator=_trial_name,
                                             trial_dirname_creator=_trial_name),
                 run_config=tune.RunConfig(name=TUNE_DIR, storage_path=str(out), verbose=verbose,
-                                          failure_config=tune.FailureConfig(max_failures=0)))
+                                          failure_config=tune.FailureConfig(max_failures=2)))
         results = tuner.fit()
         errors = [r for r in results if r.error is not None]
         for r in errors:
