@@ -150,3 +150,11 @@ def test_evaluate_batched_and_sequential_give_the_same_numbers(tmp_path):
     for result in (sequential, out[("--workers", "2")]):  # neither the path nor the processes change episodes
         for key in ("outcomes", "mean_steps", "mean_return", "mean_path_length"):
             assert result[key] == batched[key], key
+
+
+def test_results_go_to_results_not_beside_the_model(tmp_path, monkeypatch):
+    model = Path(__file__).resolve().parents[1] / "models" / "mptd3-simple" / "actor.pt"
+    monkeypatch.chdir(tmp_path)
+    assert main(["evaluate", str(model), "--episodes", "1", "--seed", "3", "--threads", "1"]) == 0
+    assert json.loads((tmp_path / "results" / "eval-mptd3-simple-simple-s3.json").read_text())["episodes"] == 1
+    assert not list(model.parent.glob("eval-*s3.json"))

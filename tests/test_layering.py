@@ -105,3 +105,19 @@ def test_the_simulator_runs_without_torch_installed(blocked):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert out.returncode == 0, out.stderr
+
+
+def test_pyproject_lists_every_package_and_ships_the_bundled_maps():
+    setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    found = {".".join(p.parent.relative_to(ROOT).parts) for pkg in ("uavsim", "agents")
+             for p in (ROOT / pkg).rglob("__init__.py")}
+    assert found | {"uavsim.scenarios"} == set(setuptools["packages"])
+    assert setuptools["package-dir"]["uavsim.scenarios"] == "scenarios"
+    assert setuptools["package-data"]["uavsim.scenarios"] == ["*.json"] and list((ROOT / "scenarios").glob("*.json"))
+
+
+def test_a_command_without_its_extra_says_what_to_install():
+    code = ("import sys\nsys.modules['torch'] = None\nfrom uavsim.app.cli import main\n"
+            "sys.exit(main(['train', '--episodes', '1', '--no-progress']))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert out.returncode == 2 and "pip install 'uavsim[train]'" in out.stderr, out.stderr

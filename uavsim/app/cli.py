@@ -14,12 +14,18 @@ import sys
 # what each provides; every one has register(groups). A tuple lists where a module may live:
 # the first that imports is used (a module moving between packages stays registered once).
 _COMMAND_MODULES = (
-    ("uavsim.app.scenario_cmd", "uavsim.cli_scenario"),  # scenario check
+    ("uavsim.app.scenario_cmd",),  # scenario check
     ("uavsim.app.train_cmd",),  # train, evaluate
     ("uavsim.app.record_cmd",),  # record, plot, scenario preview
     ("uavsim.app.demo_cmd",),  # demo (the README's main job)
     ("uavsim.app.sweep_cmd",),  # sweep (hyperparameter sweeps, their aggregate statistics)
 )
+
+
+_EXTRAS = {"torch": "train", "tqdm": "train", "tensorboard": "train", "filelock": "train",
+           "pygame": "render", "imageio": "render", "PIL": "render", "matplotlib": "render",
+           "mpl_toolkits": "render", "ray": "sweep", "rliable": "sweep", "pandas": "sweep", "scipy": "sweep"}
+"""The extra (pyproject.toml) that provides a module a command may import."""
 
 
 class _Groups:
@@ -75,6 +81,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except ModuleNotFoundError as exc:  # an install without the extra this command needs
+        extra = _EXTRAS.get((exc.name or "").split(".")[0])
+        if extra is None:
+            raise
+        print(f"uavsim {args.command}: error: needs {exc.name}, which is not installed: "
+              f"pip install 'uavsim[{extra}]' (or bash tools/setup.sh for everything)", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -334,7 +334,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--k-T", type=float, nargs="+", default=list(DEFAULT_K_T), dest="k_T", metavar="K",
                    help="terminal rewards to recompute the chase-vs-follow comparison for (default 10 20 30)")
     p.add_argument("--exits", action="store_true", help="also report the out-of-bounds exits (use --scenario complex)")
-    p.add_argument("--out", default=None, metavar="FILE.json", help="result JSON (default beside the checkpoint)")
+    p.add_argument("--out", default=None, metavar="FILE.json",
+                   help="result JSON (default results/diagnose-RUN-MAP-sSEED.json, RUN = the checkpoint's folder)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
@@ -361,7 +362,7 @@ def diagnose_checkpoint(checkpoint, *, scenario: str | None = None, noise: bool 
                         exits: bool = False, out=None, threads: int = 1, progress: bool = True,
                         extra_meta: dict[str, Any] | None = None) -> tuple[dict[str, Any], Path]:
     """``diagnose`` a training checkpoint (its critics are needed) and write the report JSON
-    (default ``diagnose-MAP[-noise]-sSEED.json`` beside it); ``(report, path written)``. The env
+    (default ``results/diagnose-RUN-MAP[-noise]-sSEED.json``); ``(report, path written)``. The env
     is resolved by ``uavsim.app.runs`` as for ``uavsim evaluate``: ``scenario`` defaults to the
     map the run trained on, ``noise`` overrides the map's own only when given."""
     if episodes < 1:
@@ -389,6 +390,6 @@ def diagnose_checkpoint(checkpoint, *, scenario: str | None = None, noise: bool 
                            "checkpoint_episode": data.get("progress", {}).get("episode"),
                            "scenario_arg": choice.label, **(extra_meta or {})})
     label = f"{choice.stem}{'-noise' if report['meta']['noise'] else ''}"
-    out = Path(out) if out else Path(checkpoint).parent / f"diagnose-{label}-s{seed}.json"
+    out = Path(out) if out else runs.default_result_path("diagnose", checkpoint, label, seed)
     atomic_write_json(out, report)
     return report, out

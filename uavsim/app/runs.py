@@ -17,6 +17,7 @@ when a map of the same name has different content from the one it trained on.
 """
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -114,6 +115,54 @@ def run_record(choice: EnvChoice, env) -> dict[str, Any]:
         record.update(scenario=choice.label, noise=bool(sc.lidar.noise), env_settings=dict(choice.settings),
                       scenario_dict=scenario_to_dict(sc), scenario_hash=scenario_hash(sc))
     return record
+
+
+def _policy_dims(policy: Any) -> tuple[int | None, int | None]:
+    """(observation size, action size) a policy's actor takes and gives (None where unknown)."""
+    if getattr(policy, "obs_dim", None) is not None:  # agents.numpy_policy.NumpyPolicy
+        return int(policy.obs_dim), int(policy.act_dim)
+    actor = getattr(policy, "actor", None)
+    layers = [m for m in actor.modules() if hasattr(m, "in_features")] if hasattr(actor, "modules") else []
+    if not layers:
+        return None, None
+    return int(layers[0].in_features), int(layers[-1].out_features)
+
+
+def check_policy_fits(path: Any, policy: Any, choice: EnvChoice, env, *, env_given: bool = True) -> None:
+    """Refuse, with a ``ValueError`` naming ``path``, a policy that cannot fly ``env``: one trained
+    on another env id (unless that env was asked for: ``env_given``), or whose observation or
+    action size differs from the env's (a lidar with another ray count, say)."""
+    trained_env = (getattr(policy, "run", None) or {}).get("env_id")
+    if trained_env and trained_env != choice.env_id and not env_given:
+        raise ValueError(f"{path}: a policy trained on {trained_env}, not on {choice.env_id}, "
+                         f"which this command flies; it cannot be used here")
+    obs_dim, act_dim = _policy_dims(policy)
+    env_obs = math.prod(env.observation_space.shape) if env.observation_space.shape else None
+    env_act = math.prod(env.action_space.shape) if getattr(env.action_space, "shape", None) else None
+    if obs_dim is not None and env_obs is not None and obs_dim != env_obs:
+        where = f"{choice.env_id} ({choice.label})" if choice.is_pursuit else choice.env_id
+        detail = ""
+        if trained_env and trained_env != choice.env_id:
+            detail = f" (it was trained on {trained_env})"
+        elif choice.is_pursuit and obs_dim > env_obs - env.unwrapped.scenario.lidar.n_rays:
+            n_rays = env.unwrapped.scenario.lidar.n_rays
+            fixed = env_obs - n_rays
+            detail = (f": the policy was trained with {obs_dim - fixed} lidar rays, the map has lidar.n_rays "
+                      f"{n_rays}; test it on a map with the lidar it trained with")
+        raise ValueError(f"{path}: the policy takes observations of {obs_dim} values, {where} gives {env_obs}"
+                         + detail)
+    if act_dim is not None and env_act is not None and act_dim != env_act:
+        raise ValueError(f"{path}: the policy gives actions of {act_dim} values, {choice.env_id} takes {env_act}")
+
+
+RESULTS_DIR = Path("results")
+"""Where result files go unless the user names one (git-ignored; never inside models/ or runs/)."""
+
+
+def default_result_path(kind: str, checkpoint: Any, label: str, seed: int) -> Path:
+    """``results/KIND-RUN-LABEL-sSEED.json``, RUN the checkpoint's folder (e.g. ``mptd3-simple``)."""
+    run = Path(checkpoint).resolve().parent.name or "policy"
+    return RESULTS_DIR / f"{kind}-{run}-{label}-s{seed}.json"
 
 
 def scenario_meta(env) -> dict[str, Any]:

@@ -60,7 +60,8 @@ def register(groups) -> None:
                    help="lidar noise on (--noise) or off (--no-noise); default: as the scenario says (with no "
                         "--scenario: the map the run trained on, noise as trained)")
     e.add_argument("--seed", type=int, default=12345, help="seed of the first test episode (default 12345)")
-    e.add_argument("--out", default=None, metavar="FILE.json", help="result JSON (default beside the checkpoint)")
+    e.add_argument("--out", default=None, metavar="FILE.json",
+                   help="result JSON (default results/eval-RUN-MAP-sSEED.json, RUN = the checkpoint's folder)")
     e.add_argument("--env", default=None, metavar="ID", help="Gymnasium env id (default: the training env)")
     e.add_argument("--threads", type=int, default=None, metavar="N", help=f"torch threads (default {DEFAULT_THREADS})")
     e.add_argument("--progress", action="store_true", help="show a progress bar")
@@ -245,7 +246,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
 
     The env is resolved by ``uavsim.app.runs.choose_env``: ``scenario`` defaults to the map the
     run trained on, ``noise`` overrides the map's own setting only when given; ``out`` defaults to
-    ``eval-LABEL-sSEED.json`` beside the checkpoint; ``extra_meta`` is added to the result's meta.
+    ``results/eval-RUN-LABEL-sSEED.json`` (RUN: the checkpoint's folder name); ``extra_meta`` is added to the result's meta.
     Episode i is reset with ``seed + i`` (``evaluation.SEEDING``); the episodes run batched
     (``uavsim.app.batch_eval``, ``workers`` processes, 0 = one per CPU), or one after another
     with ``sequential``, the reference path: the same numbers (the policy runs as a numpy actor
@@ -263,6 +264,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
     choice = runs.choose_env(env_id=env_id, scenario=scenario, settings=runs.env_settings(noise=noise), trained=run)
     env = runs.make_env(choice)
     try:
+        runs.check_policy_fits(checkpoint, policy, choice, env, env_given=env_id is not None)
         meta = {"checkpoint": str(checkpoint), "algo": policy.algo, "env_id": choice.env_id,
                 "scenario": choice.label if choice.is_pursuit else None}
         if choice.is_pursuit:
@@ -281,6 +283,6 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
         env.close()
     result.meta.update(extra_meta or {})
     label = f"{choice.stem}{'-noise' if result.meta['noise'] else ''}" if choice.is_pursuit else choice.stem
-    out = Path(out) if out else Path(checkpoint).parent / f"eval-{label}-s{seed}.json"
+    out = Path(out) if out else runs.default_result_path("eval", checkpoint, label, seed)
     atomic_write_json(out, result.to_dict())
     return Evaluated(result, out, policy.algo, label)
