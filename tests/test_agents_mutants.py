@@ -177,6 +177,9 @@ def test_actor_ascends_q1_by_one_adam_step(algo):
     last = last_linear(agent.actor)
     bias_before = last.bias.detach().clone()
     agent.update()
+    # dL/db_j = -mean_b dQ_1/da_j * tanh'(0) = (-1, +1) (to the 3 lr the critic step just moved
+    # the slope); MPTD3 clips each element to +-0.5
+    np.testing.assert_allclose(last.bias.grad.numpy(), [-1.0, 1.0] if algo == "td3" else [-0.5, 0.5], rtol=2e-3)
     np.testing.assert_allclose((last.bias.detach() - bias_before).numpy(), [3e-4, -3e-4], rtol=1e-3)
     a = agent.actor(torch.zeros(1, 3))[0].detach()
     assert float(a[0]) > 0 > float(a[1])
@@ -203,8 +206,38 @@ def test_both_critics_regress_on_the_target():
         agent.store(rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 2), 1.0, rng.uniform(-1, 1, 3), True)
     obs, act = torch.zeros(1, 3), torch.zeros(1, 2)
     agent.update()
+    out_bias = _twin_layers(agent.critic)[-1][1]
+    # d/db_i of sum_i mean_b (Q_i - y)^2 at Q_i = 0, y = 1: 2 (0 - 1) = -2 for each critic
+    np.testing.assert_allclose(out_bias.grad.flatten().numpy(), [-2.0, -2.0], rtol=1e-6)
     q1, q2 = agent.critic(obs, act)[:, 0].tolist()
     assert q1 > 1e-3 and q2 > 1e-3
+
+
+def test_adam_second_step_follows_the_closed_form():
+    # Critic output bias b (programmed Q = 10, so b starts at 0): step 1 at y = 11 gives
+    # g1 = 2 (10 - 11) = -2; step 2 at y = 9 gives g2 = 2 (q' - 9). Adam (beta1 0.9, beta2 0.999,
+    # eps 1e-8) then moves b by -lr m2^ / (sqrt(v2^) + eps), with m2^ = (beta1 g1 + g2) / (1 + beta1)
+    # and v2^ = (beta2 g1^2 + g2^2) / (1 + beta2).
+    agent = TD3(OBS, ACT, small(), seed=0)
+    program_critic(agent.critic, [[0, 0, 0]] * 2, [[0, 0]] * 2, [10.0, 10.0])
+    o, a = np.full(3, 0.3, np.float32), np.full(2, 0.5, np.float32)
+    for _ in range(8):
+        agent.store(o, a, 11.0, o, True)
+    agent.update()
+    out_bias = _twin_layers(agent.critic)[-1][1]
+    np.testing.assert_allclose(out_bias.grad.flatten().numpy(), [-2.0, -2.0], rtol=1e-6)
+    agent.replay.clear()
+    for _ in range(8):
+        agent.store(o, a, 9.0, o, True)
+    before = out_bias.detach().flatten().numpy().astype(np.float64)
+    with torch.no_grad():
+        q = agent.critic(torch.as_tensor(o)[None], torch.as_tensor(a / 2)[None])[:, 0].numpy().astype(np.float64)
+    agent.update()
+    g1, g2 = -2.0, 2.0 * (q - 9.0)
+    m_hat = (0.9 * g1 + g2) / 1.9
+    v_hat = (0.999 * g1 ** 2 + g2 ** 2) / 1.999
+    expected = before - 3e-4 * m_hat / (np.sqrt(v_hat) + 1e-8)
+    np.testing.assert_allclose(out_bias.detach().flatten().numpy(), expected, rtol=1e-4)
 
 
 # -- policy delay and soft updates (Algorithm 1 steps 8, 10) -----------------------------------
@@ -437,11 +470,21 @@ def test_trainer_stores_timeouts_as_not_done_for_td3(tmp_path):
 def test_trainer_warms_up_with_random_actions_then_updates_every_step(tmp_path):
     agent = TD3(OBS, ACT, small(learning_starts=12, batch_size=4), seed=0)
     program_actor(agent.actor, [0.0, 0.0])  # pi = 0: its actions stay within a few sigma of 0
+    random_calls = []
+    real_random = agent.random_action
+    agent.random_action = lambda: random_calls.append(1) or real_random()
     env = _train(tmp_path, agent, episodes=8)
+    assert len(random_calls) == 12  # exactly learning_starts uniformly random actions
     warm, acting = np.stack(env.actions[:12]), np.stack(env.actions[12:])
     assert np.abs(warm).max() > 1.0  # uniform over [-2, 2]^2
     assert agent.updates == 24 - 12  # one gradient step per env step after the warm-up
     assert np.abs(acting[:1]).max() < 1.0  # the first acting step is pi(o) + N(0, 0.1)
+
+
+def test_trainer_takes_gradient_steps_per_env_step(tmp_path):
+    agent = TD3(OBS, ACT, small(learning_starts=12, batch_size=4, gradient_steps=3), seed=0)
+    _train(tmp_path, agent, episodes=8)
+    assert agent.updates == 3 * (24 - 12)
 
 
 # -- resume on the pursuit env ----------------------------------------------------------------
