@@ -8,24 +8,11 @@ The switch: ``FAST`` (from the environment variable ``UAVSIM_FAST``, default on;
 ``no`` or ``off`` turn it off). Objects read it when they are built (``fast=None``), the spawn
 sampler on every call, so ``chipmunk.FAST = False`` before building an env is the plain path.
 
-The tools:
-
-- ``Body``: a kinematic body's velocity in, position out (``cpBodySetVelocity`` /
-  ``cpBodyGetPosition`` called directly; the velocity is set only when it changed).
-- ``RayFan``: first-hit distances of a fan of radius-0 rays (``cpSpaceSegmentQueryFirst``
-  called directly, without the ``SegmentQueryInfo`` and two ``Vec2d`` that
-  ``Space.segment_query_first`` builds per ray: about 3.5x less overhead).
-- ``SweptProbe``: whether the capsule swept by the pursuer's move touches an obstacle
-  (``cpSpaceShapeQuery`` without the per-hit Python callback of ``Space.shape_query``).
-- ``Clearance``: bounds on the distance from the moving pursuer to the nearest obstacle
-  surface (``cpSpacePointQueryNearest``), so rays are cast and the swept collision probe runs
-  only when an obstacle may be close enough to matter.
-- ``NearbyObstacles``: for the evader, per 5 x 5 grid cell, the obstacles it may sense and those
-  a move may touch, found on the cell's first visit from a bucket index of the obstacles
-  (instead of two Pymunk bounding-box queries, each a Python callback per shape found).
-- ``spawn_grid`` / ``sample_in_order``: a bucket grid over the spawn area, cached per obstacle
-  layout, so that spawn candidates are tested one by one against their cell's obstacles only
-  (the same decisions, bit for bit, as testing every candidate against every obstacle).
+The tools: ``Body`` (velocity in, position out), ``RayFan`` (lidar rays), ``SweptProbe`` (the
+swept collision check), ``Clearance`` (distance bounds that let rays and the probe be skipped
+when nothing is near), ``NearbyObstacles`` (the evader's per-cell obstacle candidates) and
+``spawn_grid`` / ``sample_in_order`` (a per-layout bucket grid for spawn sampling). Each class
+says what its fast path saves; docs/BENCHMARK_ENV.md has the figures.
 
 The direct calls go through Pymunk's own cffi binding of Chipmunk (the very functions Pymunk's
 methods call). They are checked against the public API at import (``RAW_AVAILABLE``); if the
@@ -104,7 +91,9 @@ def _raw(fast: bool | None) -> bool:
 
 
 class Body:
-    """A kinematic Pymunk body driven by velocity: the one place that moves it and reads it."""
+    """A kinematic Pymunk body driven by velocity: the one place that moves it and reads it.
+    Fast: ``cpBodySetVelocity`` / ``cpBodyGetPosition`` directly, the velocity set only when it
+    changed (the evader mostly keeps its own)."""
 
     __slots__ = ("body", "space", "_cp", "_v", "_set_velocity", "_get_position")
 
@@ -125,7 +114,7 @@ class Body:
         """The velocity (vx, vy) of the next ``space.step``."""
         if self._cp is None:
             self.body.velocity = velocity
-        elif velocity != self._v:  # the evader mostly keeps its velocity
+        elif velocity != self._v:
             self._set_velocity(self._cp, velocity)
             self._v = velocity
 
@@ -139,7 +128,9 @@ class RayFan:
 
     ``cast`` returns each ray's distance to the first shape passing ``shape_filter`` (0 when
     the ray starts inside a shape) or exactly ``length`` when it meets none. Radius 0 because
-    a fat ray can miss shapes (Chipmunk issue #138).
+    a fat ray can miss shapes (Chipmunk issue #138). Fast: ``cpSpaceSegmentQueryFirst``
+    directly, without the ``SegmentQueryInfo`` and two ``Vec2d`` that
+    ``Space.segment_query_first`` builds per ray (about 3.5x less overhead).
     """
 
     def __init__(self, space: pymunk.Space, shape_filter: ShapeFilter, offsets, length: float,
@@ -358,13 +349,12 @@ def build_grid(obstacles: np.ndarray, c: float, lo: np.ndarray, hi: np.ndarray):
     """-> ``(cells, inv_h, ny)``, or None for unusual inputs (non-finite values, negative
     clearance, an empty or inverted spawn area, an empty layout).
 
-    Cell ``(i, j)`` is the square ``[i h, (i + 1) h] x [j h, (j + 1) h]``; a candidate lands in
-    cell ``int(xy * inv_h)`` (coordinates are >= c >= 0, and the grid has a spare row and column
-    past ``hi``, so no clipping is needed). ``cells[i * ny + j]`` holds ``(x, y, (r + c) ** 2)``
-    of every obstacle whose centre is within ``r + c + margin`` of the cell. ``margin`` (1e-6 of
-    the coordinates' scale) dwarfs the rounding in the cell index and in the distance test
-    (~1e-15 relative), so each obstacle left out passes ``d2 >= (r + c) ** 2`` for every
-    candidate in the cell, as in the all-obstacles test.
+    Cell ``(i, j)`` is the square ``[i h, (i + 1) h] x [j h, (j + 1) h]``, holding in
+    ``cells[i * ny + j]`` the ``(x, y, (r + c) ** 2)`` of every obstacle whose centre is within
+    ``r + c + margin`` of it; a candidate lands in cell ``int(xy * inv_h)`` (coordinates are
+    >= c >= 0 and the grid has a spare row and column past ``hi``). ``margin`` (1e-6 of the
+    coordinates' scale) dwarfs the rounding in the cell index and the distance test, so every
+    obstacle left out of a cell passes ``d2 >= (r + c) ** 2`` there (see ``uavsim.spawn``).
     """
     if not (len(obstacles) and c >= 0 and np.all(np.isfinite(obstacles)) and np.all(np.isfinite(hi))
             and np.all(hi >= lo)):

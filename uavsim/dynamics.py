@@ -52,11 +52,6 @@ class Pursuer:
         v, theta = self.v, self.theta = pursuer_command(self.v, self.theta, lambda_theta, lambda_v, self.params)
         self.body.set_velocity((v * math.cos(theta), v * math.sin(theta)))
 
-    @property
-    def reach(self) -> float:
-        """How far this step's swept disk reaches from its end point: v' + radius."""
-        return self.v + self.params.radius
-
     def moved(self) -> None:
         """After the physics step: read the position, widen (or renew) the clearance bounds."""
         self.x, self.y = self.body.position()
