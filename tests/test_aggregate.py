@@ -126,6 +126,23 @@ def test_report_end_to_end(tmp_path):
     assert "95 % CI" in text and "P(" in text
 
 
+def test_result_files_kept_apart_from_their_runs_are_matched_by_checkpoint(tmp_path):
+    for seed, rate in enumerate((0.9, 0.7)):
+        run = tmp_path / "runs" / f"td3-s{seed}"
+        _write_run(run, algo="td3", seed=seed, success=[1, 1])
+        (tmp_path / "results").mkdir(exist_ok=True)
+        (tmp_path / "results" / f"eval-td3-s{seed}-complex-s12345.json").write_text(json.dumps(
+            {"episodes": 1000, "seed": 12345, "success_rate": rate,
+             "meta": {"checkpoint": str(run / "checkpoint.pt"), "scenario": "complex", "noise": False}}))
+    (tmp_path / "results" / "eval-other-complex-s12345.json").write_text(json.dumps(
+        {"episodes": 10, "seed": 12345, "success_rate": 0.0, "meta": {"checkpoint": "/elsewhere/checkpoint.pt",
+                                                                      "scenario": "complex", "noise": False}}))
+    result = ag.aggregate([tmp_path / "runs", tmp_path / "results"], reps=REPS)
+    (arm,) = result["arms"]
+    assert [r.tests for r in result["arms"][arm]] == [{"test:complex-s12345": 0.9}, {"test:complex-s12345": 0.7}]
+    assert result["stats"]["test:complex-s12345"][arm]["mean"].point == pytest.approx(0.8)
+
+
 def test_learning_curves_of_known_runs(tmp_path):
     for seed in range(3):
         _write_run(tmp_path / f"a-s{seed}", algo="td3", seed=seed, success=[1] * 40)
@@ -139,5 +156,5 @@ def test_learning_curves_of_known_runs(tmp_path):
 def test_no_runs_is_a_clear_error(tmp_path):
     with pytest.raises(ag.AggregateError, match="no training run folders"):
         ag.find_run_dirs([tmp_path])
-    with pytest.raises(ag.AggregateError, match="no such folder"):
+    with pytest.raises(ag.AggregateError, match="no such file or folder"):
         ag.find_run_dirs([tmp_path / "missing"])

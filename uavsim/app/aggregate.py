@@ -10,8 +10,9 @@ every arm and task it gives
   statistic, with its bootstrap interval);
 - learning curves: the IQM over runs of the trailing training success rate, with a 95 % band.
 
-A *task* is one kind of score per run: ``test:LABEL`` for each ``eval-LABEL.json`` (the test
-success rate of the final checkpoint, e.g. ``test:simple-s12345``) and ``train:last100`` (the
+A *task* is one kind of score per run: ``test:MAP[-noise]-sSEED`` for each result file of
+``uavsim evaluate`` beside the run's checkpoint or given separately (the test success rate, e.g.
+``test:simple-s12345``) and ``train:last100`` (the
 training success over the run's last 100 episodes). With 3 runs an IQM trims nothing (it is the
 mean) and the intervals are wide: that is the honest answer for 3 seeds.
 
@@ -65,6 +66,7 @@ class RunScores:
 # --------------------------------------------------------------------------- reading runs
 def find_run_dirs(paths: Iterable[str | os.PathLike]) -> list[Path]:
     """Training run folders in ``paths``: each a run folder itself, or a folder (a sweep) holding them.
+    Result files and folders of them (``find_eval_files``) are passed over here.
 
     A sweep folder's runs come in its file's trial order (so arms keep the file's order)."""
     paths = list(paths)
@@ -74,11 +76,41 @@ def find_run_dirs(paths: Iterable[str | os.PathLike]) -> list[Path]:
             found.append(p)
         elif p.is_dir():
             found.extend(sorted((d.parent for d in p.glob("*/metrics.csv")), key=_sweep_order(p)))
-        else:
-            raise AggregateError(f"{p}: no such folder")
+        elif not p.is_file():
+            raise AggregateError(f"{p}: no such file or folder")
     if not found:
         raise AggregateError(f"no training run folders (with metrics.csv) in {', '.join(map(str, paths))}")
     return found
+
+
+def find_eval_files(paths: Iterable[str | os.PathLike]) -> list[Path]:
+    """``uavsim evaluate`` result files given apart from their runs: JSON files named in ``paths``,
+    and the ``eval-*.json`` of folders in ``paths`` that are not run folders (e.g. ``results/``).
+    Each is matched to its run by the checkpoint it names (``meta.checkpoint``)."""
+    out: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_file() and p.suffix == ".json":
+            out.append(p)
+        elif p.is_dir() and not (p / "metrics.csv").is_file():
+            out.extend(sorted(p.glob("eval-*.json")))
+    return out
+
+
+def _test_score(path: Path) -> tuple[str, float, Path | None] | None:
+    """(task, success rate, the run folder it tested or None) of a result file; None if unreadable.
+    The task names the test map, noise and first seed as ``uavsim evaluate`` names the file."""
+    try:
+        result = json.loads(path.read_text())
+        rate = float(result["success_rate"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    meta = result.get("meta") if isinstance(result.get("meta"), dict) else {}
+    if meta.get("scenario") and result.get("seed") is not None:
+        task = f"test:{Path(str(meta['scenario'])).stem}{'-noise' if meta.get('noise') else ''}-s{result['seed']}"
+    else:
+        task = f"test:{path.stem.removeprefix('eval-')}"
+    run = Path(meta["checkpoint"]).resolve().parent if meta.get("checkpoint") else None
+    return task, rate, run
 
 
 def _sweep_order(folder: Path):
@@ -103,7 +135,9 @@ def arm_key(config: dict[str, Any]) -> str:
     return json.dumps(key, sort_keys=True)
 
 
-def load_run(run_dir: str | os.PathLike) -> RunScores:
+def load_run(run_dir: str | os.PathLike, eval_files: Iterable[Path] = ()) -> RunScores:
+    """A run folder's scores: its metrics, the eval files beside it, and those of ``eval_files``
+    that name its checkpoint."""
     from agents.metrics import read_metrics
 
     run_dir = Path(run_dir)
@@ -114,20 +148,25 @@ def load_run(run_dir: str | os.PathLike) -> RunScores:
     metrics = read_metrics(run_dir)
     order = np.argsort(metrics["episode"], kind="stable")
     tests: dict[str, float] = {}
+    here = run_dir.resolve()
     for path in sorted(run_dir.glob("eval-*.json")):
-        try:
-            result = json.loads(path.read_text())
-            tests[f"test:{path.stem[len('eval-'):]}"] = float(result["success_rate"])
-        except (OSError, ValueError, KeyError, TypeError):
-            continue
+        score = _test_score(path)
+        if score is not None:
+            tests[score[0]] = score[1]
+    for path in eval_files:
+        score = _test_score(path)
+        if score is not None and score[2] == here:
+            tests[score[0]] = score[1]
     seed = config.get("seed")
     return RunScores(path=run_dir, arm=arm_key(config), seed=int(seed) if isinstance(seed, int) else None,
                      config=config, success=np.nan_to_num(metrics["success"][order]).astype(float), tests=tests)
 
 
-def group_arms(run_dirs: Iterable[str | os.PathLike]) -> dict[str, list[RunScores]]:
+def group_arms(run_dirs: Iterable[str | os.PathLike],
+               eval_files: Iterable[str | os.PathLike] = ()) -> dict[str, list[RunScores]]:
     """Runs grouped into arms (same config but for the seed), labelled readably, in first-seen order."""
-    runs = [load_run(d) for d in run_dirs]
+    eval_files = [Path(p) for p in eval_files]
+    runs = [load_run(d, eval_files) for d in run_dirs]
     by_key: dict[str, list[RunScores]] = {}
     for r in runs:
         by_key.setdefault(r.arm, []).append(r)
@@ -417,7 +456,8 @@ def aggregate(paths: Iterable[str | os.PathLike], *, reps: int = DEFAULT_REPS, s
     """Everything the report shows, as plain data (what ``stats.json`` holds)."""
     if reps < 1:
         raise ValueError(f"--reps: must be >= 1, got {reps}")
-    arms = group_arms(find_run_dirs(paths))
+    paths = list(paths)
+    arms = group_arms(find_run_dirs(paths), find_eval_files(paths))
     chosen = list(tasks) if tasks else tasks_of(arms)
     stats, poi, counts = {}, {}, {}
     for task in chosen:

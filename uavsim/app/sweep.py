@@ -632,8 +632,8 @@ def evaluate_trial(t: Trial, run_dir: str | os.PathLike, evaluate: dict[str, Any
         if path.exists() and json.loads(path.read_text()).get("episodes") == int(evaluate["episodes"]):
             continue
         evaluate_checkpoint(ckpt, scenario=scenario, episodes=int(evaluate["episodes"]), noise=evaluate.get("noise"),
-                            seed=int(evaluate["seed"]), out=path, threads=threads,
-                            extra_meta={"sweep_trial": t.name})
+                            seed=int(evaluate["seed"]), out=path, threads=threads, workers=1,
+                            extra_meta={"sweep_trial": t.name})  # one process: the trial's own CPU
     return out
 
 
