@@ -50,7 +50,7 @@ class TD3Config:
     """Warm-up: env steps with uniformly random actions and no updates before the first
     gradient step (D; the paper is silent; 2000 = four full 500-step episodes)."""
     gradient_steps: int = 1
-    """Gradient steps per env step (SPEC: one)."""
+    """Gradient steps per env step (one, as in Algorithm 1)."""
     grad_clip: float | None = None
     """g_clip: clip actor and critic gradients at this bound; None = no clipping (TD3)."""
     grad_clip_mode: str = "value"
@@ -67,7 +67,8 @@ class TD3Config:
     scenario's k_T); required there, unused otherwise."""
     bf16: bool = False
     """Run the update's forward passes under torch.autocast("cpu", bfloat16) (speed option;
-    see docs/BENCHMARK_TRAIN.md). Acting and the weights stay float32."""
+    see docs/BENCHMARK_TRAIN.md), only on CPUs with native bf16: elsewhere it warns and runs
+    float32 (``agents.cpu.resolve_bf16``). Acting and the weights stay float32."""
 
     def __post_init__(self) -> None:
         def need(ok: bool, name: str, what: str) -> None:

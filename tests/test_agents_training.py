@@ -14,7 +14,8 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 from agents.config import make_config
 from agents.mptd3 import MPTD3
 from agents.td3 import TD3
-from agents.training import METRICS_HEADER, resume_run, train
+from agents.metrics import METRICS_HEADER
+from agents.training import resume_run, train
 
 CONFIG = {"hidden_sizes": (16, 16), "batch_size": 16, "learning_starts": 30}
 

@@ -18,6 +18,8 @@ import numpy as np
 import torch
 
 from agents import load_config, load_policy, train
+from agents.registry import agent_class, algorithm_names
+from agents.rollout import run_episode
 
 THRESHOLD = -200.0
 
@@ -25,7 +27,7 @@ THRESHOLD = -200.0
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=20_000)
-    p.add_argument("--algo", choices=("td3", "mptd3"), default="td3")
+    p.add_argument("--algo", choices=algorithm_names(), default="td3")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--bf16", action="store_true", help="bf16 autocast in the update")
@@ -35,8 +37,6 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(args.threads)
     config = load_config(args.algo, None, args.overrides + (["bf16=true"] if args.bf16 else []))
     env = gym.make("Pendulum-v1")
-    from agents import agent_class
-
     agent = agent_class(args.algo)(env.observation_space, env.action_space, config, seed=args.seed)
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
@@ -45,15 +45,8 @@ def main(argv: list[str] | None = None) -> int:
         elapsed = time.perf_counter() - t0
         policy = load_policy(f"{out}/checkpoint.pt")
     eval_env = gym.make("Pendulum-v1")
-    returns = []
-    for i in range(args.eval_episodes):
-        obs, _ = eval_env.reset(seed=10_000 + args.seed * 100 + i)
-        done, total = False, 0.0
-        while not done:
-            obs, reward, terminated, truncated, _ = eval_env.step(policy(obs))
-            total += float(reward)
-            done = terminated or truncated
-        returns.append(total)
+    returns = [run_episode(eval_env, policy, seed=10_000 + args.seed * 100 + i).episode_return
+               for i in range(args.eval_episodes)]
     mean, std = float(np.mean(returns)), float(np.std(returns))
     ok = mean >= THRESHOLD
     print(f"{args.algo} on Pendulum-v1, seed {args.seed}, {result.total_steps} steps "
