@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -54,7 +55,9 @@ def renderer():
 
 def test_frame_shape_and_dtype(renderer):
     frame = renderer.draw(make_snap())
-    assert frame.shape == (H, SIZE, 3)
+    # the arena is SIZE x H; the side panel (HUD, legend) is added on the right
+    assert renderer.panel_width > 0 and renderer.frame_shape == (H, SIZE + renderer.panel_width, 3)
+    assert frame.shape == renderer.frame_shape
     assert frame.dtype == np.uint8
     assert frame.flags.writeable and frame.flags.c_contiguous
 
@@ -70,14 +73,14 @@ def test_renders_with_no_display_and_no_pygame_at_import():
         f = r.draw(make_snap())
         import pygame
         assert not pygame.display.get_init()
-        print(f.shape, f.dtype)
+        print(f.shape[0], f.shape[1] - r.panel_width, f.dtype)
         """
     )
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
     res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60,
                          cwd=os.path.dirname(os.path.dirname(__file__)))
     assert res.returncode == 0, res.stderr
-    assert "(400, 600, 3) uint8" in res.stdout
+    assert "400 600 uint8" in res.stdout
     assert "pygame-ce" not in res.stdout + res.stderr  # the support prompt is hidden
 
 
@@ -104,10 +107,9 @@ def test_obstacle_and_uavs_drawn_at_their_world_coordinates(renderer):
     assert is_red(frame[expected_pixel(60, 30)]), frame[expected_pixel(60, 30)]
     # y up: the pursuer's blue marker (y = 180 of 200) sits near the top of the frame, the
     # evader's red one (y = 30) near the bottom
-    f = frame.astype(int)
+    f = frame[:, :SIZE].astype(int)  # the arena (the panel's legend swatches are right of it)
     blue = (f[..., 2] > 150) & (f[..., 0] < 90) & (f[..., 2] > f[..., 1] + 60)
     red = (f[..., 0] > 150) & (f[..., 1] < 90) & (f[..., 2] < 90)
-    blue[:150, :200] = red[:150, :200] = False  # the HUD's legend swatches, top left
     assert blue.sum() > 20 and red.sum() > 20
     assert np.nonzero(blue)[0].mean() < 0.2 * H
     assert np.nonzero(red)[0].mean() > 0.75 * H
@@ -159,13 +161,18 @@ def test_close_is_idempotent_and_draw_after_close_works():
     r.draw(make_snap())
     r.close()
     r.close()
-    assert r.draw(make_snap()).shape == (H, SIZE, 3)
+    assert r.draw(make_snap()).shape == r.frame_shape
     r.close()
 
 
 def test_size_and_aspect():
-    assert Renderer(Scenario(arena=ArenaParams(300, 300)), size=450).draw(make_snap()).shape == (450, 450, 3)
-    assert Renderer(scenario(), size=301).draw(make_snap()).shape == (201, 301, 3)
+    square = Renderer(Scenario(arena=ArenaParams(300, 300)), size=450)
+    assert square.draw(make_snap()).shape == (450, 450 + square.panel_width, 3)
+    odd = Renderer(scenario(), size=301)
+    assert odd.draw(make_snap()).shape == (201, 301 + odd.panel_width, 3) and (odd.width, odd.height) == (301, 201)
+    # a very flat arena: the frame is as tall as the panel needs, the arena keeps its aspect
+    flat = Renderer(Scenario(arena=ArenaParams(300, 20)), size=300)
+    assert flat.height == 20 and flat.draw(make_snap()).shape[0] > 20
     with pytest.raises(ValueError, match="render size"):
         Renderer(scenario(), size=10)
 
@@ -210,9 +217,79 @@ def test_show_with_dummy_video_driver():
     assert "OK" in res.stdout
 
 
-
-def test_hud_moves_off_an_obstacle_in_its_corner(renderer):
-    # an obstacle right where the HUD would sit (top left): the HUD goes to an empty corner
+def test_an_obstacle_where_the_hud_used_to_be_is_visible(renderer):
+    # top left, where the legend box sat before it moved to the side panel
     frame = renderer.draw(make_snap(obstacles=((30.0, 180.0, 15.0),)))
-    r, g, b = (int(v) for v in frame[expected_pixel(30, 180)])
-    assert g > r + 60 and g > b + 60, (r, g, b)  # full green, not under the translucent HUD
+    for x, y in ((30, 180), (20, 190), (40, 170)):
+        r, g, b = (int(v) for v in frame[expected_pixel(x, y)])
+        assert g > r + 60 and g > b + 60, (x, y, (r, g, b))  # full green, nothing over it
+
+
+def test_no_hud_pixel_inside_the_arena(renderer):
+    """Whatever the HUD says (episode, step, distance, outcome), the arena's pixels are the
+    scene's alone: only the panel, right of the arena, changes."""
+    snap = make_snap(obstacles=((30.0, 180.0, 15.0), (280.0, 20.0, 15.0), (280.0, 180.0, 15.0)))
+    plain = renderer.draw(snap)
+    renderer.episode_label = "episode 12/30"
+    labelled = renderer.draw(snap._replace(step=987, outcome="out_of_bounds", distance=123.4))
+    assert np.array_equal(plain[:, :SIZE], labelled[:, :SIZE])
+    assert not np.array_equal(plain[:, SIZE:], labelled[:, SIZE:])
+    # the panel holds the legend: blue/red/green swatches right of the arena
+    panel = labelled[:, SIZE:]
+    assert any(is_blue(px) for px in panel.reshape(-1, 3))
+    assert any(is_green(px) for px in panel.reshape(-1, 3))
+
+
+def test_lidar_fan_can_be_hidden(renderer):
+    lidar = np.full(9, 15.0)
+    lidar[4] = 6.0
+    snap = make_snap(pursuer=(150.0, 100.0, 1.0, 0.0), lidar=lidar, obstacles=())
+    shown = renderer.draw(snap)
+    renderer.show_lidar = False
+    hidden = renderer.draw(snap)
+    a = 2 * math.pi / 9 * 1.5
+    probe = expected_pixel(150 + 11 * math.cos(a), 100 + 11 * math.sin(a))
+    assert int(shown[probe][0]) < int(hidden[probe][0]) - 30  # cyan disk, then plain background
+    hit = hidden[expected_pixel(156, 100)]
+    assert not (hit[0] > 200 and 90 < hit[1] < 180 and hit[2] < 80)  # no orange hit marker
+
+
+def test_episode_numbers_on_the_frames_of_a_multi_episode_gif(tmp_path, capsys):
+    import imageio.v3 as iio
+
+    from uavsim.app.cli import main
+    from uavsim.scenario import load_scenario
+
+    out = tmp_path / "three.gif"
+    assert main(["record", "--policy", "pursuit", "--scenario", "simple", "--out", str(out), "--episodes", "3",
+                 "--max-steps", "4", "--size", "300", "--hold", "0"]) == 0
+    steps = [int(n) for n in re.findall(r"after (\d+) steps", capsys.readouterr().out)]
+    frames = iio.imread(out, index=None).astype(int)
+    assert len(steps) == 3 and frames.shape[0] == sum(s + 1 for s in steps)
+    # the panel's first text line, drawn by a reference renderer with each label
+    ref = Renderer(load_scenario("simple"), size=300)
+    snap = make_snap()
+
+    def label_line(frame_or_label):
+        if isinstance(frame_or_label, np.ndarray):
+            frame = frame_or_label
+        else:
+            ref.episode_label = frame_or_label
+            frame = ref.draw(snap)
+        top = ref._pad()
+        return frame[top:top + ref._font.get_linesize(), ref.width + 2:].astype(int).sum(-1) < 300  # the text
+
+    labels = [f"episode {i}/3" for i in (1, 2, 3)]
+    masks = {lab: label_line(lab) for lab in labels}
+    starts = np.cumsum([0] + [s + 1 for s in steps])
+    for ep in range(3):
+        for k in (starts[ep], starts[ep + 1] - 1):  # the episode's first and last frame
+            got = label_line(frames[k])
+            # the line reads as its own label: nearer to it than to either other one
+            off = {lab: int((got != m).sum()) for lab, m in masks.items()}
+            assert min(off, key=off.get) == labels[ep] and off[labels[ep]] < 0.1 * masks[labels[ep]].sum(), (k, off)
+    # one episode: no number
+    single = tmp_path / "one.gif"
+    assert main(["record", "--policy", "pursuit", "--scenario", "simple", "--out", str(single),
+                 "--max-steps", "2", "--size", "300"]) == 0
+    assert not label_line(iio.imread(single, index=0)).any() and not label_line(None).any()

@@ -3,13 +3,19 @@
 Drawn in the paper's colours (Fig. 1, 8, 12): a light arena, green obstacles, the pursuer in
 blue and the evader in red (each an arrowhead along its heading), the pursuer's perception
 disk (lidar range) in translucent cyan, the lidar rays with their hit points, both trails since
-reset, a thin ring of the capture radius around the evader, and a small HUD (step, distance,
-outcome) with a colour legend.
+reset, and a thin ring of the capture radius around the evader. Beside the arena, on its
+right, a side panel holds the HUD (the episode number when one is set, step, distance, outcome)
+and a colour legend, so the HUD never hides anything in the arena.
 
 Everything is drawn on an offscreen ``pygame.Surface``: no display, no SDL video driver and no
 ``pygame.init()`` are needed (only ``pygame.font.init()``). pygame is imported lazily, inside
-this module's methods, so ``import uavsim`` never pulls it in. The frame covers exactly the
-arena, y up as in the world: world ``(x, y)`` is pixel ``(x * W / w, H - y * H / h)``.
+this module's methods, so ``import uavsim`` never pulls it in.
+
+Frame size: the arena takes the left ``size`` pixels (``size`` = ``render_size``, the arena's
+width in pixels), ``round(size * h / w)`` rows tall, y up as in the world: world ``(x, y)`` is
+pixel ``(x * size / w, H - y * H / h)`` (column, row). The panel adds ``Renderer.panel_width``
+columns on the right (about 0.22 * size: 133 at 600); the frame is ``max(H, the panel's height)`` rows (the
+panel's rows below a very flat arena are panel colour). ``Renderer.frame_shape`` gives it.
 """
 from __future__ import annotations
 
@@ -38,7 +44,8 @@ RAY_FREE = (0, 150, 185)
 RAY_HIT = (255, 130, 0)
 CAPTURE_RING = (215, 40, 40)
 TEXT = (25, 25, 25)
-HUD_BOX = (255, 255, 255, 200)
+PANEL = (255, 255, 255)
+PANEL_EDGE = (160, 160, 160)
 OUTCOME_COLOURS = {
     "captured": (20, 140, 40),
     "collision": (200, 30, 30),
@@ -59,8 +66,13 @@ def _pygame():
 class Renderer:
     """Draws ``Snapshot`` records of one scenario's arena.
 
-    ``size`` is the frame width in pixels; the height follows the arena's aspect
-    (``round(size * h / w)``). ``fps`` paces ``show`` in "human" mode.
+    ``size`` is the arena's width in pixels; its height follows the arena's aspect
+    (``round(size * h / w)``); the side panel is added on the right (``frame_shape``). ``fps``
+    paces ``show`` in "human" mode.
+
+    Settings a caller may change between frames: ``episode_label`` (e.g. "episode 2/3", shown
+    in the panel; None: no such line), ``show_lidar`` (the perception disk and the rays),
+    ``help_text`` (a line under the frame in the window, for ``uavsim watch``).
     """
 
     def __init__(self, scenario: Scenario, size: int = 600, fps: float = 30.0) -> None:
@@ -79,7 +91,16 @@ class Renderer:
         self._surface = None
         self._background = None
         self._background_key: bytes | None = None
-        self._hud_corner = (False, False)
+        self.episode_label: str | None = None
+        self.show_lidar = True
+        self.help_text: str | None = None
+        self.keys: list[str] = []
+        """Names of the keys pressed in the window since the last ``take_keys`` (``pygame.key.name``)."""
+        self.closed = False
+        """True once the user closed the window (``show`` reopens it on the next call)."""
+        self.frames_shown = 0
+        self._panel_size: tuple[int, int] | None = None
+        self._frame_surface = None
         self._perception = None
         self._font = None
         self._legend = None
@@ -107,7 +128,39 @@ class Renderer:
             self._font = pg.font.Font(None, max(12, int(round(20 * self._k))))
             self._perception = self._make_perception_disk()
             self._legend = self._make_legend()
+            self._panel_size = self._measure_panel()
+            self._frame_surface = pg.Surface(self._frame_wh())
         return pg
+
+    # ------------------------------------------------------------------ the side panel
+    def _pad(self) -> int:
+        return int(round(6 * self._k)) + 2
+
+    _WIDEST_LINES = ("episode 000/000", "step 0000", "d = 000.0", "out of bounds")
+
+    def _measure_panel(self) -> tuple[int, int]:
+        """(width, height) of the panel's content: four text lines and the legend."""
+        pad, font = self._pad(), self._font
+        w = max([self._legend.get_width()] + [font.size(t)[0] + 2 * pad for t in self._WIDEST_LINES])
+        h = pad + 4 * font.get_linesize() + pad + self._legend.get_height() + pad
+        return w + pad, h
+
+    def _frame_wh(self) -> tuple[int, int]:
+        pw, ph = self._panel_size
+        return self.width + pw, max(self.height, ph)
+
+    @property
+    def panel_width(self) -> int:
+        """Columns the side panel adds to the right of the arena."""
+        self._ensure()
+        return self._panel_size[0]
+
+    @property
+    def frame_shape(self) -> tuple[int, int, int]:
+        """The shape of ``draw``'s frames: (rows, arena width + panel width, 3)."""
+        self._ensure()
+        w, h = self._frame_wh()
+        return h, w, 3
 
     def _make_perception_disk(self):
         pg = self._pg
@@ -170,7 +223,6 @@ class Renderer:
             aacircle(bg, OBSTACLE, c, pr)
             aacircle(bg, OBSTACLE_EDGE, c, pr, width=max(1, self._lw // 2))
         pg.draw.rect(bg, BORDER, bg.get_rect(), width=max(1, self._lw))
-        self._hud_corner = self._emptiest_corner(obstacles)
         self._background, self._background_key = bg, key
         return bg
 
@@ -194,7 +246,8 @@ class Renderer:
             self._pg.draw.circle(surf, colour, pts[0], max(3, int(round(4 * self._k))), width=self._lw)
 
     def draw(self, snap: Snapshot) -> np.ndarray:
-        """One frame of ``snap`` as a fresh (H, W, 3) uint8 array."""
+        """One frame of ``snap`` as a fresh uint8 array of ``frame_shape``: the arena on the
+        left, the panel on the right."""
         pg = self._ensure()
         surf = self._surface
         surf.blit(self._background_for(snap.obstacles), (0, 0))
@@ -204,8 +257,9 @@ class Renderer:
         psx, psy = self.to_screen(px, py)
         esx, esy = self.to_screen(ex, ey)
 
-        disk = self._perception
-        surf.blit(disk, (round(psx) - disk.get_width() // 2, round(psy) - disk.get_height() // 2))
+        if self.show_lidar:
+            disk = self._perception
+            surf.blit(disk, (round(psx) - disk.get_width() // 2, round(psy) - disk.get_height() // 2))
 
         self._trail(surf, snap.evader_trail, EVADER_TRAIL)
         self._trail(surf, snap.pursuer_trail, PURSUER_TRAIL)
@@ -214,7 +268,7 @@ class Renderer:
         dist = np.asarray(snap.lidar, dtype=float)
         angles = np.asarray(snap.lidar_angles, dtype=float)
         hit_r = max(2, int(round(3 * self._k)))
-        for d, a in zip(dist.tolist(), angles.tolist()):
+        for d, a in zip(dist.tolist(), angles.tolist()) if self.show_lidar else ():
             end = self.to_screen(px + d * math.cos(a), py + d * math.sin(a))
             if d < lidar_range - 1e-9:
                 pg.draw.aaline(surf, RAY_HIT, (psx, psy), end, self._lw)
@@ -230,78 +284,52 @@ class Renderer:
         self._arrowhead(surf, EVADER, esx, esy, math.atan2(evy, evx) if (evx or evy) else 0.0, marker)
         self._arrowhead(surf, PURSUER, psx, psy, ptheta, marker)
 
-        self._draw_hud(surf, snap)
-        raw = pg.image.tobytes(surf, "RGB")
-        return np.frombuffer(raw, np.uint8).reshape(self.height, self.width, 3).copy()
+        frame = self._frame_surface
+        frame.blit(surf, (0, 0))
+        self._draw_panel(frame, snap)
+        w, h = frame.get_size()
+        raw = pg.image.tobytes(frame, "RGB")
+        return np.frombuffer(raw, np.uint8).reshape(h, w, 3).copy()
 
-    def _draw_hud(self, surf, snap: Snapshot) -> None:
-        pg, font = self._pg, self._font
-        pad = int(round(6 * self._k)) + 2
-        lines = [font.render(f"step {snap.step}   d = {snap.distance:.1f}", True, TEXT)]
+    def _draw_panel(self, frame, snap: Snapshot) -> None:
+        """The HUD and the legend, right of the arena (x >= ``self.width``): never over it."""
+        pg, font, pad = self._pg, self._font, self._pad()
+        x0 = self.width
+        fw, fh = frame.get_size()
+        pg.draw.rect(frame, PANEL, (x0, 0, fw - x0, fh))
+        pg.draw.line(frame, PANEL_EDGE, (x0, 0), (x0, fh - 1))
+        line_h = font.get_linesize()
+        lines = [(self.episode_label, TEXT), (f"step {snap.step}", TEXT), (f"d = {snap.distance:.1f}", TEXT)]
         if snap.outcome is not None:
-            colour = OUTCOME_COLOURS.get(snap.outcome, TEXT)
-            lines.append(font.render(snap.outcome.replace("_", " "), True, colour))
-        legend = self._legend
-        w = max([legend.get_width()] + [ln.get_width() + 2 * pad for ln in lines])
-        h = sum(ln.get_height() for ln in lines) + legend.get_height() + pad
-        box = pg.Surface((w, h), pg.SRCALPHA)
-        box.fill(HUD_BOX)
-        y = pad // 2
-        for ln in lines:
-            box.blit(ln, (pad, y))
-            y += ln.get_height()
-        box.blit(legend, (0, y))
-        pg.draw.rect(box, (160, 160, 160), box.get_rect(), width=1)
-        right, bottom = self._hud_corner
-        surf.blit(box, (self.width - w - pad if right else pad, self.height - h - pad if bottom else pad))
-
-    def _hud_size(self) -> tuple[int, int]:
-        """The HUD box's size with two text lines (its largest)."""
-        line_h = self._font.get_linesize()
-        pad = int(round(6 * self._k)) + 2
-        w = max(self._legend.get_width(), self._font.size("step 0000   d = 000.0")[0] + 2 * pad)
-        return w, 2 * line_h + self._legend.get_height() + pad
-
-    def _emptiest_corner(self, obstacles: np.ndarray) -> tuple[bool, bool]:
-        """(right, bottom) of the corner where the HUD hides the least obstacle area: chosen
-        once per layout, so it does not jump around during an episode. Top left on a tie."""
-        w, h = self._hud_size()
-        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 3)
-        if len(obstacles) == 0:
-            return False, False
-        gx, gy = np.meshgrid(np.linspace(0, w, 12), np.linspace(0, h, 8))
-        best, best_cost = (False, False), None
-        for right, bottom in ((False, False), (True, False), (False, True), (True, True)):
-            sx = (self.width - w + gx) if right else gx
-            sy = (self.height - h + gy) if bottom else gy
-            wx, wy = sx.ravel() / self._sx, (self.height - sy.ravel()) / self._sy
-            inside = np.zeros(wx.shape, bool)
-            for ox, oy, r in obstacles:
-                inside |= (wx - ox) ** 2 + (wy - oy) ** 2 <= r * r
-            cost = int(inside.sum())
-            if best_cost is None or cost < best_cost:
-                best, best_cost = (right, bottom), cost
-        return best
+            lines.append((snap.outcome.replace("_", " "), OUTCOME_COLOURS.get(snap.outcome, TEXT)))
+        for row, (text, colour) in enumerate(lines):  # fixed rows: nothing moves between frames
+            if text:
+                frame.blit(font.render(text, True, colour), (x0 + pad, pad + row * line_h))
+        y = pad + 4 * line_h + pad  # the legend stays put whichever lines are shown
+        frame.blit(self._legend, (x0 + pad // 2, y))
 
     # ------------------------------------------------------------------ human mode
     def show(self, frame: np.ndarray) -> None:
-        """Put ``frame`` in a pygame window (render_mode "human"); needs a display."""
+        """Put ``frame`` in a pygame window (render_mode "human"); needs a display.
+
+        With ``help_text`` set, a line of it is shown under the frame. Key presses are kept in
+        ``keys`` (``take_keys``); closing the window sets ``closed``."""
         pg = self._ensure()
         frame = np.ascontiguousarray(frame, dtype=np.uint8)
         if frame.ndim != 3 or frame.shape[2] != 3:
             raise ValueError(f"show() needs an (H, W, 3) uint8 frame, got shape {frame.shape}")
-        if self._window is None:
-            if sys.platform.startswith("linux") and not any(
-                os.environ.get(v) for v in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")
-            ):
+        strip = self._font.get_linesize() + self._pad() if self.help_text else 0
+        size = (frame.shape[1], frame.shape[0] + strip)
+        if self._window is None or self._window.get_size() != size:
+            problem = display_problem()
+            if problem is not None:
                 raise RuntimeError(
-                    'render_mode="human" needs a display, and none was found (DISPLAY and '
-                    'WAYLAND_DISPLAY are unset). Use render_mode="rgb_array" (or '
-                    "`uavsim record` for a GIF/MP4) on a headless machine."
+                    f'render_mode="human" needs a display: {problem}. Use render_mode="rgb_array" '
+                    "(or `uavsim record` for a GIF/MP4) on a headless machine."
                 )
             try:
                 pg.display.init()
-                self._window = pg.display.set_mode((frame.shape[1], frame.shape[0]))
+                self._window = pg.display.set_mode(size)
             except pg.error as exc:
                 raise RuntimeError(
                     f'render_mode="human" could not open a window: {exc}. '
@@ -309,14 +337,41 @@ class Renderer:
                 ) from exc
             pg.display.set_caption(f"uavsim: {self.scenario.name}")
             self._clock = pg.time.Clock()
+            self.closed = False
         image = pg.image.frombuffer(frame.tobytes(), (frame.shape[1], frame.shape[0]), "RGB")
         self._window.blit(image, (0, 0))
+        if strip:
+            self._window.fill(PANEL, (0, frame.shape[0], size[0], strip))
+            pg.draw.line(self._window, PANEL_EDGE, (0, frame.shape[0]), (size[0], frame.shape[0]))
+            text = self._font.render(self.help_text, True, TEXT)
+            self._window.blit(text, (self._pad(), frame.shape[0] + (strip - text.get_height()) // 2))
         for event in pg.event.get():
             if event.type == pg.QUIT:
+                self.closed = True
                 self._close_window()
                 return
+            if event.type == pg.KEYDOWN:
+                self.keys.append(pg.key.name(event.key))
         pg.display.flip()
+        self.frames_shown += 1
         self._clock.tick(self.fps)
+
+    def take_keys(self) -> list[str]:
+        """The keys pressed since the last call (oldest first), e.g. ``["space", "right"]``."""
+        keys, self.keys = self.keys, []
+        return keys
+
+    def press(self, name: str) -> None:
+        """Queue a key press in the window's event queue, as if typed (scripted demos, tests)."""
+        pg = self._ensure()
+        if self._window is not None:
+            pg.event.post(pg.event.Event(pg.KEYDOWN, key=pg.key.key_code(name)))
+
+    def save_window(self, path) -> None:
+        """Save what the window shows now (frame and help line) as an image (PNG by suffix)."""
+        if self._window is None:
+            raise RuntimeError("no window is open")
+        self._pg.image.save(self._window, str(path))
 
     def _close_window(self) -> None:
         if self._window is not None:
@@ -330,6 +385,17 @@ class Renderer:
         self._surface = self._background = self._perception = None
         self._font = self._legend = None
         self._background_key = None
+
+
+def display_problem() -> str | None:
+    """Why a window cannot open here (None when it may): on Linux, no X11/Wayland display and
+    no SDL video driver that shows anything (``dummy`` and ``offscreen`` draw nowhere; they are
+    fine for ``Renderer.show`` in tests, so only a missing display counts here)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    if any(os.environ.get(v) for v in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")):
+        return None
+    return "none was found (DISPLAY and WAYLAND_DISPLAY are unset)"
 
 
 def _grid_step(extent: float) -> float:
