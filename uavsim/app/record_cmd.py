@@ -167,6 +167,7 @@ def record(policy: str | os.PathLike, *, scenario: Any = None, out: str | os.Pat
     env = runs.make_env(choice, render_mode="rgb_array", render_size=size)
     try:
         if loaded is not None:
+            runs.check_policy_fits(policy, loaded, choice, env, env_given=False)
             runs.warn_training_mismatch(trained, choice, env)
             act, name = loaded, str(policy)
         elif policy == "random":

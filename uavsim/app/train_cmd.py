@@ -105,7 +105,7 @@ def cmd_train(args: argparse.Namespace) -> int:
           f"{result.success_rate:.2%}; checkpoint {out / 'checkpoint.pt'}", file=sys.stderr)
     if result.interrupted:
         print(f"resume with: uavsim train --resume {out}", file=sys.stderr)
-        return 130
+        return 128 + int(getattr(result, "signal", None) or 2)  # 130 after Ctrl-C, 143 after SIGTERM
     return 0
 
 
@@ -257,8 +257,6 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
     _set_threads(threads)
     import agents
 
-    if not os.path.exists(checkpoint):
-        raise ValueError(f"CHECKPOINT {checkpoint}: no such file")
     policy = agents.load_policy(checkpoint)
     run = policy.run or {}
     choice = runs.choose_env(env_id=env_id, scenario=scenario, settings=runs.env_settings(noise=noise), trained=run)
