@@ -16,7 +16,9 @@ from uavsim import params as P
 from uavsim.app.cli import main as cli_main
 from uavsim.scenario import ScenarioError, draw_obstacles, load_scenario, scenario_schema
 
-FAST = 3.0  # seconds: every case here must fail (or pass) well within this
+FAST = 15.0
+"""Seconds: a guard against hangs (the bugs took minutes or forever), not a speed test; generous
+because CI boxes are shared (3 s failed under load 16)."""
 
 
 def refused(source, path: str, *fragments: str, **overrides) -> ScenarioError:
