@@ -18,13 +18,21 @@ requires_env = pytest.mark.skipif(importlib.util.find_spec("uavsim.env") is None
                                   reason="record needs the env (uavsim.env not written yet)")
 
 
+def frame_hw(scenario, size: int) -> tuple[int, int]:
+    """(rows, columns) of a recorded frame: the arena, ``size`` wide, plus the HUD side panel."""
+    from uavsim.render import Renderer
+    from uavsim.scenario import load_scenario
+
+    return Renderer(load_scenario(scenario), size=size).frame_shape[:2]
+
+
 def episode_steps(stdout: str) -> list[int]:
     return [int(n) for n in re.findall(r"episode \d+: \w+ after (\d+) steps", stdout)]
 
 
 @pytest.fixture
 def wide_map(tmp_path):
-    """A 300 x 200 arena: frames 600 x 400 at --size 600, 301 x 201 at --size 301."""
+    """A 300 x 200 arena: 600 x 400 at --size 600, 301 x 201 at --size 301 (plus the panel)."""
     path = tmp_path / "wide.json"
     path.write_text(json.dumps({
         "name": "wide",
@@ -46,7 +54,8 @@ def test_record_gif_frame_count_and_pngs(tmp_path, wide_map, capsys):
     assert str(out) in stdout
     frames = iio.imread(out, index=None)
     # per episode: the reset frame and one per step; the final one is held by its duration
-    assert frames.shape == (sum(s + 1 for s in steps), 400, 600, 3)
+    assert frames.shape == (sum(s + 1 for s in steps), *frame_hw(wide_map, 600), 3)
+    assert frame_hw(wide_map, 600)[0] == 400 and frame_hw(wide_map, 600)[1] > 600
     meta = iio.immeta(out, index=None)
     assert meta["loop"] == 0
     durations = [iio.immeta(out, index=i)["duration"] for i in range(frames.shape[0])]
@@ -55,14 +64,16 @@ def test_record_gif_frame_count_and_pngs(tmp_path, wide_map, capsys):
     assert durations[-1] == 600
     for ep in (1, 2):
         png = iio.imread(tmp_path / f"flight_ep{ep}.png")
-        assert png.shape == (400, 600, 3)
+        assert png.shape == (*frame_hw(wide_map, 600), 3)
     # the GIF's palette is quantised, so the last GIF frame is only close to the lossless PNG
     assert np.abs(png.astype(int) - frames[-1].astype(int)).mean() < 3
 
 
 @requires_env
-@pytest.mark.parametrize("size, shape", [(600, (400, 600)), (301, (202, 302))])
-def test_record_mp4_dimensions_are_not_resized(tmp_path, wide_map, capsys, size, shape):
+@pytest.mark.parametrize("size", [600, 301])
+def test_record_mp4_dimensions_are_not_resized(tmp_path, wide_map, capsys, size):
+    h, w = frame_hw(wide_map, size)
+    shape = (h + h % 2, w + w % 2)
     out = tmp_path / "flight.mp4"
     rc = main(["record", "--policy", "pursuit", "--scenario", str(wide_map), "--out", str(out),
                "--max-steps", "5", "--size", str(size), "--fps", "10", "--hold", "0.3"])
@@ -72,9 +83,9 @@ def test_record_mp4_dimensions_are_not_resized(tmp_path, wide_map, capsys, size,
     # 301 x 201 frames are padded by one edge row/column to even dims (yuv420p), never scaled
     assert video.shape == (steps[0] + 1 + 3, *shape, 3)
     png = iio.imread(tmp_path / "flight.png")
-    assert png.shape == (round(size * 200 / 300), size, 3)
+    assert png.shape == (h, w, 3) and h == round(size * 200 / 300)
     # the picture is where it was drawn: the obstacle at (150, 100) is green in the video too
-    row, col = int(png.shape[0] - 100 * png.shape[0] / 200), int(150 * size / 300)
+    row, col = int(h - 100 * h / 200), int(150 * size / 300)
     r, g, b = video[-1][row, col].astype(int)
     assert g > r + 30 and g > b + 30
 
@@ -102,7 +113,7 @@ def test_record_a_training_checkpoint(tmp_path, capsys):
     assert main(["record", str(run / "checkpoint.pt"), "--out", str(out), "--max-steps", "4",
                  "--size", "200"]) == 0
     steps = episode_steps(capsys.readouterr().out)
-    assert iio.imread(out, index=None).shape == (steps[0] + 1, 200, 200, 3)
+    assert iio.imread(out, index=None).shape == (steps[0] + 1, *frame_hw("simple", 200), 3)
     assert main(["record", str(tmp_path / "missing.pt"), "--out", str(out)]) == 2
     assert "missing.pt" in capsys.readouterr().err
 
