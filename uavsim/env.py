@@ -43,7 +43,7 @@ def _check_render_size(render_size: Any) -> int:
     except (TypeError, ValueError, OverflowError):
         ok = False
     if not ok:
-        raise ValueError(f"render_size must be a positive whole number (the frame width in pixels), "
+        raise ValueError(f"render_size must be a positive whole number (the arena's width in pixels), "
                          f"got {render_size!r}")
     return size
 
@@ -122,8 +122,9 @@ class PursuitEnv(gym.Env):
     ``scenario`` is a bundled name, a JSON path, a dict or a ``Scenario``; ``overrides`` are
     the flat names of ``uavsim.params.OVERRIDES`` (e.g. ``noise=True, capture_radius=3``) plus
     ``obstacles``, ``generator``, ``pursuer_spawn``, ``evader_spawn``. ``render_mode`` is
-    ``"rgb_array"`` or ``"human"``; ``render_size`` is the frame width in pixels (a positive
-    whole number). ``reset(seed=None, options=None)`` accepts no options yet: any key in
+    ``"rgb_array"`` or ``"human"``; ``render_size`` is the arena's width in pixels (a positive
+    whole number); frames add a side panel (HUD, legend) on the right, see
+    ``env.renderer.frame_shape``. ``reset(seed=None, options=None)`` accepts no options yet: any key in
     ``options`` raises ``ValueError`` naming it.
 
     ## Version History
@@ -373,16 +374,23 @@ class PursuitEnv(gym.Env):
             evader_trail=np.array(self._evader_trail, dtype=np.float64).reshape(-1, 2),
             distance=math.hypot(e.x - p.x, e.y - p.y), outcome=self._outcome, reward=self._last_reward)
 
+    @property
+    def renderer(self):
+        """The ``uavsim.render.Renderer`` behind ``render()`` (created on first use): set its
+        ``episode_label``, ``show_lidar`` or ``help_text``, read its ``frame_shape``. Frames are
+        ``render_size`` (the arena's width) plus a side panel wide; see ``uavsim.render``."""
+        if self._renderer is None:
+            from .render import Renderer  # lazy: pygame only when rendering
+
+            self._renderer = Renderer(self.scenario, self.render_size, fps=self.metadata["render_fps"])
+        return self._renderer
+
     def render(self):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' "
                             "or 'human' to PursuitEnv / gymnasium.make.")
             return None
-        if self._renderer is None:
-            from .render import Renderer  # lazy: pygame only when rendering
-
-            self._renderer = Renderer(self.scenario, self.render_size)
-        frame = self._renderer.draw(self.snapshot())
+        frame = self.renderer.draw(self.snapshot())
         if self.render_mode == "rgb_array":
             return frame
         self._renderer.show(frame)
