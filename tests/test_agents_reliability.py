@@ -201,6 +201,24 @@ def test_sigterm_saves_and_reports_the_signal(tmp_path):
     assert data["progress"]["total_steps"] == total_steps == sum(int(r[1]) for r in rows)  # item 8
 
 
+def test_sigterm_to_uavsim_train_saves_and_exits_143(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "uavsim", "train", "--out", str(out), "--episodes", "500",
+                             "--checkpoint-every", "0", *FAST], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert _wait_for(lambda: (out / "metrics.csv").exists() and len(_rows(out)) >= 2)
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 143 and "Traceback" not in stderr and "resume with" in stderr, stderr
+    rows = _rows(out)
+    _, data = resume_run(out)
+    assert data["progress"]["episode"] == len(rows) >= 2
+    assert data["progress"]["total_steps"] == sum(int(r[1]) for r in rows)
+
+
 # -- 8. bad checkpoint paths -------------------------------------------------------------------
 def _alarm(seconds):
     def fail(*_):

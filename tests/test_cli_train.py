@@ -91,7 +91,7 @@ def test_sensor_mismatch_names_each_lidar_difference():
     (["train", "--env", "Pendulum-v1", "--noise"], "--noise: only for"),
     (["train", "--env", "NoSuchEnv-v9"], "--env NoSuchEnv-v9"),
     (["train", "--env", "Pendulum-v1", "--config", "/nonexistent.json"], "/nonexistent.json: cannot read"),
-    (["evaluate", "/nonexistent.pt"], "CHECKPOINT /nonexistent.pt: no such file"),
+    (["evaluate", "/nonexistent.pt"], "/nonexistent.pt: cannot read: no such file"),
 ])
 def test_bad_flags_name_the_flag(argv, message, capsys, tmp_path):
     if argv[0] == "train":

@@ -16,7 +16,9 @@ from uavsim import params as P
 from uavsim.app.cli import main as cli_main
 from uavsim.scenario import ScenarioError, draw_obstacles, load_scenario, scenario_schema
 
-FAST = 3.0  # seconds: every case here must fail (or pass) well within this
+FAST = 15.0
+"""Seconds: a guard against hangs (the bugs took minutes or forever), not a speed test; generous
+because CI boxes are shared (3 s failed under load 16)."""
 
 
 def refused(source, path: str, *fragments: str, **overrides) -> ScenarioError:
@@ -154,6 +156,9 @@ def test_evader_speed_1_7e308_is_refused_not_an_overflow_at_reset():
     refused({"evader": {"vx_max": 1.7e308}}, "evader.vx_max", "must be <=")
     refused({"evader": {"vy_max": 200}}, "evader.vy_max", "more than half the arena's height")
     refused({"pursuer": {"v_max": 151}}, "pursuer.v_max", "more than half the arena's shorter side")
+    refused({"evader": {"spawn": {"x": 50, "y": 50, "vx": -200}}}, "evader.spawn.vx", "more than half the arena's width")
+    refused({"evader": {"spawn": {"x": 50, "y": 50, "vx": 100}}, "reward": {"k_D": 1e4}}, "reward.k_D",
+            "distance term can reach")
 
 
 # --------------------------------------------------------------------------------------------

@@ -133,6 +133,12 @@ MUTANTS: tuple[Mutant, ...] = (
     M("clip-mode-swapped", TD3, 'if self.config.grad_clip_mode == "norm":', 'if self.config.grad_clip_mode != "norm":',
       "norm and value clipping swapped"),
     M("no-gradient-clipping", TD3, "if clip is None:", "if True:", "g_clip ignored"),
+    M("actor-loss-sum", TD3, "self.actor(batch.observations)).float().mean()",
+      "self.actor(batch.observations)).float().sum()", "actor loss summed over the batch, not averaged"),
+    M("critic-loss-halved", TD3, "critic_loss = (q - y).pow(2).mean(dim=1).sum()",
+      "critic_loss = (q - y).pow(2).mean()", "critic loss averaged over both critics (half the sum)"),
+    M("adam-beta1-0.5", TD3, "torch.optim.Adam(params, lr=lr, fused=True)",
+      "torch.optim.Adam(params, lr=lr, betas=(0.5, 0.999), fused=True)", "Adam's first-moment decay 0.5, not 0.9"),
     M("batch-size-halved", TD3, "batch = self.replay.sample(cfg.batch_size, self.rng)",
       "batch = self.replay.sample(cfg.batch_size // 2, self.rng)", "update samples B/2"),
     # -- timeout_mode (how a timeout is learned from) ------------------------------------------
@@ -179,6 +185,12 @@ MUTANTS: tuple[Mutant, ...] = (
     M("updates-during-warm-up", TRAIN, "if state.total_steps > cfg.learning_starts and agent.can_update():",
       "if agent.can_update():", "gradient steps during the warm-up",
       (TRAIN, "if total_steps > cfg.learning_starts and agent.can_update():", "if agent.can_update():")),
+    M("warm-up-one-step-longer", TRAIN, "agent.random_action() if state.total_steps < cfg.learning_starts",
+      "agent.random_action() if state.total_steps <= cfg.learning_starts", "learning_starts + 1 random actions"),
+    M("updates-one-step-early", TRAIN, "if state.total_steps > cfg.learning_starts and agent.can_update():",
+      "if state.total_steps >= cfg.learning_starts and agent.can_update():", "first update one step early"),
+    M("gradient-steps-ignored", TRAIN, "for _ in range(cfg.gradient_steps):", "for _ in range(1):",
+      "one update per env step whatever config.gradient_steps says"),
     M("resume-drops-torch-rng", TD3, 'self.torch_rng.set_state(state["torch_rng"])', "pass",
       "resume forgets the target-noise RNG"),
     M("resume-drops-env-rng", TRAIN, 'set_env_rng_state(env, resume_data.get("env_rng"))', "pass",
@@ -326,7 +338,7 @@ def run_all(runner: Runner, jobs: list[Job], parallel: int, timeout: float, on_d
             rc = runner.poll(job.handle)
             if rc is None and time.perf_counter() - job.begun > timeout:
                 runner.kill(job.handle)
-                job.status, job.by = "killed", f"timeout after {timeout:.0f} s"
+                job.status, job.by = "timeout", f"still running after {timeout:.0f} s (stage {job.stage + 1})"
             elif rc is None:
                 continue
             elif rc != 0:
@@ -349,7 +361,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", help="comma-separated mutant names")
     ap.add_argument("--tests", nargs="*", help="test files (default: tests/test_agents_*.py)")
     ap.add_argument("--jobs", type=int, default=max(1, min(4, (os.cpu_count() or 2))))
-    ap.add_argument("--timeout", type=float, default=300.0, help="seconds per mutant (a timeout counts as killed)")
+    ap.add_argument("--timeout", type=float, default=None,
+                    help="seconds per mutant (default: 4 x the unmutated run, at least 120); a mutant that runs "
+                         "out of time is reported as 'timeout', neither killed nor survived")
     ap.add_argument("--overlay", nargs="*", default=[],
                     help="working-tree files copied over the exported code (e.g. tests not yet committed)")
     ap.add_argument("--workdir", default="/tmp/mutants")
@@ -402,11 +416,12 @@ def main(argv: list[str] | None = None) -> int:
     runner = Runner(fork=args.fork)
     clean = Job("unmutated", work / "clean", stages)
     make_copy(base, clean.copy, None)
-    run_all(runner, [clean], 1, args.timeout, lambda job: None)
+    run_all(runner, [clean], 1, args.timeout or 3600.0, lambda job: None)
     if clean.status != "survived":
         print(f"the unmutated code fails its tests ({clean.by}); fix that first", file=sys.stderr)
         return 2
-    print(f"unmutated: all tests pass ({clean.seconds:.1f} s)", flush=True)
+    timeout = args.timeout or max(120.0, 4 * clean.seconds)
+    print(f"unmutated: all tests pass ({clean.seconds:.1f} s); limit per mutant {timeout:.0f} s", flush=True)
 
     jobs = []
     for i, m in enumerate(live, 1):
@@ -419,7 +434,7 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(job.copy, ignore_errors=True)
 
     t0 = time.perf_counter()
-    run_all(runner, jobs, args.jobs, args.timeout, done)
+    run_all(runner, jobs, args.jobs, timeout, done)
     results = [{"name": m.name, "path": m.swap(base)[0], "what": m.what, "status": j.status, "by": j.by,
                 "seconds": round(j.seconds, 1)} for m, j in zip(live, jobs)]
     killed = sum(r["status"] == "killed" for r in results)
@@ -428,10 +443,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r['name']:28s} {r['path']:20s} {r['status']:8s} {r['by']}")
     for m in stale:
         print(f"{m.name:28s} {m.path:20s} STALE    no original text of it is (exactly once) in its file")
-    print(f"\nkilled {killed} / total {len(results)}  ({time.perf_counter() - t0:.0f} s, {source})")
+    timeouts = sum(r["status"] == "timeout" for r in results)
+    print(f"\nkilled {killed} / total {len(results)}" + (f" ({timeouts} timed out)" if timeouts else "")
+          + f"  ({time.perf_counter() - t0:.0f} s, {source})")
     if args.json:
         Path(args.json).write_text(json.dumps({"source": source, "tests": tests, "killed": killed,
-                                               "total": len(results), "stale": [m.name for m in stale],
+                                               "total": len(results), "timeouts": timeouts, "stale": [m.name for m in stale],
                                                "results": results}, indent=2) + "\n")
     shutil.rmtree(work, ignore_errors=True)
     return 0 if killed == len(results) else 1

@@ -18,6 +18,7 @@ _COMMAND_MODULES = (
     ("uavsim.app.train_cmd",),  # train, evaluate
     ("uavsim.app.record_cmd",),  # record, plot, scenario preview
     ("uavsim.app.watch_cmd",),  # watch (a live window)
+    ("uavsim.app.models",),  # models (the shipped agents, by name)
     ("uavsim.app.demo_cmd",),  # demo (the README's main job)
     ("uavsim.app.sweep_cmd",),  # sweep (hyperparameter sweeps, their aggregate statistics)
 )

@@ -13,6 +13,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from uavsim.app import env_kwargs as envkw
 from uavsim.policies import pursuit_policy
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
@@ -27,7 +28,7 @@ def register(groups) -> None:
         "any training. Writes OUT (.gif or .mp4) and a PNG of each episode's final frame, with "
         "the whole path, next to it.",
     )
-    p.add_argument("checkpoint", nargs="?", metavar="CHECKPOINT", help="policy file for agents.load_policy")
+    p.add_argument("checkpoint", nargs="?", metavar="CHECKPOINT", help="policy file for agents.load_policy, or a shipped model's name (uavsim models)")
     p.add_argument("--policy", choices=("random", "pursuit"),
                    help="fly without a checkpoint: random actions, or a scripted pursuit "
                    "(turn toward the evader at full speed)")
@@ -43,6 +44,9 @@ def register(groups) -> None:
     p.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
                    help="lidar noise on (--noise) or off (--no-noise); default: as the scenario says")
     p.add_argument("--max-steps", type=int, default=None, help="override the episode step limit")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="a progress bar on stderr (default: when stderr is a terminal)")
+    envkw.add_argument(p)
     p.set_defaults(func=cmd_record)
 
     p = groups.add_parser(
@@ -116,7 +120,8 @@ def cmd_record(args: argparse.Namespace) -> int:
     try:
         rec = record(args.checkpoint or args.policy, scenario=args.scenario, out=args.out, episodes=args.episodes,
                      seed=args.seed, fps=args.fps, size=args.size, hold=args.hold, noise=args.noise,
-                     max_steps=args.max_steps)
+                     max_steps=args.max_steps, env_kwargs=envkw.parse(args.env_kwargs),
+                     progress=sys.stderr.isatty() if args.progress is None else args.progress)
     except (ValueError, OSError) as exc:
         return _fail("record", str(exc))
     print(f"recorded {len(rec.episodes)} episode(s) of {rec.name} in {rec.scenario} -> {args.out} ({rec.dims})")
@@ -144,11 +149,13 @@ class Recording(NamedTuple):
 
 def record(policy: str | os.PathLike, *, scenario: Any = None, out: str | os.PathLike, episodes: int = 1,
            seed: int = 0, fps: float = 20.0, size: int = 600, hold: float = 1.0, noise: bool | None = None,
-           max_steps: int | None = None) -> Recording:
+           max_steps: int | None = None, env_kwargs: dict[str, Any] | None = None,
+           progress: bool = False) -> Recording:
     """Fly ``policy`` (a policy file, or "random" / "pursuit") and write ``out`` (.gif or .mp4)
     plus a PNG of each episode's final frame. The env is resolved by ``uavsim.app.runs``: the
     map defaults to the one the policy trained on (simple for "random" / "pursuit"), and
-    ``noise`` / ``max_steps`` override it only when given. Raises ``ValueError`` for bad arguments."""
+    ``noise`` / ``max_steps`` / ``env_kwargs`` (more settings, as ``--env-kwargs`` gives them)
+    override it only when given; ``progress``: a bar on stderr. Raises ``ValueError`` for bad arguments."""
     out = Path(out)
     if out.suffix.lower() not in VIDEO_SUFFIXES:
         raise ValueError(f"--out must end in .gif or .mp4, got {str(out)!r}")
@@ -163,10 +170,11 @@ def record(policy: str | os.PathLike, *, scenario: Any = None, out: str | os.Pat
     loaded = None if policy in ("random", "pursuit") else _load(policy)
     trained = (loaded.run or {}) if loaded is not None else {}
     choice = runs.choose_env(env_id=runs.DEFAULT_ENV, scenario=scenario, trained=trained,
-                             settings=runs.env_settings(noise=noise, max_steps=max_steps))
+                             settings=envkw.merge(env_kwargs, noise=noise, max_steps=max_steps))
     env = runs.make_env(choice, render_mode="rgb_array", render_size=size)
     try:
         if loaded is not None:
+            runs.check_policy_fits(policy, loaded, choice, env, env_given=False)
             runs.warn_training_mismatch(trained, choice, env)
             act, name = loaded, str(policy)
         elif policy == "random":
@@ -174,7 +182,7 @@ def record(policy: str | os.PathLike, *, scenario: Any = None, out: str | os.Pat
             act, name = (lambda obs: env.action_space.sample()), "random actions"
         else:
             act, name = pursuit_policy(env.unwrapped.scenario), "scripted pursuit"
-        rec = _record_episodes(env, act, name, out, episodes, seed, fps, hold)
+        rec = _record_episodes(env, act, name, out, episodes, seed, fps, hold, progress)
         return rec._replace(scenario=choice.label, scenario_hash=runs.scenario_meta(env)["scenario_hash"])
     finally:
         env.close()
@@ -182,7 +190,7 @@ def record(policy: str | os.PathLike, *, scenario: Any = None, out: str | os.Pat
 
 def _load(policy: str | os.PathLike):
     try:
-        from agents import load_policy
+        from uavsim.app.models import load_policy  # agents.load_policy, shipped model names too
 
         return load_policy(policy)
     except (ValueError, OSError) as exc:
@@ -191,7 +199,7 @@ def _load(policy: str | os.PathLike):
 
 
 def _record_episodes(env, policy, name: str, out: Path, episodes: int, seed: int, fps: float,
-                     hold: float) -> Recording:
+                     hold: float, progress: bool = False) -> Recording:
     """One frame after the reset and after every step (``agents.rollout`` hooks); the final
     frame of each episode held for ``hold`` seconds and saved as a PNG."""
     import imageio.v3 as iio
@@ -211,6 +219,8 @@ def _record_episodes(env, policy, name: str, out: Path, episodes: int, seed: int
 
     def on_step(t) -> None:
         last[:] = [env.render()]
+        if t.index % 25 == 0:
+            bar.set_postfix_str(f"step {t.index}")
         if not (t.terminated or t.truncated):
             sink.emit(last[0], frame_ms)
 
@@ -219,6 +229,7 @@ def _record_episodes(env, policy, name: str, out: Path, episodes: int, seed: int
         if renderer is not None and episodes > 1:
             renderer.episode_label = f"episode {i + 1}/{episodes}"
 
+    bar = _progress_bar(episodes, progress)
     results = []
     try:
         for ep in run_episodes(env, policy, episodes, seed=seed, before_reset=before_reset,
@@ -226,14 +237,31 @@ def _record_episodes(env, policy, name: str, out: Path, episodes: int, seed: int
             sink.hold(last[0], frame_ms, hold_frames)
             iio.imwrite(pngs[ep.index], last[0])
             results.append((ep.index + 1, ep.info.get("outcome"), ep.steps, ep.episode_return))
+            bar.update(1)
         sink.finish()
     finally:
+        bar.close()
         sink.close()
     h, w = last[0].shape[:2]
     dims = f"{w}x{h}"
     if sink.mp4 is not None and (w % 2 or h % 2):
         dims += f", padded to {w + w % 2}x{h + h % 2} for yuv420p"
     return Recording(name, results, pngs, dims)
+
+
+class _NoBar:
+    def update(self, n: int = 1) -> None: ...
+    def set_postfix_str(self, s: str) -> None: ...
+    def close(self) -> None: ...
+
+
+def _progress_bar(episodes: int, progress: bool):
+    """A tqdm bar over the episodes (the step of the current one as its postfix), or nothing."""
+    if not progress:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=episodes, unit="ep", desc="record", dynamic_ncols=True)
 
 
 class _FrameSink:

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from agents.fileio import atomic_write_json
+from uavsim.app import env_kwargs as envkw
 from uavsim.app import runs
 from uavsim.app.evaluation import SEEDING, evaluate_policy, format_table, numpy_actor
 
@@ -46,6 +47,7 @@ def register(groups) -> None:
     p.add_argument("--max-steps", type=int, default=None, metavar="N", help="also stop after N env steps in total")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard event files")
+    envkw.add_argument(p)
     p.set_defaults(func=cmd_train)
 
     e = groups.add_parser(
@@ -53,7 +55,8 @@ def register(groups) -> None:
         description="Run the deterministic policy of CHECKPOINT (training checkpoint or exported actor) for N "
                     "episodes; prints success/collision/out-of-bounds/timeout rates, mean steps and path length "
                     "and writes them as JSON.")
-    e.add_argument("checkpoint", metavar="CHECKPOINT", help="checkpoint.pt of a run, or an exported actor file")
+    e.add_argument("checkpoint", metavar="CHECKPOINT",
+                   help="checkpoint.pt of a run, an exported actor file, or a shipped model's name (uavsim models)")
     e.add_argument("--scenario", default=None, help="scenario to evaluate on (default: the map the run trained on)")
     e.add_argument("--episodes", type=int, default=1000, help="test episodes (default 1000, as the paper)")
     e.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
@@ -64,11 +67,13 @@ def register(groups) -> None:
                    help="result JSON (default results/eval-RUN-MAP-sSEED.json, RUN = the checkpoint's folder)")
     e.add_argument("--env", default=None, metavar="ID", help="Gymnasium env id (default: the training env)")
     e.add_argument("--threads", type=int, default=None, metavar="N", help=f"torch threads (default {DEFAULT_THREADS})")
-    e.add_argument("--progress", action="store_true", help="show a progress bar")
+    e.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="a progress bar on stderr (default: when stderr is a terminal)")
     e.add_argument("--workers", type=int, default=0, metavar="N",
                    help="processes stepping the batched evaluation (default 0: one per CPU)")
     e.add_argument("--sequential", action="store_true",
                    help="one episode after another (the reference path; the same numbers)")
+    envkw.add_argument(e)
     e.set_defaults(func=cmd_evaluate)
 
 
@@ -93,7 +98,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                                      max_steps=args.max_steps, progress=not args.no_progress,
                                      tensorboard=not args.no_tensorboard, threads=args.threads)
         else:
-            result, out = train_run(algo=args.algo, scenario=args.scenario, noise=args.noise, episodes=args.episodes,
+            result, out = train_run(algo=args.algo, scenario=args.scenario, noise=args.noise,
+                                    env_kwargs=envkw.parse(args.env_kwargs), episodes=args.episodes,
                                     seed=args.seed, out=args.out, config=args.config, overrides=args.overrides,
                                     checkpoint_every=args.checkpoint_every, env_id=args.env,
                                     max_steps=args.max_steps, progress=not args.no_progress,
@@ -105,7 +111,7 @@ def cmd_train(args: argparse.Namespace) -> int:
           f"{result.success_rate:.2%}; checkpoint {out / 'checkpoint.pt'}", file=sys.stderr)
     if result.interrupted:
         print(f"resume with: uavsim train --resume {out}", file=sys.stderr)
-        return 130
+        return 128 + int(getattr(result, "signal", None) or 2)  # 130 after Ctrl-C, 143 after SIGTERM
     return 0
 
 
@@ -123,22 +129,25 @@ def _check_train_flags(args: argparse.Namespace) -> None:
             raise ValueError(f"{flag}: cannot be changed when resuming (--resume {args.resume} keeps its own)")
     if args.overrides:
         raise ValueError(f"--set: cannot change the agent config when resuming (--resume {args.resume})")
+    if args.env_kwargs:
+        raise ValueError(f"--env-kwargs: cannot change the env when resuming (--resume {args.resume} keeps its own)")
 
 
 def train_run(*, algo: str | None = None, scenario: str | None = None, noise: bool | None = None,
               episodes: int | None = None, seed: int | None = None, out: str | os.PathLike | None = None,
               config: str | None = None, overrides: list[str] = (), checkpoint_every: int | None = None,
               env_id: str | None = None, max_steps: int | None = None, progress: bool = True,
-              tensorboard: bool = True, threads: int | None = None):
+              tensorboard: bool = True, threads: int | None = None, env_kwargs: dict[str, Any] | None = None):
     """Train a new run; ``(agents.TrainResult, run_dir)``. None means the command's default;
-    ``noise`` (or any setting) overrides the scenario file only when given."""
+    ``noise`` (or any setting) overrides the scenario file only when given; ``env_kwargs``: more
+    settings (``uavsim.params.OVERRIDES`` names, as ``--env-kwargs`` gives them)."""
     _set_threads(threads)
     import agents
 
     from agents import registry
 
     algo = algo or "mptd3"
-    choice = runs.choose_env(env_id=env_id, scenario=scenario, settings=runs.env_settings(noise=noise))
+    choice = runs.choose_env(env_id=env_id, scenario=scenario, settings=envkw.merge(env_kwargs, noise=noise))
     env = runs.make_env(choice)
     try:
         agent_config = _agent_config(algo, config, list(overrides), env)
@@ -161,6 +170,7 @@ def _agent_config(algo: str, config: str | None, overrides: list[str], env):
     without a timeout_penalty of its own, it is the map's k_T."""
     import agents
 
+    _check_config_keys(algo, overrides)
     try:
         return agents.load_config(algo, config, overrides)
     except ValueError as exc:
@@ -169,6 +179,20 @@ def _agent_config(algo: str, config: str | None, overrides: list[str], env):
         if scenario is None or given or "timeout_penalty" not in str(exc):
             raise
     return agents.load_config(algo, config, [f"timeout_penalty={float(scenario.reward.k_T)!r}", *overrides])
+
+
+def _check_config_keys(algo: str, overrides: list[str]) -> None:
+    """``--set KEY=...`` with an unknown KEY: "did you mean" (as the map files' messages say it)."""
+    import dataclasses
+
+    from agents import registry
+    from uavsim.scenario.errors import unknown_key_problem
+
+    known = sorted(f.name for f in dataclasses.fields(registry.config_class(algo)))
+    for item in overrides:
+        key = item.split("=", 1)[0].strip()
+        if key and "=" in item and key not in known:
+            raise ValueError(f"--set {key}: " + unknown_key_problem(key, known, f"{algo} config key"))
 
 
 def resume_run(run_dir: str | os.PathLike, *, episodes: int | None = None, checkpoint_every: int | None = None,
@@ -217,8 +241,10 @@ def _evaluate_batched(policy, choice, episodes: int, seed: int, workers: int, pr
 def cmd_evaluate(args: argparse.Namespace) -> int:
     try:
         ev = evaluate_checkpoint(args.checkpoint, scenario=args.scenario, episodes=args.episodes, noise=args.noise,
+                                 env_kwargs=envkw.parse(args.env_kwargs),
                                  seed=args.seed, out=args.out, env_id=args.env, threads=args.threads,
-                                 progress=args.progress, workers=args.workers, sequential=args.sequential)
+                                 progress=sys.stderr.isatty() if args.progress is None else args.progress,
+                                 workers=args.workers, sequential=args.sequential)
     except ValueError as exc:
         return _fail(str(exc))
     print(f"{ev.algo} on {ev.label}, {args.episodes} episodes, deterministic policy")
@@ -241,7 +267,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
                         noise: bool | None = None, seed: int = 12345, out: str | os.PathLike | None = None,
                         env_id: str | None = None, threads: int | None = None, progress: bool = False,
                         extra_meta: dict[str, Any] | None = None, workers: int = 0,
-                        sequential: bool = False) -> Evaluated:
+                        sequential: bool = False, env_kwargs: dict[str, Any] | None = None) -> Evaluated:
     """Evaluate the deterministic policy of ``checkpoint`` and write the result JSON.
 
     The env is resolved by ``uavsim.app.runs.choose_env``: ``scenario`` defaults to the map the
@@ -257,11 +283,13 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
     _set_threads(threads)
     import agents
 
-    if not os.path.exists(checkpoint):
-        raise ValueError(f"CHECKPOINT {checkpoint}: no such file")
+    from uavsim.app import models
+
+    checkpoint = models.resolve(checkpoint)  # a shipped model's name -> its actor file
     policy = agents.load_policy(checkpoint)
     run = policy.run or {}
-    choice = runs.choose_env(env_id=env_id, scenario=scenario, settings=runs.env_settings(noise=noise), trained=run)
+    choice = runs.choose_env(env_id=env_id, scenario=scenario, settings=envkw.merge(env_kwargs, noise=noise),
+                             trained=run)
     env = runs.make_env(choice)
     try:
         runs.check_policy_fits(checkpoint, policy, choice, env, env_given=env_id is not None)
@@ -270,6 +298,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
         if choice.is_pursuit:
             runs.warn_training_mismatch(run, choice, env)
             meta.update(noise=bool(env.unwrapped.scenario.lidar.noise), **runs.scenario_meta(env),
+                        env_settings=dict(choice.settings),
                         trained_scenario_hash=run.get("scenario_hash"))
         else:
             meta["noise"] = False

@@ -45,6 +45,13 @@ def _check_motion(s: P.Scenario, label: str) -> None:
         ("evader.vx_max", s.evader.vx_max, w / 2, "half the arena's width"),
         ("evader.vy_max", s.evader.vy_max, h / 2, "half the arena's height"),
     )
+    spawn = s.evader.spawn
+    if spawn is not None:  # a fixed start velocity may exceed vx_max / vy_max, not the arena
+        limits += tuple(
+            (f"evader.spawn.{key}", abs(value), side / 2, f"half the arena's {words}")
+            for key, value, side, words in (("vx", spawn.vx, w, "width"), ("vy", spawn.vy, h, "height"))
+            if value is not None
+        )
     for path, value, limit, words in limits:
         if value > limit:
             raise ScenarioError(
@@ -105,7 +112,10 @@ def _check_spawn_room(s: P.Scenario, label: str) -> None:
 def _check_reward_terms(s: P.Scenario, label: str) -> None:
     """The largest magnitude each term of Eq. 10-17 can reach per step, at most REWARD_TERM_MAX."""
     r = s.reward
-    closing = s.pursuer.v_max + math.hypot(s.evader.vx_max, s.evader.vy_max)  # |d_last - d_now| per step
+    spawn = s.evader.spawn
+    vx = max(s.evader.vx_max, abs(spawn.vx or 0.0)) if spawn is not None else s.evader.vx_max
+    vy = max(s.evader.vy_max, abs(spawn.vy or 0.0)) if spawn is not None else s.evader.vy_max
+    closing = s.pursuer.v_max + math.hypot(vx, vy)  # |d_last - d_now| per step
     reach = {
         "k_T": ("terminal", r.k_T, "k_T"),
         "k_D": ("distance", r.k_D * closing, "k_D * (pursuer.v_max + evader speed)"),
