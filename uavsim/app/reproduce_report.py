@@ -38,7 +38,7 @@ def model_card(name: str, seed: int, config: dict, summary: dict, evals: dict) -
             "not reached" if m is None else
             f"episode {m['episode']}, {m['total_steps']:,} env steps, {m['wall_time_s'] / 60:.1f} min"))
     lines += ["", "## Agent config", "```json", json.dumps(config.get("agent_config", {}), indent=2), "```", ""]
-    lines += ["## Evaluation (deterministic policy, seed %d)" % R.EVAL_SEED, "",
+    lines += ["## Evaluation (deterministic policy; test episode i reset with seed %d + i)" % R.EVAL_SEED, "",
               "| map | episodes | success | collision | out of bounds | timeout | mean steps | mean path |",
               "|---|---|---|---|---|---|---|---|"]
     for label, e in evals.items():
@@ -125,7 +125,7 @@ def results_md(seed: int, trained: list[str]) -> str:
              "Made by `python tools/reproduce.py report` from the runs in `runs/repro/` and the evaluation",
              "files in `docs/results/`. Every number below is measured; nothing is copied from the paper",
              "except the column labelled *paper*. Each agent is the last checkpoint of its run (no checkpoint",
-             f"picking), tested once for 1000 episodes with the deterministic policy from seed {R.EVAL_SEED}.", "",
+             f"picking), tested once for 1000 episodes with the deterministic policy, test episode i reset with seed {R.EVAL_SEED} + i.", "",
              "## Test success rates (the paper's experiments)", "",
              head + " paper |" + tail, "|---" * 10 + "|"]
     lines += _eval_rows([n for n in trained if n in R.PAPER_EXPERIMENTS], seed, paper_column=True)
