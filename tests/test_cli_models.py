@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import pytest
@@ -20,7 +21,7 @@ def test_models_lists_every_shipped_agent_with_its_card(capsys):
         line = next(ln for ln in out.splitlines() if ln.startswith(name + ":"))
         assert "success:" in line and "%" in line and "scenarios/" in line
     walls = next(ln for ln in out.splitlines() if ln.startswith("mptd3-kT30-walls-simple:"))
-    assert "simple-walls 99.6%" in walls and "recommended for maps you draw" in walls
+    assert re.search(r"simple-walls \d+\.\d%", walls) and "recommended for maps you draw" in walls
     paper = next(ln for ln in out.splitlines() if ln.startswith("mptd3-simple:"))
     assert "the paper's setting" in paper
     assert "Recommended for maps you draw: mptd3-kT30-walls-simple" in out

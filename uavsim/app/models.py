@@ -23,7 +23,7 @@ POLICY_FILES = ("actor.pt", "checkpoint.pt")
 
 RECOMMENDED = "mptd3-kT30-walls-simple"
 """The agent that flies best on maps a user draws: k_T = 30 and a lidar that sees the arena
-walls (99.6 % on simple-walls and 99.9 % on complex-walls, 1000 test episodes each)."""
+walls (over 99.5 % on simple-walls and complex-walls, 1000 test episodes each; its model card)."""
 PAPERS = "mptd3-simple"
 """The paper's setting (MPTD3, k_T = 10, walls invisible to the lidar)."""
 
