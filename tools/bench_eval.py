@@ -88,10 +88,8 @@ def main(argv: list[str] | None = None) -> int:
         load_before = _load()
         t, c = time.perf_counter(), _cpu()
         if variant == "sequential-torch":
-            try:
-                from uavsim.app.evaluation import evaluate_policy
-            except ImportError:  # before the app package existed
-                from uavsim.evaluation import evaluate_policy
+            from uavsim.app.evaluation import evaluate_policy
+
             result = evaluate_policy(torch_policy, make_env(), episodes=args.episodes, seed=args.seed)
         elif variant == "sequential-numpy":
             result = batch_eval.evaluate_sequential(numpy_policy, make_env(), episodes=args.episodes, seed=args.seed)

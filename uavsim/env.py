@@ -20,7 +20,7 @@ from .geometry import TWO_PI, Sight, line_of_sight, obstacles_array
 from .lidar import Lidar, forward_index, ray_offsets
 from .observation import ObservationLayout
 from .params import Scenario
-from .scenario import ScenarioError, draw_obstacles, load_scenario
+from .scenario import ScenarioError, episode_obstacles, load_scenario
 from .snapshot import Snapshot
 from .spawn import sample_spawns
 from .world import World
@@ -215,7 +215,7 @@ class PursuitEnv(gym.Env):
         super().reset(seed=seed)
         rng = self.np_random
         if self._per_episode:
-            self._build(draw_obstacles(self.scenario.generator, self.scenario.arena, rng))
+            self._build(episode_obstacles(self.scenario, rng))  # a failed draw's error names the map
         # Drawn whether or not noise is on, so switching noise leaves the episode unchanged.
         noise_seed = int(rng.integers(_NOISE_SEED_BOUND))
         self._noise_rng = np.random.default_rng(noise_seed) if self._lp.noise else None
