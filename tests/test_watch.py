@@ -159,3 +159,14 @@ def test_episodes_follow_one_another(xvfb):
                  "--max-frames", "20", "--fps", "500", env=xvfb)
     assert res.returncode == 0, res.stderr
     assert re.findall(r"episode (\d): timeout after 5 steps", res.stdout)[:2] == ["1", "2"]
+
+
+def test_env_kwargs_and_model_names_reach_the_window(xvfb):
+    # the same settings path as record: --env-kwargs max_steps=4 ends every episode at step 4,
+    # and a shipped model's name loads like a file
+    res = uavsim("watch", "mptd3-simple", "--scenario", "simple", "--env-kwargs", "max_steps=4", "--hold", "0",
+                 "--max-frames", "15", "--fps", "500", env=xvfb)
+    assert res.returncode == 0, res.stderr
+    assert re.findall(r"episode 1: \w+ after (\d+) steps", res.stdout) and "after 4 steps" in res.stdout
+    bad = uavsim("watch", "--policy", "pursuit", "--env-kwargs", "capture_radius=-1", "--max-frames", "2", env=xvfb)
+    assert bad.returncode == 2 and "--env-kwargs capture_radius" in bad.stderr and "Traceback" not in bad.stderr

@@ -167,11 +167,27 @@ def record(policy: str | os.PathLike, *, scenario: Any = None, out: str | os.Pat
         raise ValueError(f"--hold must be >= 0, got {hold}")
     from uavsim.app import runs
 
+    settings = envkw.merge(env_kwargs, noise=noise, max_steps=max_steps)
+    env, act, name, choice = flight(policy, scenario, settings, render_mode="rgb_array", size=size, seed=seed)
+    try:
+        rec = _record_episodes(env, act, name, out, episodes, seed, fps, hold, progress)
+        return rec._replace(scenario=choice.label, scenario_hash=runs.scenario_meta(env)["scenario_hash"])
+    finally:
+        env.close()
+
+
+def flight(policy: str | os.PathLike, scenario: Any, settings: dict[str, Any], *, render_mode: str, size: int,
+           seed: int):
+    """What ``record`` and ``watch`` fly: the env (resolved by ``uavsim.app.runs`` from the map the
+    policy trained on, ``scenario`` and ``settings``) and the policy ("random", "pursuit", a policy
+    file or a shipped model's name), checked against each other. Returns (env, act, name, choice);
+    the caller closes the env."""
+    from uavsim.app import runs
+
     loaded = None if policy in ("random", "pursuit") else _load(policy)
     trained = (loaded.run or {}) if loaded is not None else {}
-    choice = runs.choose_env(env_id=runs.DEFAULT_ENV, scenario=scenario, trained=trained,
-                             settings=envkw.merge(env_kwargs, noise=noise, max_steps=max_steps))
-    env = runs.make_env(choice, render_mode="rgb_array", render_size=size)
+    choice = runs.choose_env(env_id=runs.DEFAULT_ENV, scenario=scenario, trained=trained, settings=settings)
+    env = runs.make_env(choice, render_mode=render_mode, render_size=size)
     try:
         if loaded is not None:
             runs.check_policy_fits(policy, loaded, choice, env, env_given=False)
@@ -182,10 +198,10 @@ def record(policy: str | os.PathLike, *, scenario: Any = None, out: str | os.Pat
             act, name = (lambda obs: env.action_space.sample()), "random actions"
         else:
             act, name = pursuit_policy(env.unwrapped.scenario), "scripted pursuit"
-        rec = _record_episodes(env, act, name, out, episodes, seed, fps, hold, progress)
-        return rec._replace(scenario=choice.label, scenario_hash=runs.scenario_meta(env)["scenario_hash"])
-    finally:
+    except BaseException:
         env.close()
+        raise
+    return env, act, name, choice
 
 
 def _load(policy: str | os.PathLike):

@@ -18,6 +18,8 @@ import sys
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from uavsim.app import env_kwargs as envkw
+
 HELP_LINE = "space pause   right/n step   r restart   l lidar   q quit"
 QUIT_KEYS = ("q", "escape")
 STEP_KEYS = ("right", "n")
@@ -34,7 +36,8 @@ def register(groups) -> None:
         "actor) or --policy random|pursuit. Keys: " + HELP_LINE.replace("right/n", "right arrow/n")
         + ". Needs a display; on a headless machine use `uavsim record ... --out flight.gif`.",
     )
-    p.add_argument("checkpoint", nargs="?", metavar="MODEL", help="policy file for agents.load_policy")
+    p.add_argument("checkpoint", nargs="?", metavar="MODEL",
+                   help="policy file for agents.load_policy, or a shipped model's name (uavsim models)")
     p.add_argument("--policy", choices=("random", "pursuit"),
                    help="fly without a checkpoint: random actions, or the scripted pursuit")
     p.add_argument("--scenario", default=None,
@@ -47,6 +50,7 @@ def register(groups) -> None:
     p.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
                    help="lidar noise on (--noise) or off (--no-noise); default: as the scenario says")
     p.add_argument("--max-steps", type=int, default=None, help="override the episode step limit")
+    envkw.add_argument(p)
     p.add_argument("--max-frames", type=int, default=None, metavar="N",
                    help="stop after N frames shown (default: run until the window is closed)")
     p.add_argument("--screenshot", type=Path, default=None, metavar="FILE.png",
@@ -101,7 +105,8 @@ def cmd_watch(args: argparse.Namespace) -> int:
     try:
         result = watch(args.checkpoint or args.policy, scenario=args.scenario, seed=args.seed, fps=args.fps,
                        size=args.size, hold=args.hold, noise=args.noise, max_steps=args.max_steps,
-                       max_frames=args.max_frames, screenshot=args.screenshot, keys=parse_keys(args.keys))
+                       max_frames=args.max_frames, screenshot=args.screenshot, keys=parse_keys(args.keys),
+                       env_kwargs=envkw.parse(args.env_kwargs))
     except NoWindow as exc:
         print(_headless_message(str(exc)), file=sys.stderr)
         return 2
@@ -168,7 +173,7 @@ class _Controls:
 def watch(policy: str | os.PathLike, *, scenario: Any = None, seed: int = 0, fps: float = 30.0, size: int = 600,
           hold: float = 1.0, noise: bool | None = None, max_steps: int | None = None,
           max_frames: int | None = None, screenshot: str | os.PathLike | None = None,
-          keys: dict[int, list[str]] | None = None) -> Watched:
+          keys: dict[int, list[str]] | None = None, env_kwargs: dict[str, Any] | None = None) -> Watched:
     """Fly ``policy`` (a policy file, or "random" / "pursuit") in a window until it is closed,
     q/Esc is pressed or ``max_frames`` frames were shown. The env comes from ``uavsim.app.runs``
     as for ``record``. Raises ``NoWindow`` when pygame cannot open a window, ``ValueError`` for
@@ -182,25 +187,11 @@ def watch(policy: str | os.PathLike, *, scenario: Any = None, seed: int = 0, fps
     screenshot = Path(screenshot) if screenshot is not None else None
     if screenshot is not None and screenshot.suffix.lower() not in (".png", ".bmp", ".tga", ".jpg", ".jpeg"):
         raise ValueError(f"--screenshot must end in .png (or .bmp/.jpg), got {str(screenshot)!r}")
-    from uavsim.app import runs
-    from uavsim.app.record_cmd import _load
-    from uavsim.policies import pursuit_policy
+    from uavsim.app.record_cmd import flight
 
-    loaded = None if policy in ("random", "pursuit") else _load(policy)
-    trained = (loaded.run or {}) if loaded is not None else {}
-    choice = runs.choose_env(env_id=runs.DEFAULT_ENV, scenario=scenario, trained=trained,
-                             settings=runs.env_settings(noise=noise, max_steps=max_steps))
-    env = runs.make_env(choice, render_mode="human", render_size=size)
+    settings = envkw.merge(env_kwargs, noise=noise, max_steps=max_steps)
+    env, act, name, choice = flight(policy, scenario, settings, render_mode="human", size=size, seed=seed)
     try:
-        if loaded is not None:
-            runs.check_policy_fits(policy, loaded, choice, env, env_given=False)
-            runs.warn_training_mismatch(trained, choice, env)
-            act, name = loaded, str(policy)
-        elif policy == "random":
-            env.action_space.seed(seed)
-            act, name = (lambda obs: env.action_space.sample()), "random actions"
-        else:
-            act, name = pursuit_policy(env.unwrapped.scenario), "scripted pursuit"
         frames, episodes, last = _loop(env, act, seed, fps, hold, max_frames, screenshot, keys or {})
         return Watched(name, choice.label, frames, episodes, last, screenshot)
     finally:
