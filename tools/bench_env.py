@@ -28,6 +28,7 @@ import numpy as np
 import uavsim
 import uavsim.env as uavsim_env
 from uavsim import chipmunk
+from agents.cpu import cpu_model  # torch-free
 
 TARGET_SIMPLE_VS_PENDULUM = 2.5
 TARGET_1000_VS_SIMPLE = 1.8
@@ -74,15 +75,6 @@ def make_runner(env_id: str, kwargs: dict, steps: int):
     return run, state
 
 
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def load_average() -> str:

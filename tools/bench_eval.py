@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
+from agents.cpu import cpu_model  # torch-free
 
 TARGET_SPEEDUP = 8.0
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,15 +46,6 @@ def _cpu() -> float:
     return t.user + t.system + t.children_user + t.children_system
 
 
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
 
 
 def main(argv: list[str] | None = None) -> int:

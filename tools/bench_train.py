@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import sys
 import tempfile
@@ -41,6 +40,7 @@ from typing import Iterable
 import gymnasium as gym
 import numpy as np
 import torch
+from agents.cpu import cpu_model  # torch-free
 
 TARGET_VS_SB3 = 2.0
 """Issue 10: ours (float32) >= 2.0x SB3 TD3 steps/s, same env and hyperparameters."""
@@ -222,15 +222,6 @@ def _load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -27,6 +27,7 @@ import numpy as np
 
 import uavsim
 from uavsim.policies import pursuit_policy
+from agents.cpu import cpu_model  # torch-free
 
 
 def rss_bytes() -> int:
@@ -49,15 +50,6 @@ def rss_source() -> str:
         return "/proc/self/statm"
 
 
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def soak(steps: int, every: int, scenario: str, policy: str, seed: int = 0) -> dict:
