@@ -73,7 +73,7 @@ def test_bundled_scenario_equals_its_json(name):
         assert s.generator is None
     else:
         gen = doc["obstacle_generator"]
-        assert dataclasses.asdict(s.generator) == gen
+        assert dataclasses.asdict(s.generator) == {"count_max": None, **gen}
         assert len(s.obstacles) == gen["count"]
     for section in ("pursuer", "evader", "lidar", "reward", "episode"):
         for key, value in doc.get(section, {}).items():
@@ -434,3 +434,52 @@ def test_cli_check_real_command(tmp_path):
     assert [line.split()[0] for line in lines] == ["OK"] * 3 + ["ERROR"]
     assert "generated-1000: 1000 obstacles" in lines[2]
     assert lines[3].startswith(f"ERROR {bad}: line 1, column 2: invalid JSON")
+
+
+# --------------------------------------------------------------------------------------------
+# map families: count_max draws the number of circles per layout
+
+
+FAMILY = {"count": 2, "count_max": 6, "radius_min": 5, "radius_max": 10, "per_episode": True, "allow_overlap": False}
+
+
+def test_count_max_draws_the_count_first_then_the_circles():
+    """One rng.integers(count, count_max + 1) call, then exactly the draws of a fixed count."""
+    s = load_scenario("simple", generator=FAMILY)
+    for seed in range(20):
+        n = int(np.random.default_rng(seed).integers(2, 7))
+        rng = np.random.default_rng(seed)
+        rng.integers(2, 7)
+        fixed = dataclasses.replace(s.generator, count=n, count_max=None)
+        expected = draw_obstacles(fixed, s.arena, rng)
+        got = episode_obstacles(s, np.random.default_rng(seed))
+        np.testing.assert_array_equal(got, expected)
+    counts = {len(episode_obstacles(s, np.random.default_rng(seed))) for seed in range(200)}
+    assert counts == {2, 3, 4, 5, 6}  # every count of the range, nothing outside it
+
+
+def test_count_max_is_checked_and_the_densest_maps_are_checked_too():
+    assert_error({"obstacle_generator": {**FAMILY, "count_max": 1}}, "obstacle_generator.count_max",
+                 "must be >= count (2), got 1")
+    # 160 circles of radius 10 would cover 56 % of the arena, past the jamming limit: a family whose
+    # smallest maps are fine fails at load time because its densest draws are checked too
+    dense = {**FAMILY, "count_max": 160, "radius_min": 10, "radius_max": 10}
+    assert_error({"obstacle_generator": dense}, "obstacle_generator", "could not place 160")
+    load_scenario({"obstacle_generator": {**dense, "count_max": 40}})
+
+
+def test_count_max_absent_keeps_the_scenario_dict_and_hash_of_files_without_it():
+    from uavsim.scenario import scenario_hash, scenario_to_dict
+
+    plain = load_scenario("generated-1000")
+    assert "count_max" not in scenario_to_dict(plain)["obstacle_generator"]
+    family = load_scenario("simple", generator=FAMILY)
+    back = load_scenario(scenario_to_dict(family))
+    assert back.generator == family.generator and scenario_hash(back) == scenario_hash(family)
+    assert scenario_hash(family) != scenario_hash(load_scenario("simple", generator={**FAMILY, "count_max": 7}))
+
+
+def test_cli_check_names_a_family_range(tmp_path, capsys):
+    path = write(tmp_path, {"name": "fam", "obstacle_generator": FAMILY}, "fam.json")
+    assert cli_main(["scenario", "check", "--episodes", "20", str(path)]) == 0
+    assert capsys.readouterr().out.strip() == f"OK  {path} (fam: 2-6 obstacles drawn per episode; 0 of 20 sampled episodes failed)"

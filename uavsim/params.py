@@ -42,6 +42,9 @@ class Obstacle:
 class ObstacleGenerator:
     """Random obstacles: ``count`` circles with radius ~ U[radius_min, radius_max].
 
+    With ``count_max`` set, each draw first picks its number of circles uniformly from
+    ``count, ..., count_max`` (a map family across densities when ``per_episode`` is true).
+
     Centres are uniform inside the arena so that each circle lies fully inside it. When
     ``per_episode`` is false the layout is drawn once from ``seed`` and fixed for the scenario;
     when true it is redrawn at every reset from the env's ``np_random`` (``seed`` unused).
@@ -54,6 +57,8 @@ class ObstacleGenerator:
     per_episode: bool = False
     allow_overlap: bool = True
     """If false, circles are placed without overlapping one another (rejection sampling)."""
+    count_max: int | None = None
+    """If set (>= count), each draw's number of circles is ~ U{count, ..., count_max}."""
 
 
 @dataclass(frozen=True)

@@ -75,6 +75,7 @@ def _sample(scenario, episodes: int) -> str:
 def _describe_obstacles(scenario) -> str:
     gen = scenario.generator
     if gen is not None and gen.per_episode:
-        return f"{gen.count} obstacles drawn per episode"
+        count = gen.count if gen.count_max is None else f"{gen.count}-{gen.count_max}"
+        return f"{count} obstacles drawn per episode"
     n = len(scenario.obstacles)
     return f"{n} obstacle{'' if n == 1 else 's'}"

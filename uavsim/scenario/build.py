@@ -75,7 +75,10 @@ def scenario_to_dict(scenario: P.Scenario) -> dict[str, Any]:
     out: dict[str, Any] = {"name": scenario.name, "description": scenario.description}
     out["arena"] = dataclasses.asdict(scenario.arena)
     if scenario.generator is not None:
-        out["obstacle_generator"] = dataclasses.asdict(scenario.generator)
+        gen = dataclasses.asdict(scenario.generator)
+        if gen["count_max"] is None:  # absent, as in files without it (and their hashes)
+            del gen["count_max"]
+        out["obstacle_generator"] = gen
     else:
         out["obstacles"] = [dataclasses.asdict(o) for o in scenario.obstacles]
     for name in ("pursuer", "evader", "lidar", "reward", "episode"):

@@ -2,6 +2,7 @@
 (fixed ones valid; a valid random spawn exists on every layout to check, by the free-space grid)."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -76,11 +77,17 @@ def _check_generator(gen: P.ObstacleGenerator, arena: P.ArenaParams, label: str)
             label, "obstacle_generator.radius_min",
             f"must be <= radius_max ({show(gen.radius_max)}), got {show(gen.radius_min)}",
         )
-    if not gen.allow_overlap and gen.count > MAX_NON_OVERLAPPING:
+    if gen.count_max is not None and gen.count_max < gen.count:
         raise ScenarioError(
-            label, "obstacle_generator.count",
-            f"at most {MAX_NON_OVERLAPPING} circles are placed without overlap, got {gen.count}; "
-            "lower count or set allow_overlap to true",
+            label, "obstacle_generator.count_max",
+            f"must be >= count ({gen.count}), got {gen.count_max}",
+        )
+    most, key = (gen.count, "count") if gen.count_max is None else (gen.count_max, "count_max")
+    if not gen.allow_overlap and most > MAX_NON_OVERLAPPING:
+        raise ScenarioError(
+            label, f"obstacle_generator.{key}",
+            f"at most {MAX_NON_OVERLAPPING} circles are placed without overlap, got {most}; "
+            f"lower {key} or set allow_overlap to true",
         )
     if 2 * gen.radius_max > min(w, h):
         raise ScenarioError(
@@ -174,6 +181,12 @@ def _layouts_to_check(s: P.Scenario, label: str):
         for k in range(PER_EPISODE_TEST_DRAWS):
             layout = draw_for_check(gen, s.arena, k, label)
             yield layout, f"the per-episode test draw np.random.default_rng({k})", "obstacle_generator"
+        if gen.count_max is not None:  # a family: its densest maps too
+            densest = dataclasses.replace(gen, count=gen.count_max, count_max=None)
+            for k in range(PER_EPISODE_TEST_DRAWS):
+                layout = draw_for_check(densest, s.arena, k, label)
+                yield (layout, f"the per-episode test draw of count_max ({gen.count_max}) circles from "
+                       f"np.random.default_rng({k})", "obstacle_generator.count_max")
     else:
         path = "obstacle_generator" if gen is not None else "obstacles"
         yield obstacles_array(s), "", path

@@ -1,6 +1,7 @@
 """Obstacle generation: a generator spec's circles, drawn once per scenario or at every reset."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -30,8 +31,12 @@ def draw_obstacles(
     arena. RNG use (allow_overlap true): one ``rng.uniform`` call each for the N radii, the N
     x's and the N y's, in that order. With allow_overlap false, candidates are drawn the same
     way in batches and accepted in order when they overlap no accepted circle (bounded:
-    ``MAX_CANDIDATES_PER_OBSTACLE`` per circle, then ``ScenarioError``).
+    ``MAX_CANDIDATES_PER_OBSTACLE`` per circle, then ``ScenarioError``). With ``count_max`` set,
+    one ``rng.integers(count, count_max + 1)`` call picks the count before all of that.
     """
+    if generator.count_max is not None:  # a family: the count first, then circles as for a fixed count
+        count = int(rng.integers(generator.count, generator.count_max + 1))
+        generator = dataclasses.replace(generator, count=count, count_max=None)
     if generator.count == 0:
         return np.zeros((0, 3))
     if generator.allow_overlap:
