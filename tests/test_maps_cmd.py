@@ -1,0 +1,117 @@
+"""``uavsim maps benchmark``: the command end to end on tiny suites."""
+import functools
+import json
+import stat
+
+import numpy as np
+import pytest
+
+from uavsim.app import runs
+from uavsim.app.batch_eval import run_sequential
+from uavsim.app.cli import main
+from uavsim.app.density import SuiteSpec, build_suite, layout_doc
+from uavsim.app.density_eval import episode_seeds, resolve_flyer
+from uavsim.policies import pursuit_policy
+
+TINY = ["--levels", "2", "--layouts", "2", "--episodes", "2", "--max-count", "6"]
+
+
+def _fly_sequential(doc, settings, policy_for, seeds):
+    env = runs.make_env(runs.EnvChoice(runs.DEFAULT_ENV, doc, doc["name"], settings))
+    try:
+        policy = policy_for(env.unwrapped.scenario)
+        return run_sequential(policy, env, seeds)
+    finally:
+        env.close()
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    rc = main(["maps", "benchmark", "pursuit", *TINY, "--out", str(out), "--save-maps", str(out / "maps"),
+               "--no-progress"])
+    assert rc == 0
+    return out
+
+
+def test_writes_json_png_and_table(tiny_run, capsys):
+    for name in ("benchmark.json", "benchmark.png", "benchmark.md"):
+        path = tiny_run / name
+        assert path.is_file() and stat.S_IMODE(path.stat().st_mode) == 0o644
+    data = json.loads((tiny_run / "benchmark.json").read_text())
+    assert [lv["count"] for lv in data["suite"]["levels"]] == [0, 6]
+    assert len(data["results"]) == 4 and len(data["summary"]) == 2
+    for r in data["results"]:
+        assert r["episodes"] == 2 and sum(r["outcomes"].values()) == 2
+        assert r["success"] == r["outcomes"]["captured"] / 2
+        assert r["first_episode_seed"] == 12345 + 100_000 * r["slot"]
+        assert len(r["failures"]) == 2 - r["outcomes"]["captured"]
+    assert data["models"] == [{"label": "pursuit", "source": "scripted", "trained_on": "(scripted, no training)",
+                               "flown_with": {}, "notes": []}]
+    from PIL import Image
+
+    with Image.open(tiny_run / "benchmark.png") as im:
+        assert im.format == "PNG" and im.size[0] > 800 and im.size[1] > 600
+    table = (tiny_run / "benchmark.md").read_text()
+    assert "| density | circles | pursuit |" in table and table.count("| 6 |") == 2
+    assert len(list((tiny_run / "maps").glob("density-n*.json"))) == 4
+
+
+def test_results_are_the_episodes_flown_one_by_one(tiny_run):
+    """The batched benchmark's outcomes on a map equal a sequential flight of the same seeds."""
+    data = json.loads((tiny_run / "benchmark.json").read_text())
+    spec = SuiteSpec(**data["suite"]["spec"])
+    level = data["suite"]["levels"][1]
+    for lay, result in zip(level["layouts"], data["results"][2:]):
+        doc = layout_doc(lay["obstacles"], spec, level["count"], lay["seed"])
+        records = _fly_sequential(doc, {}, lambda sc: (lambda obs: pursuit_policy(sc)(obs[0])[None]),
+                                  episode_seeds(lay["slot"], 2))
+        counts = {o: sum(r.outcome == o for r in records) for o in result["outcomes"]}
+        assert counts == result["outcomes"]
+        assert result["mean_steps"] == pytest.approx(np.mean([r.steps for r in records]))
+    saved = json.loads((tiny_run / "maps" / f"{level['layouts'][0]['name']}.json").read_text())
+    assert saved == layout_doc(level["layouts"][0]["obstacles"], spec, level["count"], level["layouts"][0]["seed"])
+
+
+def test_list_prints_the_suite_and_flies_nothing(tmp_path, capsys):
+    rc = main(["maps", "benchmark", "--list", *TINY, "--out", str(tmp_path)])
+    assert rc == 0
+    out = capsys.readouterr().out
+    suite = build_suite(SuiteSpec(levels=2, layouts=2, max_count=6))
+    assert "level 0:   0 circles" in out and "level 1:   6 circles" in out
+    assert " ".join(str(x.seed) for x in suite.levels[1]) in out
+    assert "layout seeds 10000-10019" in out
+    assert not any(tmp_path.iterdir())
+
+
+def test_errors_name_the_problem(capsys):
+    assert main(["maps", "benchmark"]) == 2
+    assert "name at least one MODEL" in capsys.readouterr().err
+    assert main(["maps", "benchmark", "mptd3-simpel", "--list"]) == 2
+    assert "did you mean 'mptd3-simple'" in capsys.readouterr().err
+
+
+def test_each_model_flies_with_its_training_lidar():
+    walls = resolve_flyer("mptd3-kT30-walls-simple")
+    assert walls.settings == {"detect_walls": True, "k_T": 30.0} and walls.notes == []
+    assert resolve_flyer("mptd3-noise-simple").settings == {"noise": True}
+    assert resolve_flyer("mptd3-simple").settings == {}
+
+
+def test_a_walls_agent_is_flown_with_walls_visible(tmp_path):
+    out = tmp_path / "b"
+    assert main(["maps", "benchmark", "mptd3-kT30-walls-simple", "--levels", "2", "--layouts", "1",
+                 "--episodes", "3", "--max-count", "8", "--out", str(out), "--no-progress"]) == 0
+    data = json.loads((out / "benchmark.json").read_text())
+    assert data["models"][0]["flown_with"] == {"detect_walls": True, "k_T": 30.0}
+    level = data["suite"]["levels"][1]
+    lay = level["layouts"][0]
+    doc = layout_doc(lay["obstacles"], SuiteSpec(**data["suite"]["spec"]), level["count"], lay["seed"])
+    flyer = resolve_flyer("mptd3-kT30-walls-simple")
+    seeds = episode_seeds(0, 3)
+    steps = {walls: [r.steps for r in _fly_sequential(doc, {"detect_walls": walls, "k_T": 30.0},
+                                                       functools.partial(flyer.make_policy), seeds)]
+             for walls in (True, False)}
+    assert steps[True] != steps[False]  # the lidar setting matters on this map
+    result = data["results"][-1]
+    assert result["mean_steps"] == pytest.approx(np.mean(steps[True]))

@@ -1,0 +1,118 @@
+"""Pictures and tables of ``uavsim maps benchmark``: the four rates against density, one line per
+model with its 95 % interval over layouts, and markdown tables for docs/RESULTS.md."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+from uavsim.app.density_eval import RATES
+
+TITLES = {"success": "success (captured)", "collision": "collision", "out_of_bounds": "out of bounds",
+          "timeout": "timeout"}
+REFERENCE_MAPS = ("simple", "complex")
+"""Bundled maps marked on the density axis."""
+
+
+def reference_densities() -> dict[str, float]:
+    """The covered fraction of each bundled map in ``REFERENCE_MAPS``."""
+    from uavsim.app.density import covered_fraction
+    from uavsim.scenario import load_scenario, obstacles_array
+
+    out = {}
+    for name in REFERENCE_MAPS:
+        sc = load_scenario(name)
+        out[name] = covered_fraction(obstacles_array(sc), sc.arena.width, sc.arena.height)
+    return out
+
+
+def _by_model(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    models: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        models.setdefault(row["model"], []).append(row)
+    for rs in models.values():
+        rs.sort(key=lambda r: r["level"])
+    return models
+
+
+def plot_density(rows: Sequence[dict[str, Any]], out: str | os.PathLike, *, title: str = "",
+                 references: dict[str, float] | None = None) -> Path:
+    """A 2 x 2 PNG: success, collision, out of bounds, timeout (%) against density (%), one line
+    per model, its 95 % interval over layouts shaded; written atomically (0644)."""
+    from matplotlib.figure import Figure
+
+    from agents.fileio import atomic_write
+
+    fig = Figure(figsize=(10, 7.5), dpi=110, layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    models = _by_model(rows)
+    for ax, rate in zip(axes, RATES):
+        for i, (model, rs) in enumerate(models.items()):
+            x = [100 * r["density"] for r in rs]
+            y = [100 * r[rate]["mean"] for r in rs]
+            lo = [100 * r[rate]["lo"] for r in rs]
+            hi = [100 * r[rate]["hi"] for r in rs]
+            color = f"C{i % 10}"
+            ax.plot(x, y, marker="o", ms=3.5, lw=1.5, color=color, label=model)
+            ax.fill_between(x, lo, hi, color=color, alpha=0.15, lw=0)
+        for name, d in (references or {}).items():
+            ax.axvline(100 * d, color="0.5", ls=":", lw=1)
+            ax.text(100 * d, 0.5, f"{name} map ", transform=ax.get_xaxis_transform(), fontsize=7, color="0.4",
+                    ha="right", va="center", rotation=90)
+        ax.set_ylim(-2, 102)
+        ax.set_title(TITLES[rate], fontsize=10)
+        ax.set_ylabel("% of episodes")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[2:]:
+        ax.set_xlabel("obstacle density (% of the arena covered)")
+    axes[0].legend(fontsize=8, loc="lower left")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    out = Path(out)
+    atomic_write(out, lambda f: fig.savefig(f, format="png"))
+    return out
+
+
+def _pct(v: float) -> str:
+    return f"{100 * v:.0f}"
+
+
+def markdown_tables(rows: Sequence[dict[str, Any]], flyers: Sequence[dict[str, Any]], meta: dict[str, Any]) -> str:
+    """Success with its interval per density (one column per model), then collision / out of
+    bounds / timeout, then who flew with which settings and how the suite was built."""
+    models = _by_model(rows)
+    names = list(models)
+    levels = models[names[0]] if names else []
+    head = "| density | circles | " + " | ".join(names) + " |\n|---|---|" + "---|" * len(names)
+    success = [head]
+    modes = [head]
+    for k, level in enumerate(levels):
+        cells_s, cells_m = [], []
+        for name in names:
+            r = models[name][k]
+            s = r["success"]
+            cells_s.append(f"{_pct(s['mean'])} ({_pct(s['lo'])}-{_pct(s['hi'])})")
+            cells_m.append(" / ".join(_pct(r[m]["mean"]) for m in ("collision", "out_of_bounds", "timeout")))
+        lead = f"| {100 * level['density']:.1f} % | {level['count']} | "
+        success.append(lead + " | ".join(cells_s) + " |")
+        modes.append(lead + " | ".join(cells_m) + " |")
+    layouts, episodes = meta.get("layouts"), meta.get("episodes")
+    lines = [
+        f"Success (%) against obstacle density: mean over {layouts} layouts per density "
+        f"({episodes} episodes each) and its 95 % t-interval over layouts.",
+        "",
+        *success,
+        "",
+        "Failures (%): collision / out of bounds / timeout, mean over layouts.",
+        "",
+        *modes,
+        "",
+        "Flown with (over each map's paper defaults): "
+        + "; ".join(f"{f['label']}: " + (", ".join(f"{k}={v}" for k, v in f["flown_with"].items()) or "defaults")
+                    for f in flyers) + ".",
+    ]
+    for f in flyers:
+        lines += [f"Note on {f['label']}: {n}" for n in f["notes"]]
+    if meta.get("suite_line"):
+        lines += ["", meta["suite_line"]]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,190 @@
+"""``uavsim maps benchmark MODEL...``: success, collision, out of bounds and timeout against
+obstacle density, on a held-out suite of generated maps (``uavsim.app.density``).
+
+Writes, under ``--out`` (default ``results/maps-benchmark/``), ``benchmark.json`` (the suite,
+every layout's result per model, the per-density summary, the settings each model flew with),
+``benchmark.png`` (four panels against density) and ``benchmark.md`` (the tables, also printed),
+each atomically. ``--list`` prints the suite without flying. MODEL: a shipped model's name, a
+policy file, or ``pursuit`` (the scripted chaser). Torch, matplotlib and tqdm are imported only
+when the command runs.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+
+def register(groups) -> None:
+    p = groups.add_parser("maps", help="benchmarks over generated maps (success against obstacle density)")
+    verbs = p.add_subparsers(dest="maps_command", metavar="VERB", required=True)
+    b = verbs.add_parser(
+        "benchmark",
+        help="success / collision / out of bounds / timeout of models against obstacle density",
+        description="Build a held-out suite of generated maps from empty to the densest at which every start "
+        "remains feasible (several layouts per density, fixed seeds), fly each MODEL on every map with the lidar "
+        "it trained with, and plot the four outcome rates against density with 95 %% intervals over layouts. "
+        "Writes benchmark.json, benchmark.png and benchmark.md under --out.",
+    )
+    b.add_argument("models", nargs="*", metavar="MODEL",
+                   help="shipped model name (see 'uavsim models'), policy file, or 'pursuit' (the scripted chaser)")
+    b.add_argument("--list", action="store_true",
+                   help="print the suite (densities, counts, seeds) and exit, flying nothing")
+    b.add_argument("--episodes", type=_int_in(1, 100_000), default=50, metavar="N",
+                   help="episodes per map and model (default 50)")
+    b.add_argument("--levels", type=_int_in(2, 100), default=9, metavar="K", help="density levels (default 9)")
+    b.add_argument("--layouts", type=_int_in(1, 100), default=5, metavar="L",
+                   help="layouts per density level (default 5)")
+    b.add_argument("--attempts", type=_int_in(1, 1000), default=10, metavar="A",
+                   help="draws per layout slot until a feasible one (default 10)")
+    b.add_argument("--radius-min", type=float, default=None, metavar="R", help="smallest circle radius (default 10)")
+    b.add_argument("--radius-max", type=float, default=None, metavar="R", help="largest circle radius (default 25)")
+    b.add_argument("--max-count", type=_int_in(0, 2000), default=None, metavar="N",
+                   help="densest count to try (default: up to the feasibility boundary)")
+    b.add_argument("--layout-seed", type=_int_in(0, 2 ** 31), default=None, metavar="S",
+                   help="first layout seed (default 10000; the suite's seeds are held out from training)")
+    b.add_argument("--episode-seed", type=_int_in(0, 2 ** 31), default=None, metavar="S",
+                   help="episode i of layout slot j is reset with S + j * 100000 + i (default 12345)")
+    b.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/maps-benchmark)")
+    b.add_argument("--save-maps", default=None, metavar="DIR",
+                   help="also write every map of the suite as a scenario JSON file here (to record a flight on it)")
+    b.add_argument("--workers", type=_int_in(0, 256), default=1, metavar="W",
+                   help="processes per map's episodes (default 1; 0 = one per CPU)")
+    b.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bars on stderr (default: when stderr is a terminal)")
+    from uavsim.app import env_kwargs as envkw
+
+    envkw.add_argument(b)
+    b.set_defaults(func=cmd_benchmark)
+
+
+def _int_in(low: int, high: int):
+    def parse(text: str) -> int:
+        value = int(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be between {low} and {high}, got {value}")
+        return value
+
+    return parse
+
+
+def _fail(message: str) -> int:
+    print(f"uavsim maps benchmark: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _spec(args):
+    from uavsim.app import density
+
+    kwargs = {"levels": args.levels, "layouts": args.layouts, "attempts": args.attempts, "max_count": args.max_count}
+    for key in ("radius_min", "radius_max", "layout_seed"):
+        if getattr(args, key) is not None:
+            kwargs[key] = getattr(args, key)
+    return density.SuiteSpec(**kwargs)
+
+
+def cmd_benchmark(args: argparse.Namespace) -> int:
+    from uavsim.app import density
+    from uavsim.app import density_eval as ev
+    from uavsim.app import env_kwargs as envkw
+
+    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    if not args.models and not args.list:
+        return _fail("name at least one MODEL (a shipped name, a policy file or 'pursuit'), or --list")
+    started = time.perf_counter()
+    try:
+        spec = _spec(args)
+        kwargs = envkw.parse(args.env_kwargs)
+        flyers = [ev.resolve_flyer(m) for m in dict.fromkeys(args.models)]  # fail fast, before the suite
+        suite = density.build_suite(spec, progress=progress)
+    except ValueError as exc:
+        return _fail(str(exc))
+    built_s = time.perf_counter() - started
+    if args.save_maps:
+        _save_maps(suite, Path(args.save_maps))
+    if args.list:
+        print(density.format_suite(suite))
+        for f in flyers:
+            print(f"{f.label}: flown with " + (", ".join(f"{k}={v}" for k, v in f.settings.items()) or "defaults")
+                  + "".join(f"; {n}" for n in f.notes))
+        return 0
+    episode_seed = ev.EPISODE_SEED if args.episode_seed is None else args.episode_seed
+    try:
+        results = ev.evaluate_suite(suite, flyers, args.episodes, episode_seed=episode_seed, env_kwargs=kwargs,
+                                    workers=args.workers, progress=progress)
+    except ValueError as exc:
+        return _fail(str(exc))
+    wall = time.perf_counter() - started
+    out = Path(args.out or density_results_dir())
+    _write(out, args, suite, flyers, results, episode_seed, kwargs, wall, built_s)
+    return 0
+
+
+def density_results_dir() -> Path:
+    from uavsim.app.runs import RESULTS_DIR
+
+    return RESULTS_DIR / "maps-benchmark"
+
+
+def _write(out: Path, args, suite, flyers, results, episode_seed: int, kwargs, wall: float, built_s: float) -> None:
+    from agents.fileio import atomic_write_json, atomic_write_text
+    from uavsim.app import density, density_plot
+    from uavsim.app import density_eval as ev
+
+    rows = ev.aggregate(results)
+    spec = suite.spec
+    lo, hi = spec.seed_range
+    top = ("the densest at which every start stays feasible" if spec.max_count is None
+           else f"--max-count {spec.max_count}")
+    suite_line = (f"Suite: {len(suite.levels)} densities from 0 to {suite.max_count} circles (radius "
+                  f"{spec.radius_min:g}-{spec.radius_max:g}; {top}), "
+                  f"{spec.layouts} layouts each (seeds {lo}-{hi}, held out from training), {args.episodes} "
+                  f"episodes per layout (episode i of layout slot j seeded {episode_seed} + j * "
+                  f"{ev.SLOT_STRIDE} + i).")
+    meta = {"layouts": spec.layouts, "episodes": args.episodes, "suite_line": suite_line}
+    described = [f.describe() for f in flyers]
+    table = density_plot.markdown_tables(rows, described, meta)
+    data = {
+        "kind": "uavsim maps benchmark",
+        "arguments": {k: v for k, v in vars(args).items() if k != "func"},
+        "suite": density.suite_summary(suite),
+        "episodes": args.episodes,
+        "episode_seeding": f"episode i of layout slot j is reset with {episode_seed} + j * {ev.SLOT_STRIDE} + i",
+        "interval": "95 % t-interval over layouts: mean +- t(0.975, L-1) s / sqrt(L) of the layout rates, "
+                    "clipped to [0, 1]",
+        "env_kwargs": kwargs,
+        "models": described,
+        "summary": rows,
+        "results": results,
+        "wall_s": round(wall, 3),
+        "suite_build_s": round(built_s, 3),
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / "benchmark.json", data)
+    title = (f"{args.episodes} episodes x {spec.layouts} layouts per density; shaded: 95 % t-interval over layouts")
+    density_plot.plot_density(rows, out / "benchmark.png", title=title,
+                              references=density_plot.reference_densities())
+    atomic_write_text(out / "benchmark.md", table)
+    print(table, end="", flush=True)
+    print(f"written {out / 'benchmark.json'}, {out / 'benchmark.png'}, {out / 'benchmark.md'} "
+          f"({wall:.1f} s)", file=sys.stderr)
+
+
+def _save_maps(suite, folder: Path) -> None:
+    """Every layout as a scenario file, one obstacle per line."""
+    from agents.fileio import atomic_write_text
+    from uavsim.app.density import layout_doc
+
+    for layout in suite.layouts():
+        doc = layout_doc(layout.obstacles, suite.spec, layout.count, layout.seed)
+        atomic_write_text(folder / f"{layout.name}.json", map_text(doc))
+
+
+def map_text(doc: dict) -> str:
+    """A scenario dict as JSON with one obstacle per line."""
+    head = {k: v for k, v in doc.items() if k != "obstacles"}
+    text = json.dumps(head, indent=2)[:-2]
+    rows = ",\n".join("    " + json.dumps(o) for o in doc.get("obstacles", []))
+    return text + ',\n  "obstacles": [\n' + rows + ("\n" if rows else "") + "  ]\n}\n"
