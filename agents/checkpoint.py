@@ -163,7 +163,8 @@ def read_file(path: str | os.PathLike) -> dict[str, Any]:
         raise CheckpointError(path, f"cannot read: {exc.strerror or exc}") from None
     if _is_sb3_zip(raw):
         raise CheckpointError(path, "is a Stable-Baselines3 model zip, not a checkpoint or actor file of this "
-                                    "package (uavsim trains its own agents: uavsim train)")
+                                    "package: load it with stable_baselines3 (TD3.load, SAC.load, PPO.load), "
+                                    "or give it to uavsim evaluate / record / watch, which read such zips")
     try:
         data = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as exc:  # truncated zip, random bytes, pickled code: all unreadable
@@ -244,7 +245,12 @@ class Policy:
 
 
 def load_policy(path: str | os.PathLike) -> Policy:
-    """The deterministic policy of a training checkpoint or of an exported actor file."""
+    """The deterministic policy of a training checkpoint or of an exported actor file, or of a
+    model by name (``load_policy("mptd3-simple")``: a folder NAME/ with actor.pt on
+    ``UAVSIM_MODEL_PATH`` or a registered model folder; ``agents.modelpath``)."""
+    from agents.modelpath import resolve
+
+    path = resolve(path)
     data = read_file(path)
     if data["kind"] == "checkpoint":
         state = data.get("agent", {}).get("actor") if isinstance(data.get("agent"), dict) else None

@@ -174,6 +174,8 @@ def run_episodes(policy: BatchPolicy, make_env: Callable[[], Any], seeds: Iterab
         raise ValueError(f"n_envs: must be >= 1, got {n_envs}")
     jobs = list(enumerate(seeds))
     workers = (os.cpu_count() or 1) if workers == 0 else workers
+    if not getattr(policy, "fork_safe", True):  # a torch policy (an SB3 model): this process only
+        workers = 1
     workers = max(1, min(workers, math.ceil(len(jobs) / n_envs)))
     bar = _bar(len(jobs), progress, desc)
     try:

@@ -1,25 +1,29 @@
 """The shipped agents by name: ``uavsim evaluate mptd3-simple``, ``uavsim models``.
 
 A model is a folder ``NAME/`` holding ``actor.pt`` (or a run's ``checkpoint.pt``) and a
-``MODEL_CARD.md``. Folders are searched in the directories of the ``UAVSIM_MODEL_PATH``
-environment variable (``os.pathsep``-separated), then in the checkout's ``models/``.
+``MODEL_CARD.md``. The lookup is ``agents.modelpath`` (one implementation, torch-free): the folders
+of ``UAVSIM_MODEL_PATH`` (``os.pathsep``-separated), then the checkout's ``models/``, which this
+module registers when imported (``agents.add_model_dir``) and which the ``agents.model_dirs`` entry
+point (``shipped_model_dirs``) declares, so ``agents.load_policy("mptd3-simple")`` works in a fresh
+interpreter too.
 
 A command's CHECKPOINT argument is resolved by ``resolve``: an existing file is used as given;
 otherwise a bare name (no directory part, no ``.pt``) is looked up as a model; an unknown name
-fails with "did you mean" and the list. The agents package never imports uavsim, so names are
-resolved here, in the app layer; ``load_policy`` below is ``agents.load_policy`` with names.
+fails with "did you mean", the list and the folders searched. ``load_policy`` below also reads a
+Stable-Baselines3 model zip (``uavsim.app.sb3_interop``).
 """
 from __future__ import annotations
 
-import difflib
 import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
-MODEL_PATH_VAR = "UAVSIM_MODEL_PATH"
+from agents import modelpath
+
+MODEL_PATH_VAR = modelpath.MODEL_PATH_VAR
 CHECKOUT_MODELS = Path(__file__).resolve().parents[2] / "models"
-POLICY_FILES = ("actor.pt", "checkpoint.pt")
+POLICY_FILES = modelpath.POLICY_FILES
 
 RECOMMENDED = "mptd3-kT30-walls-simple"
 """The agent that flies best on maps a user draws: k_T = 30 and a lidar that sees the arena
@@ -28,69 +32,49 @@ PAPERS = "mptd3-simple"
 """The paper's setting (MPTD3, k_T = 10, walls invisible to the lidar)."""
 
 
-def model_dirs() -> list[Path]:
-    """Where models are looked for, in order."""
-    extra = [Path(p) for p in os.environ.get(MODEL_PATH_VAR, "").split(os.pathsep) if p]
-    return [*extra, CHECKOUT_MODELS]
+def shipped_model_dirs() -> list[Path]:
+    """The folders of the agents shipped with uavsim (the ``agents.model_dirs`` entry point)."""
+    return [CHECKOUT_MODELS]
 
 
-def _policy_file(folder: Path) -> Path | None:
-    for name in POLICY_FILES:
-        if (folder / name).is_file():
-            return folder / name
-    return None
+modelpath.add_model_dir(CHECKOUT_MODELS)
 
-
-def model_names() -> list[str]:
-    """Every model found, first place first (a name found twice: the first one counts)."""
-    names: list[str] = []
-    for d in model_dirs():
-        if d.is_dir():
-            for sub in sorted(d.iterdir()):
-                if sub.is_dir() and _policy_file(sub) is not None and sub.name not in names:
-                    names.append(sub.name)
-    return names
-
-
-def find(name: str) -> Path | None:
-    """The policy file of the model ``name``; None when there is none."""
-    for d in model_dirs():
-        path = _policy_file(d / name)
-        if path is not None:
-            return path
-    return None
-
-
-def looks_like_name(text: str) -> bool:
-    """A bare model name: no directory part and not a ``.pt`` file."""
-    return bool(text) and os.sep not in text and "/" not in text and not text.endswith(".pt")
+model_dirs = modelpath.model_dirs
+model_names = modelpath.model_names
+find = modelpath.find_model
+looks_like_name = modelpath.looks_like_name
 
 
 def unknown_model_message(name: str) -> str:
-    names = model_names()
-    close = difflib.get_close_matches(name, names, n=1, cutoff=0.5)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
-    listing = ", ".join(names) if names else "none found"
-    return f"{name}: no such file, and no shipped model of that name{hint} (models: {listing}; see 'uavsim models')"
+    return modelpath.unknown_model_message(name, see="; see 'uavsim models'")
 
 
 def resolve(policy: str | os.PathLike) -> str | os.PathLike:
     """``policy`` as given when it exists or looks like a path; the model's file for a model
-    name; ``ValueError`` ("did you mean") for a name that is neither."""
-    text = os.fspath(policy)
-    if os.path.lexists(text) or not looks_like_name(text):
-        return policy
-    path = find(text)
-    if path is None:
-        raise ValueError(unknown_model_message(text))
-    return path
+    name; ``ValueError`` ("did you mean", the names, the folders searched) for a name that is neither."""
+    return modelpath.resolve(policy, see="; see 'uavsim models'")
 
 
 def load_policy(policy: str | os.PathLike):
-    """``agents.load_policy`` that also takes a model name (``load_policy("mptd3-simple")``)."""
+    """``agents.load_policy`` that also takes a model name (``load_policy("mptd3-simple")``) and a
+    Stable-Baselines3 model zip (``uavsim.app.sb3_interop.SB3Policy``)."""
+    from uavsim.app import sb3_interop
+
+    path = resolve(policy)
+    if sb3_interop.is_sb3_zip(path):
+        return sb3_interop.load(path)
     import agents
 
-    return agents.load_policy(resolve(policy))
+    return agents.load_policy(path)
+
+
+def check_spaces(path: str | os.PathLike, policy, env) -> None:
+    """A Stable-Baselines3 model's observation and action spaces against ``env``'s (``ValueError``
+    naming ``path``); nothing to check for this package's own policies (``runs.check_policy_fits``)."""
+    from uavsim.app import sb3_interop
+
+    if isinstance(policy, sb3_interop.SB3Policy):
+        sb3_interop.check_spaces(path, policy, env)
 
 
 # ---------------------------------------------------------------------------- model cards

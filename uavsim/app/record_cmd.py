@@ -28,7 +28,9 @@ def register(groups) -> None:
         "any training. Writes OUT (.gif or .mp4) and a PNG of each episode's final frame, with "
         "the whole path, next to it.",
     )
-    p.add_argument("checkpoint", nargs="?", metavar="CHECKPOINT", help="policy file for agents.load_policy, or a shipped model's name (uavsim models)")
+    p.add_argument("checkpoint", nargs="?", metavar="CHECKPOINT",
+                   help="policy file for agents.load_policy, a shipped model's name (uavsim models), "
+                        "or a Stable-Baselines3 model zip (TD3, SAC, PPO)")
     p.add_argument("--policy", choices=("random", "pursuit"),
                    help="fly without a checkpoint: random actions, or a scripted pursuit "
                    "(turn toward the evader at full speed)")
@@ -180,9 +182,9 @@ def flight(policy: str | os.PathLike, scenario: Any, settings: dict[str, Any], *
            seed: int):
     """What ``record`` and ``watch`` fly: the env (resolved by ``uavsim.app.runs`` from the map the
     policy trained on, ``scenario`` and ``settings``) and the policy ("random", "pursuit", a policy
-    file or a shipped model's name), checked against each other. Returns (env, act, name, choice);
-    the caller closes the env."""
-    from uavsim.app import runs
+    file, a shipped model's name or a Stable-Baselines3 zip), checked against each other.
+    Returns (env, act, name, choice); the caller closes the env."""
+    from uavsim.app import models, runs
 
     loaded = None if policy in ("random", "pursuit") else _load(policy)
     trained = (loaded.run or {}) if loaded is not None else {}
@@ -191,6 +193,7 @@ def flight(policy: str | os.PathLike, scenario: Any, settings: dict[str, Any], *
     try:
         if loaded is not None:
             runs.check_policy_fits(policy, loaded, choice, env, env_given=False)
+            models.check_spaces(policy, loaded, env)  # a Stable-Baselines3 zip's spaces
             runs.warn_training_mismatch(trained, choice, env)
             act, name = loaded, str(policy)
         elif policy == "random":
@@ -206,7 +209,7 @@ def flight(policy: str | os.PathLike, scenario: Any, settings: dict[str, Any], *
 
 def _load(policy: str | os.PathLike):
     try:
-        from uavsim.app.models import load_policy  # agents.load_policy, shipped model names too
+        from uavsim.app.models import load_policy  # agents.load_policy, model names, SB3 zips
 
         return load_policy(policy)
     except (ValueError, OSError) as exc:
@@ -343,8 +346,9 @@ def cmd_preview(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:
         return _fail("scenario preview", str(exc))
     obstacles, note = None, None
-    gen = scenario.generator
-    if gen is not None and gen.per_episode:
+    from uavsim.scenario import varies_per_episode
+
+    if varies_per_episode(scenario):
         from uavsim.scenario import episode_obstacles
 
         obstacles = episode_obstacles(scenario, np.random.default_rng(args.seed))

@@ -37,7 +37,8 @@ def register(groups) -> None:
         + ". Needs a display; on a headless machine use `uavsim record ... --out flight.gif`.",
     )
     p.add_argument("checkpoint", nargs="?", metavar="MODEL",
-                   help="policy file for agents.load_policy, or a shipped model's name (uavsim models)")
+                   help="policy file for agents.load_policy, a shipped model's name (uavsim models), "
+                        "or a Stable-Baselines3 model zip (TD3, SAC, PPO)")
     p.add_argument("--policy", choices=("random", "pursuit"),
                    help="fly without a checkpoint: random actions, or the scripted pursuit")
     p.add_argument("--scenario", default=None,

@@ -1,0 +1,134 @@
+"""Trained models by name: ``agents.load_policy("mptd3-simple")``. Torch-free.
+
+A model is a folder ``NAME/`` holding ``actor.pt`` (an exported actor) or ``checkpoint.pt`` (a
+training checkpoint). A name is looked up, first place first, in:
+
+1. the folders of the ``UAVSIM_MODEL_PATH`` environment variable (``os.pathsep``-separated);
+2. the folders registered in this process with ``add_model_dir`` (an application adds its own
+   shipped models when it is imported);
+3. the folders that installed packages declare under the entry-point group ``agents.model_dirs``
+   (an object that is a folder, a list of folders, or a callable returning either), so names work
+   in a fresh interpreter that imported nothing but ``agents``.
+
+This module is the one implementation of that order; applications add folders, they do not
+search themselves. ``resolve`` turns a bare name (no directory part, not a ``.pt`` file, no file
+of that name) into its policy file; anything else is returned as given.
+"""
+from __future__ import annotations
+
+import difflib
+import os
+import warnings
+from pathlib import Path
+from typing import Any, Iterable
+
+MODEL_PATH_VAR = "UAVSIM_MODEL_PATH"
+ENTRY_POINT_GROUP = "agents.model_dirs"
+POLICY_FILES = ("actor.pt", "checkpoint.pt")
+
+_registered: list[Path] = []
+
+
+class UnknownModelError(ValueError):
+    """A bare name that is no file and no model in any searched folder."""
+
+    def __init__(self, name: str, message: str, names: list[str], dirs: list[Path]) -> None:
+        super().__init__(message)
+        self.name, self.names, self.dirs = name, names, dirs
+
+
+def add_model_dir(path: str | os.PathLike) -> None:
+    """Search ``path`` for models (after ``UAVSIM_MODEL_PATH``), once however often it is added."""
+    path = Path(path)
+    if path not in _registered:
+        _registered.append(path)
+
+
+def _as_dirs(value: Any) -> list[Path]:
+    if callable(value):
+        value = value()
+    if isinstance(value, (str, os.PathLike)):
+        return [Path(value)]
+    return [Path(v) for v in value or ()]
+
+
+def _entry_point_dirs() -> list[Path]:
+    from importlib.metadata import entry_points
+
+    found: list[Path] = []
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            found += _as_dirs(ep.load())
+        except Exception as exc:  # a broken plugin must not hide the other folders
+            warnings.warn(f"{ENTRY_POINT_GROUP} entry point {ep.name!r} ({ep.value}) failed: {exc}", stacklevel=3)
+    return found
+
+
+def model_dirs() -> list[Path]:
+    """Where models are looked for, in order, each folder once."""
+    env = [Path(p) for p in os.environ.get(MODEL_PATH_VAR, "").split(os.pathsep) if p]
+    out: list[Path] = []
+    seen: set[str] = set()
+    for d in [*env, *_registered, *_entry_point_dirs()]:
+        key = os.path.normcase(os.path.abspath(d))
+        if key not in seen:
+            seen.add(key)
+            out.append(d)
+    return out
+
+
+def policy_file(folder: Path) -> Path | None:
+    """``folder``'s actor.pt, else its checkpoint.pt; None when it has neither."""
+    for name in POLICY_FILES:
+        if (folder / name).is_file():
+            return folder / name
+    return None
+
+
+def model_names(dirs: Iterable[Path] | None = None) -> list[str]:
+    """Every model found, first place first (a name found twice: the first one counts)."""
+    names: list[str] = []
+    for d in model_dirs() if dirs is None else dirs:
+        if d.is_dir():
+            for sub in sorted(d.iterdir()):
+                if sub.is_dir() and policy_file(sub) is not None and sub.name not in names:
+                    names.append(sub.name)
+    return names
+
+
+def find_model(name: str) -> Path | None:
+    """The policy file of the model ``name``; None when there is none."""
+    for d in model_dirs():
+        path = policy_file(d / name)
+        if path is not None:
+            return path
+    return None
+
+
+def looks_like_name(text: str) -> bool:
+    """A bare model name: no directory part and not a ``.pt`` file."""
+    return bool(text) and os.sep not in text and "/" not in text and not text.endswith(".pt")
+
+
+def unknown_model_message(name: str, see: str = "") -> str:
+    """"NAME: no such file, and no model of that name; did you mean ...? (models: ...; looked in: ...)"."""
+    dirs = model_dirs()
+    names = model_names(dirs)
+    close = difflib.get_close_matches(name, names, n=1, cutoff=0.5)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    listing = ", ".join(names) if names else "none found"
+    where = ", ".join(map(str, dirs)) if dirs else f"no folders: set {MODEL_PATH_VAR}"
+    return f"{name}: no such file, and no model of that name{hint} (models: {listing}; looked in: {where}{see})"
+
+
+def resolve(policy: str | os.PathLike, see: str = "") -> str | os.PathLike:
+    """``policy`` as given when it exists or looks like a path; the model's policy file for a model
+    name; ``UnknownModelError`` (a ValueError: "did you mean", the names, the folders) otherwise."""
+    text = os.fspath(policy)
+    if os.path.lexists(text) or not looks_like_name(text):
+        return policy
+    path = find_model(text)
+    if path is None:
+        dirs = model_dirs()
+        raise UnknownModelError(text, unknown_model_message(text, see), model_names(dirs), dirs)
+    return path
