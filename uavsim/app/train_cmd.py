@@ -56,7 +56,8 @@ def register(groups) -> None:
                     "episodes; prints success/collision/out-of-bounds/timeout rates, mean steps and path length "
                     "and writes them as JSON.")
     e.add_argument("checkpoint", metavar="CHECKPOINT",
-                   help="checkpoint.pt of a run, an exported actor file, or a shipped model's name (uavsim models)")
+                   help="checkpoint.pt of a run, an exported actor file, a shipped model's name (uavsim models), "
+                        "or a Stable-Baselines3 model zip (TD3, SAC, PPO)")
     e.add_argument("--scenario", default=None, help="scenario to evaluate on (default: the map the run trained on)")
     e.add_argument("--episodes", type=int, default=1000, help="test episodes (default 1000, as the paper)")
     e.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
@@ -286,13 +287,14 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
     from uavsim.app import models
 
     checkpoint = models.resolve(checkpoint)  # a shipped model's name -> its actor file
-    policy = agents.load_policy(checkpoint)
+    policy = models.load_policy(checkpoint)  # agents.load_policy, or a Stable-Baselines3 zip
     run = policy.run or {}
     choice = runs.choose_env(env_id=env_id, scenario=scenario, settings=envkw.merge(env_kwargs, noise=noise),
                              trained=run)
     env = runs.make_env(choice)
     try:
         runs.check_policy_fits(checkpoint, policy, choice, env, env_given=env_id is not None)
+        models.check_spaces(checkpoint, policy, env)
         meta = {"checkpoint": str(checkpoint), "algo": policy.algo, "env_id": choice.env_id,
                 "scenario": choice.label if choice.is_pursuit else None}
         if choice.is_pursuit:
