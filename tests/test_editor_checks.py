@@ -28,7 +28,7 @@ def check_line(path: Path, capsys) -> str:
 def test_a_shipped_map_passes():
     doc = complex_doc()
     report = validate(doc, io.state_of(doc))
-    assert report.ok and report.problems == [] and report.marked == {}
+    assert report.ok and report.problems == report.warnings == [] and report.marked == {}
 
 
 def test_the_message_is_scenario_checks_own(tmp_path, capsys):
@@ -51,12 +51,12 @@ def test_every_bad_circle_is_marked_and_named():
     s = M.add_circle(s, 40, 60, 8)  # 22: overlaps obstacles[0] (40, 45, r 15): d = 15 < 23
     report = validate(doc, s)
     assert report.marked == {20: "outside", 21: "outside", 22: "overlap", 0: "overlap"}
-    text = "\n".join(report.problems)
+    text = "\n".join(report.problems + report.warnings)
     assert "obstacles[20]: circle (x=5, y=200, radius=8) extends past the left wall (x - radius = -3 < 0)" in text
     assert "obstacles[21]: circle (x=150, y=297, radius=6) extends past the top wall" in text
     assert "obstacles[22]: circle (x=40, y=60, radius=8) overlaps obstacles[0] (x=40, y=45, radius=15) by 8" in text
     assert report.error.startswith("obstacles[20]")  # the loader stops at the first one
-    assert len(report.problems) == 3  # the first outside circle is not named twice
+    assert len(report.problems) == 2 and len(report.warnings) == 1  # the first outside circle is named once
 
 
 def test_overlap_alone_is_marked_but_the_map_stays_valid():
@@ -64,6 +64,8 @@ def test_overlap_alone_is_marked_but_the_map_stays_valid():
     s = M.MapState(300, 300, ((100, 100, 20), (130, 100, 20), (200, 200, 10), (220, 200, 10)))
     report = validate(doc, s)
     assert report.ok and report.marked == {0: "overlap", 1: "overlap"}  # 2 and 3 only touch
+    assert report.problems == [] and report.warnings == [
+        "obstacles[1]: circle (x=130, y=100, radius=20) overlaps obstacles[0] (x=100, y=100, radius=20) by 10"]
 
 
 def test_a_map_without_room_to_spawn_fails_on_the_obstacles():
