@@ -6,6 +6,7 @@ Nothing in this package knows about UAVs; the application layer ties agents to e
     agent = MPTD3(env.observation_space, env.action_space, MPTD3Config(), seed=0)
     train(env, agent, "runs/x", episodes=2000)
     policy = load_policy("runs/x/checkpoint.pt"); action = policy(obs)
+    policy = load_policy("mptd3-simple")  # a model by name: agents.modelpath
 
 The outcome hook: ``agent.end_episode(success: bool, timeout: bool)`` once per episode (the
 trainer passes ``info.get("is_success", False)`` and ``truncated and not terminated``).
@@ -23,6 +24,8 @@ _EXPORTS = {
     "eq22_counts": "agents.buffers",
     "CheckpointError": "agents.checkpoint", "Policy": "agents.checkpoint", "export_actor": "agents.checkpoint",
     "load_checkpoint": "agents.checkpoint", "load_policy": "agents.checkpoint", "save_checkpoint": "agents.checkpoint",
+    "add_model_dir": "agents.modelpath", "model_names": "agents.modelpath", "UnknownModelError": "agents.modelpath",
+    "export_onnx": "agents.export", "export_sb3": "agents.export",
     "MPTD3Config": "agents.config", "TD3Config": "agents.config", "load_config": "agents.config",
     "make_config": "agents.config",
     "MPTD3": "agents.mptd3",

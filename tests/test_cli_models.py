@@ -1,13 +1,22 @@
 """Shipped agents by name (issue 13): ``uavsim models``, ``uavsim evaluate NAME``,
-``uavsim record NAME``, ``uavsim.app.models.load_policy(NAME)``, "did you mean"."""
+``uavsim record NAME``, ``uavsim.app.models.load_policy(NAME)``, "did you mean"; and
+``agents.load_policy(NAME)`` (``agents.modelpath``: UAVSIM_MODEL_PATH, registered folders, the
+``agents.model_dirs`` entry point), without agents importing uavsim."""
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
+import subprocess
+import sys
+import tomllib
 
+import numpy as np
 import pytest
 
+import agents
+from agents import modelpath
 from uavsim.app import models
 from uavsim.app.cli import main
 
@@ -69,3 +78,89 @@ def test_model_path_variable_adds_folders(tmp_path, monkeypatch, capsys):
     assert models.find("my-agent") == mine / "actor.pt"
     assert main(["models"]) == 0
     assert "my-agent: map not stated" in capsys.readouterr().out
+
+
+# ---------------------------------------------------------------------------- agents.load_policy by name
+ROOT = models.CHECKOUT_MODELS.parent
+OBS = np.random.default_rng(0).uniform(-1, 1, (16, 20)).astype(np.float32)
+
+
+def _clean_env(**more) -> dict:
+    env = {k: v for k, v in os.environ.items() if k != modelpath.MODEL_PATH_VAR}
+    return {**env, **more}
+
+
+def test_agents_load_policy_takes_a_name():
+    by_name = agents.load_policy("mptd3-simple")
+    by_file = agents.load_policy(models.CHECKOUT_MODELS / "mptd3-simple" / "actor.pt")
+    np.testing.assert_array_equal(by_name(OBS), by_file(OBS))
+    assert models.CHECKOUT_MODELS in modelpath.model_dirs()  # registered when uavsim.app.models was imported
+
+
+def test_the_model_path_comes_first(tmp_path, monkeypatch):
+    shadow = tmp_path / "mptd3-simple"
+    shadow.mkdir()
+    shutil.copy(models.CHECKOUT_MODELS / "td3-simple" / "actor.pt", shadow / "actor.pt")
+    monkeypatch.setenv(models.MODEL_PATH_VAR, os.pathsep.join([str(tmp_path / "missing"), str(tmp_path)]))
+    assert agents.load_policy("mptd3-simple").algo == "td3"
+    assert modelpath.model_dirs()[:3] == [tmp_path / "missing", tmp_path, models.CHECKOUT_MODELS]
+
+
+def test_a_file_of_that_name_is_a_file(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "mptd3-simple").write_bytes(b"not a checkpoint")
+    with pytest.raises(agents.CheckpointError, match="mptd3-simple: not a readable checkpoint"):
+        agents.load_policy("mptd3-simple")
+
+
+def test_an_unknown_name_lists_the_names_and_the_folders(tmp_path, monkeypatch):
+    monkeypatch.setenv(models.MODEL_PATH_VAR, str(tmp_path))
+    with pytest.raises(agents.UnknownModelError) as info:
+        agents.load_policy("mptd3-simpel")
+    message = str(info.value)
+    assert message.startswith("mptd3-simpel: no such file, and no model of that name; did you mean 'mptd3-simple'?")
+    assert "td3-simple" in message and "mptd3-kT30-walls-simple" in message
+    assert f"looked in: {tmp_path}, {models.CHECKOUT_MODELS}" in message
+    assert info.value.names == models.model_names() and tmp_path in info.value.dirs
+
+
+def test_agents_alone_finds_names_on_the_model_path_without_importing_uavsim(tmp_path):
+    zoo = tmp_path / "zoo" / "my-agent"
+    zoo.mkdir(parents=True)
+    shutil.copy(models.CHECKOUT_MODELS / "td3-simple" / "actor.pt", zoo / "actor.pt")
+    code = ("import sys, agents\np = agents.load_policy('my-agent')\n"
+            "print(p.algo, sorted(m for m in sys.modules if m.split('.')[0] == 'uavsim'))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=tmp_path,
+                         env=_clean_env(**{modelpath.MODEL_PATH_VAR: str(tmp_path / "zoo")}))
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["td3", "[]"]
+
+
+def test_an_entry_point_adds_the_shipped_models_in_a_fresh_interpreter(tmp_path):
+    """What ``pip install`` makes of pyproject's ``agents.model_dirs`` entry point, as a dist-info
+    folder on the path: ``import agents; agents.load_policy("mptd3-simple")`` with nothing else."""
+    info = tmp_path / "site" / "uavsim_models_probe-0.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: uavsim-models-probe\nVersion: 0\n")
+    (info / "entry_points.txt").write_text(f"[{modelpath.ENTRY_POINT_GROUP}]\n"
+                                           "uavsim = uavsim.app.models:shipped_model_dirs\n"
+                                           "broken = no_such_module_xyz:dirs\n")
+    code = ("import sys, warnings, agents\nwarnings.simplefilter('always')\n"
+            "a = agents.load_policy('mptd3-simple'); b = agents.load_policy(sys.argv[1])\n"
+            "import numpy as np\nx = np.ones((3, 20), np.float32)\n"
+            "print(a.algo, bool((a(x) == b(x)).all()))\n")
+    path = str(models.CHECKOUT_MODELS / "mptd3-simple" / "actor.pt")
+    env = _clean_env(PYTHONPATH=os.pathsep.join([str(tmp_path / "site"), str(ROOT)]))
+    out = subprocess.run([sys.executable, "-c", code, path], capture_output=True, text=True, timeout=120,
+                         cwd=tmp_path, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["mptd3", "True"]
+    assert "entry point 'broken' (no_such_module_xyz:dirs) failed" in out.stderr  # warned, did not hide the rest
+
+
+def test_pyproject_declares_the_model_dirs_entry_point():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = project.get("entry-points", {}).get(modelpath.ENTRY_POINT_GROUP, {})
+    assert declared == {"uavsim": "uavsim.app.models:shipped_model_dirs"}, (
+        "pyproject.toml needs [project.entry-points.\"agents.model_dirs\"] uavsim = "
+        "\"uavsim.app.models:shipped_model_dirs\" (then pip install -e . again)")
