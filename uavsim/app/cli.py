@@ -19,6 +19,7 @@ _COMMAND_MODULES = (
     ("uavsim.app.record_cmd",),  # record, plot, scenario preview
     ("uavsim.app.watch_cmd",),  # watch (a live window)
     ("uavsim.app.models",),  # models (the shipped agents, by name)
+    ("uavsim.app.export_cmd",),  # export (ONNX, Stable-Baselines3 zip)
     ("uavsim.app.demo_cmd",),  # demo (the README's main job)
     ("uavsim.app.sweep_cmd",),  # sweep (hyperparameter sweeps, their aggregate statistics)
 )
