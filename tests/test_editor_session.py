@@ -12,7 +12,6 @@ from pathlib import Path
 import pytest
 
 from uavsim.app.editor import io
-from uavsim.app.editor import model as M
 from uavsim.app.editor.edits import Editor
 from uavsim.app.editor.fly import Pilot, flight_settings
 from uavsim.app.editor.script import ScriptError, parse

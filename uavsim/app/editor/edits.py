@@ -55,7 +55,13 @@ class Editor:
 
     @property
     def dragging(self) -> bool:
+        """A drag has moved something (the live check runs on circles only meanwhile)."""
         return self._drag is not None and self._drag.moved
+
+    @property
+    def pressed(self) -> bool:
+        """The mouse button is down on a circle (a drag may follow)."""
+        return self._drag is not None
 
     def _step(self) -> float:
         return self.snap if self.snap > 0 else 1.0

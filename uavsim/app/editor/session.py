@@ -97,7 +97,9 @@ class Session:
             return
         ed = self.editor
         ed.note = ""
-        if kind == "key":
+        if kind == "key" and ed.pressed and inp[1] not in ("q", "escape"):
+            ed.key(inp[1], inp[2])  # mid-drag: no saving or flying until the button is up
+        elif kind == "key":
             name, mods = inp[1], inp[2]
             if "ctrl" in mods and name == "s":
                 self.save()

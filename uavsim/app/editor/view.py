@@ -19,6 +19,8 @@ from typing import Any
 from uavsim.render import BACKGROUND, BORDER, EVADER, GRID, OBSTACLE, OBSTACLE_EDGE, PANEL, PANEL_EDGE, \
     PERCEPTION, PERCEPTION_EDGE, PURSUER, TEXT, _grid_step
 
+from .model import hit_test
+
 MARGIN = 28
 PANEL_WIDTH = 320
 STATUS_LINES = 3
@@ -239,6 +241,11 @@ class View:
             aacircle(win, fill, c, pr)
             aacircle(win, edge, c, pr, width=1)
         self._draw_spawns(scene.doc)
+        if self.pointer is not None:  # the rim under the pointer: a drag there resizes
+            hit = hit_test(state, *self.to_world(*self.pointer), self.tolerance())
+            if hit is not None and hit[1] == "rim":
+                cx, cy, r = circles[hit[0]]
+                pg.draw.circle(win, SELECTED, self.to_screen(cx, cy), r * s, width=1)
         if scene.selected is not None and scene.selected < len(circles):
             cx, cy, r = circles[scene.selected]
             pg.draw.circle(win, SELECTED, self.to_screen(cx, cy), r * s + 3, width=2)
