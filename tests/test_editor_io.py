@@ -83,6 +83,10 @@ def test_keys_the_file_lacked_go_to_their_usual_place():
 def test_maps_the_editor_cannot_edit_are_refused_with_the_path(tmp_path):
     with pytest.raises(ScenarioError, match="obstacle_generator: the editor edits fixed obstacles"):
         io.load_document(ROOT / "scenarios" / "generated-1000.json")
+    family = tmp_path / "family.json"
+    family.write_text('{"obstacle_layouts": [{"obstacles": [{"x": 50, "y": 50, "radius": 10}]}]}')
+    with pytest.raises(ScenarioError, match="obstacle_layouts: "):
+        io.load_document(family)
     bad = tmp_path / "bad.json"
     bad.write_text('{"obstacles": [{"x": 1, "y": 2, "radius": -1}]}')
     with pytest.raises(ScenarioError, match=r"bad.json: obstacles\[0\]\.radius: must be > 0, got -1"):

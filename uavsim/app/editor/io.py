@@ -44,14 +44,15 @@ def new_document(path: Path, width: float = 300, height: float = 300) -> dict[st
 
 def load_document(path: Path) -> tuple[dict[str, Any], str]:
     """Read an existing map: -> (document as written, label for messages). Raises ``ScenarioError``
-    when the file cannot be read, is not schema-valid, or has an ``obstacle_generator`` (random
-    circles: nothing to drag). Checks beyond the schema (a circle outside the arena...) do not stop
+    when the file cannot be read, is not schema-valid, or has an ``obstacle_generator`` or
+    ``obstacle_layouts`` (circles that vary: no one layout to drag). Checks beyond the schema (a circle outside the arena...) do not stop
     the editor: it shows them, so a broken map can be mended."""
     doc, label, _origin = read_source(Path(path))
     check_document(doc, label)
-    if "obstacle_generator" in doc:
-        raise ScenarioError(label, "obstacle_generator", "the editor edits fixed obstacles; this map draws "
-                            "random ones (to edit a layout, list its circles under obstacles)")
+    for key in doc:
+        if key.startswith("obstacle_"):  # obstacle_generator, obstacle_layouts: no one fixed layout
+            raise ScenarioError(label, key, "the editor edits fixed obstacles, and this map varies them (to edit "
+                                "one layout, put its circles under obstacles in a file of their own)")
     return doc, label
 
 
