@@ -4,6 +4,7 @@ with exactly the actions of a hand-written ``model.predict(obs, deterministic=Tr
 from __future__ import annotations
 
 import json
+import re
 import sys
 import zipfile
 
@@ -14,6 +15,7 @@ import pytest
 import uavsim
 from uavsim.app import models, sb3_interop
 from uavsim.app.cli import main
+from test_watch import uavsim as watch_cli, xvfb  # noqa: F401  (the Xvfb display fixture)
 
 sb3 = pytest.importorskip("stable_baselines3")
 
@@ -163,3 +165,14 @@ def test_a_broken_zip_names_the_file(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"{bad}: is a Stable-Baselines3 model zip that stable-baselines3" in err and "TD3:" in err
     assert "Traceback" not in err
+
+
+def test_watch_an_sb3_zip_in_a_window(zips, xvfb):
+    """The live window (Xvfb, as tests/test_watch.py) flies the zip's own predict actions."""
+    res = watch_cli("watch", str(zips["SAC"]), "--env-kwargs", "max_steps=15", "--hold", "0",
+                    "--max-frames", "40", "--fps", "500", env=xvfb)
+    assert res.returncode == 0, res.stderr
+    assert f"watched {zips['SAC']} in simple" in res.stdout
+    first = by_hand(zips["SAC"], "SAC", 1, 0, max_steps=15)
+    found = re.findall(r"episode (\d): (\w+) after (\d+) steps", res.stdout)
+    assert found[0] == ("1", first[0][0], str(first[0][1]))
