@@ -11,6 +11,8 @@ signals are callbacks (``agents.callbacks``); the run folder is ``agents.rundir.
 Resume (``resume_data``) restores networks, optimizers, replay, the agent's and the env's RNG
 states and the counters, and drops metrics rows newer than the checkpoint; resuming from a
 checkpoint taken at an episode boundary continues exactly as the uninterrupted run would.
+Evaluation during training (``evaluation``, an ``agents.evalcb.EvalSpec``) runs on an env of its
+own and leaves the training's RNGs alone: the training episodes are the same with it and without.
 Ctrl-C stops at the next step boundary, saves and returns (``TrainResult.interrupted``); the
 episode it cut short is not counted and MPTD3's temporary pool from it is dropped (its
 outcome is unknown). A second Ctrl-C aborts at once.
@@ -30,6 +32,7 @@ from agents.callbacks import (CallbackList, Checkpointer, EpisodeSummary, Metric
                               TensorBoard)
 from agents.checkpoint import CheckpointError, load_checkpoint
 from agents.config import config_to_dict
+from agents.evalcb import EvalCallback, EvalSpec
 from agents.fileio import StorageError, file_problem
 from agents.metrics import METRICS_HEADER  # noqa: F401  (old import path)
 from agents.protocols import Agent
@@ -98,12 +101,14 @@ class TrainState:
 def train(env: gym.Env, agent: Agent, out_dir: str | Path, *, episodes: int, seed: int = 0,
           run: dict[str, Any] | None = None, checkpoint_every: int = 50, resume_data: dict[str, Any] | None = None,
           show_progress: bool = True, tensorboard: bool = True, save_replay: bool = True,
-          max_total_steps: int | None = None) -> TrainResult:
+          max_total_steps: int | None = None, evaluation: EvalSpec | None = None) -> TrainResult:
     """Train ``agent`` on ``env`` until ``episodes`` episodes (cumulative) are done.
 
     ``run``: what config.json records (e.g. algo, scenario, env id). ``resume_data``: the dict
     ``load_checkpoint`` returned with ``agent`` (then ``out_dir`` is that run's directory).
     ``max_total_steps``: also stop (and save) once this many env steps were taken in total.
+    ``evaluation``: test the deterministic policy every ``evaluation.every`` episodes
+    (evaluations.csv, best.pt; ``agents.evalcb``).
     An episode cut short (signal, budget) is dropped: ``total_steps`` counts finished ones only.
     Raises ``RunLockedError`` if another process trains in ``out_dir``, ``StorageError`` when a
     file cannot be written (full disk, read-only); the last checkpoint then stays intact.
@@ -112,12 +117,15 @@ def train(env: gym.Env, agent: Agent, out_dir: str | Path, *, episodes: int, see
     run = dict(run or {})
     run.setdefault("algo", agent.algo)
     run.update(seed=seed, episodes=episodes, checkpoint_every=checkpoint_every)
+    if evaluation is not None:
+        run.update(evaluation.record())
     try:
         with folder.locked():
             state, saver = _open_run(folder, env, agent, run, resume_data, checkpoint_every, save_replay)
             interrupted, signum = _loop(env, agent, state, folder, saver, episodes=episodes, seed=seed,
                                         max_total_steps=max_total_steps, show_progress=show_progress,
-                                        tensorboard=tensorboard)
+                                        tensorboard=tensorboard, evaluation=evaluation, run=run,
+                                        resumed=resume_data is not None)
             saver.finish(state.episode, interrupted)
     except OSError as exc:
         raise StorageError.from_os_error(exc, folder.path) from None
@@ -145,7 +153,9 @@ def _open_run(folder: RunDir, env: gym.Env, agent: Agent, run: dict[str, Any], r
 
 
 def _loop(env: gym.Env, agent: Agent, state: TrainState, folder: RunDir, saver: Checkpointer, *, episodes: int,
-          seed: int, max_total_steps: int | None, show_progress: bool, tensorboard: bool) -> tuple[bool, int | None]:
+          seed: int, max_total_steps: int | None, show_progress: bool, tensorboard: bool,
+          evaluation: EvalSpec | None = None, run: dict[str, Any] | None = None,
+          resumed: bool = False) -> tuple[bool, int | None]:
     """The RL loop (Algorithm 1); returns (interrupted, the signal that stopped it or None)."""
     cfg = agent.config
 
@@ -164,10 +174,27 @@ def _loop(env: gym.Env, agent: Agent, state: TrainState, folder: RunDir, saver: 
     def out_of_budget() -> bool:
         return max_total_steps is not None and state.total_steps >= max_total_steps
 
-    with StopOnSignal((signal.SIGINT, signal.SIGTERM)) as signals, CallbackList([
-            MetricsCSV(folder.metrics), ProgressBar(episodes, state.episode, show_progress), saver,
-            *([TensorBoard(folder.tensorboard, state.episode)] if tensorboard else [])]) as callbacks:
+    with StopOnSignal((signal.SIGINT, signal.SIGTERM)) as signals, CallbackList([]) as callbacks:
+        made = callbacks.callbacks  # each one closed at the end, even if a later one fails to start
+        made.append(metrics := MetricsCSV(folder.metrics))
+        board = None
+        if tensorboard:
+            made.append(board := TensorBoard(folder.tensorboard, state.episode))
+        made.append(bar := ProgressBar(episodes, state.episode, show_progress, learning_starts=cfg.learning_starts,
+                                       max_total_steps=max_total_steps))
+        evaluator = None
+        if evaluation is not None:
+            made.append(evaluator := EvalCallback(evaluation, agent, folder.path, run=run or {},
+                                                  first_episode=state.episode, resumed=resumed,
+                                                  stop=lambda: signals.stop,
+                                                  log=None if board is None else board.scalars))
+            evaluator.listeners.append(lambda row: bar.note("eval", f"{row.success_rate:.2f}{'*' * row.best}"))
+            saver.after_save.append(evaluator.committed_at)
+        # the evaluation before the checkpointer, so a checkpoint at episode e has e's evaluation behind it
+        made[:] = [metrics, *([evaluator] if evaluator else []), bar, saver, *([board] if board else [])]
         try:
+            if evaluator is not None:
+                evaluator.catch_up(state.episode, state.total_steps)
             while state.episode < episodes and not signals.stop and not out_of_budget():
                 ep = run_episode(env, act, seed=seed if state.episode == 0 and state.total_steps == 0 else None,
                                  stop=lambda: signals.stop or out_of_budget(), on_step=learn)

@@ -158,3 +158,59 @@ def test_max_total_steps_stops_and_saves(tmp_path):
     assert result.total_steps == finished <= 50 and not result.interrupted
     _, data = resume_run(tmp_path / "run")
     assert data["progress"]["total_steps"] == finished
+
+
+# -- the progress bar's time left (plain numbers: no clock in these tests) ------------------------
+from agents.callbacks import EpisodeSummary, ProgressBar, training_eta  # noqa: E402
+
+
+def test_eta_is_the_steps_left_at_the_rate_since_the_warm_up():
+    # 1000 training steps in 100 s: 10 steps/s; 5 episodes left of mean length 150 -> 750 steps -> 75 s
+    assert training_eta(elapsed=100.0, steps=1000, episodes_left=5, recent_lengths=[200, 200, 100, 100]) == 75.0
+    assert training_eta(elapsed=100.0, steps=1000, episodes_left=5, recent_lengths=[150], steps_cap=300) == 30.0
+    assert training_eta(elapsed=100.0, steps=1000, episodes_left=0, recent_lengths=[150]) == 0.0
+    assert training_eta(elapsed=0.0, steps=0, episodes_left=5, recent_lengths=[150]) is None  # no rate yet
+    assert training_eta(elapsed=5.0, steps=100, episodes_left=5, recent_lengths=[]) is None
+    assert training_eta(elapsed=5.0, steps=100, episodes_left=5, recent_lengths=[10], min_steps=500) is None
+
+
+def _summary(episode, steps, total_steps, wall_time):
+    return EpisodeSummary(episode, steps, total_steps, 0.0, "timeout", False, 0.0, None, None, wall_time, 0.0)
+
+
+def test_progress_bar_eta_ignores_the_fast_warm_up():
+    """Warm-up episodes of 200 steps take 0.1 s, training ones 10 s; 100 episodes in all. After
+    the warm-up (1000 steps) the estimate is 10 s an episode, not the 2 s an episode an average
+    since the start gives."""
+    bar = ProgressBar(100, 0, enabled=False, learning_starts=1000)
+    wall, total, etas = 0.0, 0, []
+    for episode in range(1, 11):
+        total += 200
+        wall += 0.1 if total <= 1000 else 10.0
+        etas.append(bar.eta(_summary(episode, 200, total, wall)))
+    assert etas[:5] == [None] * 5  # warming up: no rate to go by
+    assert etas[5] is not None and etas[9] == pytest.approx(90 * 10.0)
+    naive = wall / 10 * 90  # what extrapolating from all episodes so far says
+    assert naive < 0.55 * etas[9]
+    bar.close()
+
+
+def test_progress_bar_eta_follows_the_recent_episode_length():
+    bar = ProgressBar(50, 0, enabled=False, learning_starts=0)
+    wall, total = 0.0, 0
+    for episode, steps in enumerate([500] * 10 + [100] * 20, start=1):  # 50 steps/s throughout
+        total += steps
+        wall += steps / 50
+        eta = bar.eta(_summary(episode, steps, total, wall))
+    assert eta == pytest.approx(20 * 100 / 50)  # 20 episodes left of the recent 100 steps
+
+
+def test_progress_bar_shows_eta_warm_up_and_the_last_evaluation():
+    bar = ProgressBar(10, 0, enabled=True, learning_starts=300)
+    bar.on_episode_end(_summary(1, 200, 200, 1.0))
+    assert bar.bar.postfix.startswith("eta=warm-up")
+    bar.note("eval", "0.50*")
+    bar.on_episode_end(_summary(2, 200, 400, 2.0))  # the mark: the rate starts here
+    bar.on_episode_end(_summary(3, 200, 600, 12.0))  # 200 steps in 10 s, 7 episodes of 200 left: 70 s
+    assert bar.bar.postfix.startswith("eta=01:10") and "eval=0.50*" in bar.bar.postfix
+    bar.close()
