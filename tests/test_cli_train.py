@@ -158,3 +158,71 @@ def test_results_go_to_results_not_beside_the_model(tmp_path, monkeypatch):
     assert main(["evaluate", str(model), "--episodes", "1", "--seed", "3", "--threads", "1"]) == 0
     assert json.loads((tmp_path / "results" / "eval-mptd3-simple-simple-s3.json").read_text())["episodes"] == 1
     assert not list(model.parent.glob("eval-*s3.json"))
+
+
+def _evaluations(run):
+    with open(run / "evaluations.csv", newline="") as f:
+        return list(csv.reader(f))
+
+
+def test_train_with_evaluation_keeps_the_training_and_best_pt_evaluates_as_its_row(tmp_path, capsys):
+    """--eval-every: rows in evaluations.csv, best.pt, TensorBoard curves; metrics.csv as without it."""
+    tiny = [*TINY[:4], "--set", "learning_starts=40", "--set", "success_pool_size=5000",
+            "--set", "failure_pool_size=5000", "--env-kwargs", "max_steps=60", "--no-progress", "--threads", "1"]
+    run, plain = tmp_path / "eval", tmp_path / "plain"
+    assert main(["train", "--episodes", "4", "--seed", "2", "--out", str(run), "--eval-every", "2",
+                 "--eval-episodes", "2", "--eval-scenario", "complex", *tiny]) == 0
+    assert main(["train", "--episodes", "4", "--seed", "2", "--out", str(plain), "--no-tensorboard", *tiny]) == 0
+    assert [r[:-1] for r in _metrics(run)] == [r[:-1] for r in _metrics(plain)]  # all but wall_time
+    rows = _evaluations(run)
+    assert rows[0] == ["episode", "total_steps", "episodes", "success_rate", "mean_return", "std_return",
+                       "mean_steps", "best"]
+    assert [r[0] for r in rows[1:]] == ["2", "4"] and rows[1][-1] == "1"
+    config = json.loads((run / "config.json").read_text())
+    assert (config["eval_every"], config["eval_episodes"], config["eval_scenario"], config["eval_seed"]) == (
+        2, 2, "complex", 1000000)
+    best = [r for r in rows[1:] if r[-1] == "1"][-1]
+    out = tmp_path / "best.json"
+    assert main(["evaluate", str(run / "best.pt"), "--scenario", "complex", "--episodes", "2", "--seed", "1000000",
+                 "--env-kwargs", "max_steps=60", "--out", str(out), "--threads", "1"]) == 0  # the training's settings
+    result = json.loads(out.read_text())
+    assert (result["success_rate"], result["mean_return"], result["mean_steps"]) == (
+        float(best[3]), float(best[4]), float(best[6]))
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    board = EventAccumulator(str(run / "tb"))
+    board.Reload()
+    assert {"eval/success_rate", "eval/mean_return", "episode/success_rate"} <= set(board.Tags()["scalars"])
+    assert [e.step for e in board.Scalars("eval/mean_return")] == [2, 4]
+    assert [e.value for e in board.Scalars("eval/mean_return")] == pytest.approx([float(r[4]) for r in rows[1:]])
+
+
+def test_a_resumed_run_keeps_its_evaluations(tmp_path, capsys):
+    tiny = [*TINY[:4], "--set", "learning_starts=40", "--env-kwargs", "max_steps=60", "--no-progress",
+            "--no-tensorboard", "--threads", "1"]
+    flags = ["--seed", "1", "--eval-every", "2", "--eval-episodes", "2", "--algo", "td3"]
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert main(["train", "--episodes", "6", "--out", str(full), *flags, *tiny]) == 0
+    assert main(["train", "--episodes", "4", "--out", str(part), *flags, *tiny]) == 0
+    assert [r[0] for r in _evaluations(part)[1:]] == ["2", "4"]
+    assert main(["train", "--resume", str(part), "--episodes", "6", "--no-progress", "--no-tensorboard"]) == 0
+    assert _evaluations(part) == _evaluations(full)
+    assert main(["train", "--resume", str(part), "--eval-every", "3"]) == 2
+    assert "--eval-every: cannot be changed when resuming" in capsys.readouterr().err
+
+
+def test_evaluation_flags_without_evaluation_and_help(tmp_path, capsys):
+    assert main(["train", "--eval-episodes", "3", "--out", str(tmp_path / "r"), "--no-progress"]) == 2
+    assert "--eval-episodes: evaluation is off; turn it on with --eval-every N" in capsys.readouterr().err
+    assert main(["train", "--env", "Pendulum-v1", "--eval-every", "1", "--eval-scenario", "complex",
+                 "--out", str(tmp_path / "r"), "--no-progress"]) == 2
+    assert "--eval-scenario: only for uavsim/Pursuit-v0" in capsys.readouterr().err
+    assert main(["train", "--eval-every", "1", "--eval-scenario", "no-such-map", "--out", str(tmp_path / "r"),
+                 "--no-progress"]) == 2
+    assert "no-such-map" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--eval-every N" in text and "default 0: never" in text and "off unless --eval-every N" in text
+    assert "RUN/best.pt" in text and "--config runs/A/config.json" in text

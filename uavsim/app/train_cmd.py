@@ -15,9 +15,11 @@ from typing import Any, NamedTuple
 from agents.fileio import atomic_write_json
 from uavsim.app import env_kwargs as envkw
 from uavsim.app import runs
+from uavsim.app import train_config
 from uavsim.app.evaluation import SEEDING, evaluate_policy, format_table, numpy_actor
-
 from uavsim.app.runs import DEFAULT_ENV
+from uavsim.app.train_config import DEFAULT_EVAL_EPISODES, TRAIN_NOTES
+
 DEFAULT_THREADS = 1
 """One torch thread: on the shared 2-core box a second thread made updates several times slower
 (docs/BENCHMARK_TRAIN.md); pass --threads 2 on an idle machine."""
@@ -26,18 +28,24 @@ DEFAULT_THREADS = 1
 def register(groups) -> None:
     p = groups.add_parser(
         "train", help="train TD3 or MPTD3 (on the pursuit env, or any Gymnasium Box env with --env)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Train an agent; writes runs/NAME/{config.json,metrics.csv,checkpoint.pt,replay.npz,tb/}. "
-                    "Ctrl-C saves a checkpoint; --resume continues it.")
+                    "Ctrl-C saves a checkpoint; --resume continues it.\n\n" + TRAIN_NOTES)
     from agents.registry import algorithm_names  # torch-free: the names only
 
     p.add_argument("--algo", choices=algorithm_names(), default=None, help="algorithm (default mptd3)")
-    p.add_argument("--scenario", default=None, help="scenario name or JSON path for the pursuit env (default simple)")
+    p.add_argument("--scenario", nargs="+", default=None, metavar="MAP",
+                   help="scenario name or JSON path for the pursuit env (default simple); several maps "
+                   "(--scenario maps/*.json) train on a family, one map drawn per episode, seeded")
     p.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
                    help="lidar noise on (--noise) or off (--no-noise); default: as the scenario file says")
     p.add_argument("--episodes", type=int, default=None, help="episodes in total, resumed ones included (default 2000)")
     p.add_argument("--seed", type=int, default=None, help="seed of the env and the agent (default 0)")
     p.add_argument("--out", default=None, help="run directory (default runs/ALGO-SCENARIO-sSEED)")
-    p.add_argument("--config", default=None, metavar="FILE.json", help="agent config JSON (keys of TD3Config/MPTD3Config)")
+    p.add_argument("--config", default=None, metavar="FILE.json",
+                   help="agent config JSON (keys of TD3Config/MPTD3Config), or a run's own config.json: its "
+                        "agent config, and its algo, map, env settings, seed, episodes and evaluation as "
+                        "defaults that the flags given here override")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="override one agent config key (value read as JSON), e.g. --set batch_size=128; repeatable")
     p.add_argument("--checkpoint-every", type=int, default=None, metavar="K", help="checkpoint every K episodes (default 50)")
@@ -47,6 +55,16 @@ def register(groups) -> None:
     p.add_argument("--max-steps", type=int, default=None, metavar="N", help="also stop after N env steps in total")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard event files")
+    p.add_argument("--eval-every", type=int, default=None, metavar="N",
+                   help="every N training episodes, test the deterministic policy (default 0: never; as SB3's "
+                        "EvalCallback, only when asked for); writes RUN/evaluations.csv and RUN/best.pt")
+    p.add_argument("--eval-episodes", type=int, default=None, metavar="K",
+                   help=f"test episodes per evaluation (default {DEFAULT_EVAL_EPISODES})")
+    p.add_argument("--eval-scenario", default=None, metavar="MAP",
+                   help="map of the test episodes, with the training's env settings (default: the training map)")
+    p.add_argument("--eval-seed", type=int, default=None, metavar="S",
+                   help="test episode i is reset with seed S + i, the same in every evaluation "
+                        "(default 1000000: apart from uavsim evaluate's 12345 + i)")
     envkw.add_argument(p)
     p.set_defaults(func=cmd_train)
 
@@ -104,7 +122,9 @@ def cmd_train(args: argparse.Namespace) -> int:
                                     seed=args.seed, out=args.out, config=args.config, overrides=args.overrides,
                                     checkpoint_every=args.checkpoint_every, env_id=args.env,
                                     max_steps=args.max_steps, progress=not args.no_progress,
-                                    tensorboard=not args.no_tensorboard, threads=args.threads)
+                                    tensorboard=not args.no_tensorboard, threads=args.threads,
+                                    eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                                    eval_scenario=args.eval_scenario, eval_seed=args.eval_seed)
     except ValueError as exc:  # CheckpointError, ScenarioError and config errors included
         return _fail(str(exc))
     state = "interrupted" if result.interrupted else "done"
@@ -118,14 +138,17 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def _check_train_flags(args: argparse.Namespace) -> None:
     for flag, value, low in (("--episodes", args.episodes, 1), ("--checkpoint-every", args.checkpoint_every, 0),
-                             ("--max-steps", args.max_steps, 1)):
+                             ("--max-steps", args.max_steps, 1), ("--eval-every", args.eval_every, 0),
+                             ("--eval-episodes", args.eval_episodes, 1)):
         if value is not None and value < low:
             raise ValueError(f"{flag}: must be >= {low}, got {value}")
     if args.resume is None:
         return
     for flag, value in (("--algo", args.algo), ("--scenario", args.scenario), ("--noise", args.noise),
                         ("--seed", args.seed), ("--config", args.config), ("--env", args.env),
-                        ("--out", args.out)):
+                        ("--out", args.out), ("--eval-every", args.eval_every),
+                        ("--eval-episodes", args.eval_episodes), ("--eval-scenario", args.eval_scenario),
+                        ("--eval-seed", args.eval_seed)):
         if value is not None:
             raise ValueError(f"{flag}: cannot be changed when resuming (--resume {args.resume} keeps its own)")
     if args.overrides:
@@ -138,48 +161,59 @@ def train_run(*, algo: str | None = None, scenario: str | None = None, noise: bo
               episodes: int | None = None, seed: int | None = None, out: str | os.PathLike | None = None,
               config: str | None = None, overrides: list[str] = (), checkpoint_every: int | None = None,
               env_id: str | None = None, max_steps: int | None = None, progress: bool = True,
-              tensorboard: bool = True, threads: int | None = None, env_kwargs: dict[str, Any] | None = None):
+              tensorboard: bool = True, threads: int | None = None, env_kwargs: dict[str, Any] | None = None,
+              eval_every: int | None = None, eval_episodes: int | None = None, eval_scenario: str | None = None,
+              eval_seed: int | None = None):
     """Train a new run; ``(agents.TrainResult, run_dir)``. None means the command's default;
     ``noise`` (or any setting) overrides the scenario file only when given; ``env_kwargs``: more
-    settings (``uavsim.params.OVERRIDES`` names, as ``--env-kwargs`` gives them)."""
+    settings (``uavsim.params.OVERRIDES`` names, as ``--env-kwargs`` gives them). ``config``: an
+    agent config JSON or a run's config.json, whose run keys are the defaults of the arguments
+    left at None (``uavsim.app.train_config``). ``eval_every``: evaluate every so many episodes
+    (None or 0: never) ``eval_episodes`` test episodes on ``eval_scenario`` (default the training
+    map), test episode i seeded ``eval_seed + i``."""
     _set_threads(threads)
-    import agents
-
     from agents import registry
 
-    algo = algo or "mptd3"
-    choice = runs.choose_env(env_id=env_id, scenario=scenario, settings=envkw.merge(env_kwargs, noise=noise))
+    cfg = train_config.read_config_file(config, algo) if config is not None else None
+    d = train_config.flag_defaults(cfg, algo=algo, seed=seed, episodes=episodes, checkpoint_every=checkpoint_every,
+                                   eval_every=eval_every, eval_episodes=eval_episodes, eval_seed=eval_seed,
+                                   eval_scenario=eval_scenario)
+    unused = [f for f, v in (("--eval-episodes", eval_episodes), ("--eval-scenario", eval_scenario),
+                             ("--eval-seed", eval_seed)) if v is not None]
+    if unused and not d["eval_every"]:
+        raise ValueError(f"{'/'.join(unused)}: evaluation is off; turn it on with --eval-every N")
+    algo = d["algo"] or "mptd3"
+    choice = train_config.training_env(cfg, env_id, scenario, envkw.merge(env_kwargs, noise=noise))
     env = runs.make_env(choice)
     try:
-        agent_config = _agent_config(algo, config, list(overrides), env)
+        agent_config = _agent_config(algo, cfg, list(overrides), env)
         run = {"algo": algo, **runs.run_record(choice, env)}
-        seed = 0 if seed is None else seed
+        seed = 0 if d["seed"] is None else d["seed"]
         out = Path(out or f"runs/{algo}-{choice.stem}{'-noise' if run['noise'] else ''}-s{seed}")
         if (out / "checkpoint.pt").exists() or (out / "metrics.csv").exists():
             raise ValueError(f"--out {out}: already holds a run; use --resume {out} or another --out")
+        evaluation = train_config.eval_spec(choice, env, every=d["eval_every"], episodes=d["eval_episodes"],
+                                            scenario=d["eval_scenario"], seed=d["eval_seed"], run=run)
         agent = registry.agent_class(algo)(env.observation_space, env.action_space, agent_config, seed=seed)
     except BaseException:
         env.close()
         raise
-    return _train(env, agent, out, run=run, resume_data=None, episodes=episodes or 2000, seed=seed,
-                  checkpoint_every=50 if checkpoint_every is None else checkpoint_every, max_steps=max_steps,
-                  progress=progress, tensorboard=tensorboard)
+    return _train(env, agent, out, run=run, resume_data=None, episodes=d["episodes"] or 2000, seed=seed,
+                  checkpoint_every=50 if d["checkpoint_every"] is None else d["checkpoint_every"], max_steps=max_steps,
+                  progress=progress, tensorboard=tensorboard, evaluation=evaluation)
 
 
-def _agent_config(algo: str, config: str | None, overrides: list[str], env):
-    """The agent config. In timeout_mode "fail" a timeout costs what a failure costs (Eq. 10):
-    without a timeout_penalty of its own, it is the map's k_T."""
+def _agent_config(algo: str, cfg, overrides: list[str], env):
+    """The agent config: the defaults, then ``cfg``'s values (a ``train_config.ConfigFile``),
+    then ``--set``. In timeout_mode "fail" a timeout costs what a failure costs (Eq. 10): without
+    a timeout_penalty of its own, it is the map's k_T."""
     import agents
 
     _check_config_keys(algo, overrides)
-    try:
-        return agents.load_config(algo, config, overrides)
-    except ValueError as exc:
-        scenario = getattr(env.unwrapped, "scenario", None)
-        given = any(o.split("=", 1)[0].strip() == "timeout_penalty" for o in overrides)
-        if scenario is None or given or "timeout_penalty" not in str(exc):
-            raise
-    return agents.load_config(algo, config, [f"timeout_penalty={float(scenario.reward.k_T)!r}", *overrides])
+    scenario = getattr(env.unwrapped, "scenario", None)
+    penalty = None if scenario is None else float(scenario.reward.k_T)
+    items = [*(cfg.override_items() if cfg is not None else ()), *overrides]
+    return agents.load_config(algo, None, items, timeout_penalty=penalty)
 
 
 def _check_config_keys(algo: str, overrides: list[str]) -> None:
@@ -210,19 +244,26 @@ def resume_run(run_dir: str | os.PathLike, *, episodes: int | None = None, check
     print(f"resuming {out} at episode {data['progress']['episode']}, {data['progress']['total_steps']} steps",
           file=sys.stderr)
     every = checkpoint_every if checkpoint_every is not None else int(run.get("checkpoint_every", 50))
+    try:  # the evaluation it was started with, if any
+        evaluation = train_config.eval_spec(runs.choose_env(trained=run), env, every=run.get("eval_every"),
+                                            episodes=run.get("eval_episodes"), scenario=run.get("eval_scenario"),
+                                            seed=run.get("eval_seed"), run=run, settings=run.get("env_settings", {}))
+    except BaseException:
+        env.close()
+        raise
     return _train(env, agent, out, run=run, resume_data=data, episodes=episodes or int(run.get("episodes", 2000)),
                   seed=int(run.get("seed", 0)), checkpoint_every=every, max_steps=max_steps, progress=progress,
-                  tensorboard=tensorboard)
+                  tensorboard=tensorboard, evaluation=evaluation)
 
 
 def _train(env, agent, out: Path, *, run, resume_data, episodes, seed, checkpoint_every, max_steps, progress,
-           tensorboard):
+           tensorboard, evaluation=None):
     import agents
 
     try:
         result = agents.train(env, agent, out, episodes=episodes, seed=seed, run=run,
                               checkpoint_every=checkpoint_every, resume_data=resume_data, show_progress=progress,
-                              tensorboard=tensorboard, max_total_steps=max_steps)
+                              tensorboard=tensorboard, max_total_steps=max_steps, evaluation=evaluation)
     finally:
         env.close()
     return result, out
@@ -282,8 +323,6 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
     if episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {episodes}")
     _set_threads(threads)
-    import agents
-
     from uavsim.app import models
 
     checkpoint = models.resolve(checkpoint)  # a shipped model's name -> its actor file
