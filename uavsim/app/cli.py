@@ -18,10 +18,12 @@ _COMMAND_MODULES = (
     ("uavsim.app.train_cmd",),  # train, evaluate
     ("uavsim.app.record_cmd",),  # record, plot, scenario preview
     ("uavsim.app.watch_cmd",),  # watch (a live window)
+    ("uavsim.app.edit_cmd",),  # edit (the map editor)
     ("uavsim.app.models",),  # models (the shipped agents, by name)
     ("uavsim.app.export_cmd",),  # export (ONNX, Stable-Baselines3 zip)
     ("uavsim.app.demo_cmd",),  # demo (the README's main job)
     ("uavsim.app.sweep_cmd",),  # sweep (hyperparameter sweeps, their aggregate statistics)
+    ("uavsim.app.maps_cmd",),  # maps benchmark
 )
 
 
