@@ -27,6 +27,15 @@ def test_covered_fraction_by_hand():
     assert D.covered_fraction(obstacles_array(sc), 300, 300) == pytest.approx(2119 * math.pi / 90_000)
 
 
+def test_nearest_gaps_by_hand():
+    circles = [(10, 10, 5), (30, 10, 5), (30, 50, 10)]  # gaps: 0-1 10, 1-2 25, 0-2 about 27.7
+    assert D.nearest_gaps(circles) == pytest.approx([10, 10, 25])
+    assert D.nearest_gaps([(10, 10, 5)]).size == 0
+    one = D.Layout(3, 0, 1, 1, 0.1, tuple(circles))
+    assert D.median_gap([one, D.Layout(0, 1, 2, 1, 0.0, ())]) == pytest.approx(10)
+    assert D.median_gap([D.Layout(0, 1, 2, 1, 0.0, ())]) is None
+
+
 def test_regions_joins_runs_across_rows():
     grid = np.ones((5, 7), dtype=bool)
     grid[:, 3] = False

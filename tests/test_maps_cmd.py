@@ -53,7 +53,9 @@ def test_writes_json_png_and_table(tiny_run, capsys):
     with Image.open(tiny_run / "benchmark.png") as im:
         assert im.format == "PNG" and im.size[0] > 800 and im.size[1] > 600
     table = (tiny_run / "benchmark.md").read_text()
-    assert "| density | circles | pursuit |" in table and table.count("| 6 |") == 2
+    assert "| density | circles | median gap | pursuit |" in table and table.count("| 6 |") == 2
+    gap = data["suite"]["levels"][1]["median_gap"]
+    assert gap > 0 and f"| 6 | {gap:.1f} |" in table and "| 0 | - |" in table
     assert len(list((tiny_run / "maps").glob("density-n*.json"))) == 4
 
 
@@ -96,6 +98,10 @@ def test_each_model_flies_with_its_training_lidar():
     assert walls.settings == {"detect_walls": True, "k_T": 30.0} and walls.notes == []
     assert resolve_flyer("mptd3-noise-simple").settings == {"noise": True}
     assert resolve_flyer("mptd3-simple").settings == {}
+    from uavsim.app.models import find
+
+    by_path = resolve_flyer(str(find("mptd3-kT30-walls-simple")))
+    assert by_path.label == "mptd3-kT30-walls-simple" and by_path.settings == walls.settings
 
 
 def test_a_walls_agent_is_flown_with_walls_visible(tmp_path):
@@ -115,3 +121,19 @@ def test_a_walls_agent_is_flown_with_walls_visible(tmp_path):
     assert steps[True] != steps[False]  # the lidar setting matters on this map
     result = data["results"][-1]
     assert result["mean_steps"] == pytest.approx(np.mean(steps[True]))
+
+
+def test_merge_keeps_an_earlier_runs_models(tiny_run, tmp_path, capsys):
+    earlier = json.loads((tiny_run / "benchmark.json").read_text())
+    out = tmp_path / "merged"
+    assert main(["maps", "benchmark", "mptd3-kT30-walls-simple", *TINY, "--merge", str(tiny_run / "benchmark.json"),
+                 "--out", str(out), "--no-progress"]) == 0
+    data = json.loads((out / "benchmark.json").read_text())
+    assert [m["label"] for m in data["models"]] == ["pursuit", "mptd3-kT30-walls-simple"]
+    assert [r for r in data["results"] if r["model"] == "pursuit"] == earlier["results"]
+    assert sum(r["model"] == "mptd3-kT30-walls-simple" for r in data["results"]) == 4
+    assert "| density | circles | median gap | pursuit | mptd3-kT30-walls-simple |" in capsys.readouterr().out
+    # another protocol cannot be merged
+    assert main(["maps", "benchmark", "pursuit", *TINY, "--episodes", "3", "--merge", str(out / "benchmark.json"),
+                 "--out", str(tmp_path / "x")]) == 2
+    assert "--merge" in (err := capsys.readouterr().err) and "its episodes is not this run's (2 there)" in err

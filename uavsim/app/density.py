@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -117,6 +117,23 @@ def covered_fraction(obstacles: Any, width: float, height: float) -> float:
     """sum(pi r^2) / (width * height) of (N, 3) circles: the density (exact when none overlap)."""
     obs = np.asarray(obstacles, dtype=float).reshape(-1, 3)
     return float(math.fsum(math.pi * r * r for r in obs[:, 2]) / (width * height))
+
+
+def nearest_gaps(obstacles: Any) -> np.ndarray:
+    """Each circle's gap to its nearest neighbour, surface to surface ((N,); empty below 2 circles)."""
+    obs = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    if len(obs) < 2:
+        return np.zeros(0)
+    centres = np.hypot(obs[:, None, 0] - obs[None, :, 0], obs[:, None, 1] - obs[None, :, 1])
+    gaps = centres - obs[:, None, 2] - obs[None, :, 2]
+    np.fill_diagonal(gaps, np.inf)
+    return gaps.min(axis=1)
+
+
+def median_gap(layouts: Sequence[Layout]) -> float | None:
+    """The median nearest-neighbour gap over the circles of ``layouts`` (None without two circles)."""
+    gaps = np.concatenate([nearest_gaps(x.obstacles) for x in layouts] or [np.zeros(0)])
+    return float(np.median(gaps)) if gaps.size else None
 
 
 def _row_runs(row: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -297,6 +314,7 @@ def suite_summary(suite: Suite) -> dict[str, Any]:
         "seed_range": list(suite.spec.seed_range),
         "levels": [
             {"count": level[0].count, "density_mean": float(np.mean([x.density for x in level])),
+             "median_gap": median_gap(level),
              "layouts": [{"slot": x.slot, "seed": x.seed, "tries": x.tries, "rejected": list(x.rejected),
                           "density": x.density, "name": x.name, "obstacles": [list(c) for c in x.obstacles]}
                          for x in level]}

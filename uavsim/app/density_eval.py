@@ -69,7 +69,8 @@ class Flyer:
     """A model (or the scripted policy) and the settings it is flown with."""
 
     label: str
-    """As given on the command line (a shipped name, a path, or "pursuit")."""
+    """How tables and the plot name it: the shipped name or "pursuit" as given; for a policy file,
+    its folder's name (a run's ``runs/NAME/checkpoint.pt`` -> NAME)."""
     source: str
     """Its policy file ("scripted" for pursuit)."""
     settings: dict[str, Any]
@@ -140,7 +141,8 @@ def resolve_flyer(label: str) -> Flyer:
     if run.get("noise"):  # the run's own record: older runs stored no map content
         settings["noise"] = True
     actor = numpy_actor(policy)
-    return Flyer(label, str(path), settings, str(run.get("scenario") or "unknown"), lambda sc: actor, run, notes,
+    shown = label if models.looks_like_name(label) else (Path(label).parent.name or Path(label).stem)
+    return Flyer(shown, str(path), settings, str(run.get("scenario") or "unknown"), lambda sc: actor, run, notes,
                  policy)
 
 

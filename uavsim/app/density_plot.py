@@ -43,7 +43,7 @@ def plot_density(rows: Sequence[dict[str, Any]], out: str | os.PathLike, *, titl
 
     from agents.fileio import atomic_write
 
-    fig = Figure(figsize=(10, 7.5), dpi=110, layout="constrained")
+    fig = Figure(figsize=(10, 8), dpi=110, layout="constrained")
     axes = fig.subplots(2, 2, sharex=True).ravel()
     models = _by_model(rows)
     for ax, rate in zip(axes, RATES):
@@ -65,7 +65,8 @@ def plot_density(rows: Sequence[dict[str, Any]], out: str | os.PathLike, *, titl
         ax.grid(True, alpha=0.3)
     for ax in axes[2:]:
         ax.set_xlabel("obstacle density (% of the arena covered)")
-    axes[0].legend(fontsize=8, loc="lower left")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 6) or 1, fontsize=8)
     if title:
         fig.suptitle(title, fontsize=10)
     out = Path(out)
@@ -83,7 +84,9 @@ def markdown_tables(rows: Sequence[dict[str, Any]], flyers: Sequence[dict[str, A
     models = _by_model(rows)
     names = list(models)
     levels = models[names[0]] if names else []
-    head = "| density | circles | " + " | ".join(names) + " |\n|---|---|" + "---|" * len(names)
+    gaps = meta.get("gaps") or [None] * len(levels)
+    head = ("| density | circles | median gap | " + " | ".join(names) + " |\n|---|---|---|"
+            + "---|" * len(names))
     success = [head]
     modes = [head]
     for k, level in enumerate(levels):
@@ -93,7 +96,8 @@ def markdown_tables(rows: Sequence[dict[str, Any]], flyers: Sequence[dict[str, A
             s = r["success"]
             cells_s.append(f"{_pct(s['mean'])} ({_pct(s['lo'])}-{_pct(s['hi'])})")
             cells_m.append(" / ".join(_pct(r[m]["mean"]) for m in ("collision", "out_of_bounds", "timeout")))
-        lead = f"| {100 * level['density']:.1f} % | {level['count']} | "
+        gap = "-" if gaps[k] is None else f"{gaps[k]:.1f}"
+        lead = f"| {100 * level['density']:.1f} % | {level['count']} | {gap} | "
         success.append(lead + " | ".join(cells_s) + " |")
         modes.append(lead + " | ".join(cells_m) + " |")
     layouts, episodes = meta.get("layouts"), meta.get("episodes")
@@ -102,6 +106,9 @@ def markdown_tables(rows: Sequence[dict[str, Any]], flyers: Sequence[dict[str, A
         f"({episodes} episodes each) and its 95 % t-interval over layouts.",
         "",
         *success,
+        "",
+        "Median gap: the median over a level's circles of the gap to the nearest circle, surface to surface "
+        "(world units; the pursuer's radius is 1, its lidar range 15).",
         "",
         "Failures (%): collision / out of bounds / timeout, mean over layouts.",
         "",

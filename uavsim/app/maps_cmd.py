@@ -50,6 +50,9 @@ def register(groups) -> None:
     b.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/maps-benchmark)")
     b.add_argument("--save-maps", default=None, metavar="DIR",
                    help="also write every map of the suite as a scenario JSON file here (to record a flight on it)")
+    b.add_argument("--merge", default=None, metavar="FILE",
+                   help="an earlier benchmark.json of the same suite: its models are kept (those named again "
+                        "are flown anew) and plotted with these")
     b.add_argument("--workers", type=_int_in(0, 256), default=1, metavar="W",
                    help="processes per map's episodes (default 1; 0 = one per CPU)")
     b.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
@@ -98,6 +101,11 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         spec = _spec(args)
         kwargs = envkw.parse(args.env_kwargs)
         flyers = [ev.resolve_flyer(m) for m in dict.fromkeys(args.models)]  # fail fast, before the suite
+        labels = [f.label for f in flyers]
+        if len(set(labels)) < len(labels):
+            twice = next(x for x in labels if labels.count(x) > 1)
+            raise ValueError(f"two MODELs would both be named {twice!r} in the tables (a policy file is named by "
+                             "its folder); give one of them from another folder")
         suite = density.build_suite(spec, progress=progress)
     except ValueError as exc:
         return _fail(str(exc))
@@ -112,14 +120,56 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         return 0
     episode_seed = ev.EPISODE_SEED if args.episode_seed is None else args.episode_seed
     try:
+        kept, earlier = ([], []) if args.merge is None else merged(
+            Path(args.merge), suite, args.episodes, seeding(episode_seed), kwargs, [f.label for f in flyers])
         results = ev.evaluate_suite(suite, flyers, args.episodes, episode_seed=episode_seed, env_kwargs=kwargs,
                                     workers=args.workers, progress=progress)
     except ValueError as exc:
         return _fail(str(exc))
     wall = time.perf_counter() - started
     out = Path(args.out or density_results_dir())
-    _write(out, args, suite, flyers, results, episode_seed, kwargs, wall, built_s)
+    described = kept + [f.describe() for f in flyers]
+    _write(out, args, suite, described, earlier + results, episode_seed, kwargs, wall, built_s)
     return 0
+
+
+KIND = "uavsim maps benchmark"
+
+
+def seeding(episode_seed: int) -> str:
+    from uavsim.app.density_eval import SLOT_STRIDE
+
+    return f"episode i of layout slot j is reset with {episode_seed} + j * {SLOT_STRIDE} + i"
+
+
+def merged(path: Path, suite, episodes: int, episode_seeding: str, kwargs: dict, labels: list[str]):
+    """The models and per-layout results of an earlier run to keep: (described models, results);
+    ``ValueError`` naming ``--merge`` when its suite or protocol is not this run's."""
+    from uavsim.app.density import suite_summary
+
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"--merge {path}: {exc}") from None
+    if not isinstance(data, dict) or data.get("kind") != KIND:
+        raise ValueError(f"--merge {path}: not a '{KIND}' result file")
+    mine = suite_summary(suite)
+
+    def layouts(levels):
+        return [[(x["seed"], [list(c) for c in x["obstacles"]]) for x in lv["layouts"]] for lv in levels]
+
+    checks = (("suite.spec", data.get("suite", {}).get("spec"), mine["spec"]),
+              ("suite.levels", layouts(data.get("suite", {}).get("levels", [])), layouts(mine["levels"])),
+              ("episodes", data.get("episodes"), episodes),
+              ("episode_seeding", data.get("episode_seeding"), episode_seeding),
+              ("env_kwargs", data.get("env_kwargs"), kwargs))
+    for name, theirs, ours in checks:
+        if theirs != ours:
+            shown = repr(theirs) if len(repr(theirs)) < 200 else "other layouts"
+            raise ValueError(f"--merge {path}: its {name} is not this run's ({shown} there); "
+                             "give the flags that run was given")
+    kept = [m for m in data.get("models", []) if m.get("label") not in labels]
+    return kept, [r for r in data.get("results", []) if r.get("model") not in labels]
 
 
 def density_results_dir() -> Path:
@@ -128,7 +178,7 @@ def density_results_dir() -> Path:
     return RESULTS_DIR / "maps-benchmark"
 
 
-def _write(out: Path, args, suite, flyers, results, episode_seed: int, kwargs, wall: float, built_s: float) -> None:
+def _write(out: Path, args, suite, described, results, episode_seed: int, kwargs, wall: float, built_s: float) -> None:
     from agents.fileio import atomic_write_json, atomic_write_text
     from uavsim.app import density, density_plot
     from uavsim.app import density_eval as ev
@@ -143,15 +193,15 @@ def _write(out: Path, args, suite, flyers, results, episode_seed: int, kwargs, w
                   f"{spec.layouts} layouts each (seeds {lo}-{hi}, held out from training), {args.episodes} "
                   f"episodes per layout (episode i of layout slot j seeded {episode_seed} + j * "
                   f"{ev.SLOT_STRIDE} + i).")
-    meta = {"layouts": spec.layouts, "episodes": args.episodes, "suite_line": suite_line}
-    described = [f.describe() for f in flyers]
+    meta = {"layouts": spec.layouts, "episodes": args.episodes, "suite_line": suite_line,
+            "gaps": [density.median_gap(level) for level in suite.levels]}
     table = density_plot.markdown_tables(rows, described, meta)
     data = {
-        "kind": "uavsim maps benchmark",
+        "kind": KIND,
         "arguments": {k: v for k, v in vars(args).items() if k != "func"},
         "suite": density.suite_summary(suite),
         "episodes": args.episodes,
-        "episode_seeding": f"episode i of layout slot j is reset with {episode_seed} + j * {ev.SLOT_STRIDE} + i",
+        "episode_seeding": seeding(episode_seed),
         "interval": "95 % t-interval over layouts: mean +- t(0.975, L-1) s / sqrt(L) of the layout rates, "
                     "clipped to [0, 1]",
         "env_kwargs": kwargs,
