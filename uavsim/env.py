@@ -20,7 +20,7 @@ from .geometry import TWO_PI, Sight, line_of_sight, obstacles_array
 from .lidar import Lidar, forward_index, ray_offsets
 from .observation import ObservationLayout
 from .params import Scenario
-from .scenario import ScenarioError, episode_obstacles, load_scenario
+from .scenario import ScenarioError, episode_obstacles, load_scenario, varies_per_episode
 from .snapshot import Snapshot
 from .spawn import sample_spawns
 from .world import World
@@ -100,7 +100,7 @@ class PursuitEnv(gym.Env):
     Pursuer and evader uniformly in free space (``uavsim.spawn.sample_spawns``) unless the
     scenario fixes them; heading ``U[0, 2 pi)``, speed ``v0`` (0); evader velocity
     ``U[-v_ex_max, v_ex_max] x U[-v_ey_max, v_ey_max]``. Random draws at reset, in this order
-    from ``np_random``: obstacles (per-episode generator only), the noise seed (always),
+    from ``np_random``: obstacles (per-episode generator or family of layouts only), the noise seed (always),
     spawns, heading (unless fixed), evader vx then vy (those not fixed).
 
     ## Episode End
@@ -151,7 +151,7 @@ class PursuitEnv(gym.Env):
         sc = self.scenario
         self._pp, self._ep, self._lp, self._rp = sc.pursuer, sc.evader, sc.lidar, sc.reward
         self._width, self._height = float(sc.arena.width), float(sc.arena.height)
-        self._per_episode = sc.generator is not None and sc.generator.per_episode
+        self._per_episode = varies_per_episode(sc)
         self._offsets = ray_offsets(self._lp)
         self._forward = forward_index(self._lp)
         self._r_cap = float(self._lp.range)

@@ -62,6 +62,14 @@ class ObstacleGenerator:
 
 
 @dataclass(frozen=True)
+class ObstacleLayout:
+    """One map of a family (``obstacle_layouts``): its name and its fixed circles."""
+
+    name: str
+    obstacles: tuple[Obstacle, ...] = ()
+
+
+@dataclass(frozen=True)
 class PursuerSpawn:
     """A fixed pursuer start; ``heading`` None means theta0 ~ U[0, 2pi)."""
 
@@ -185,6 +193,8 @@ class Scenario:
     generator: ObstacleGenerator | None = None
     """Set when obstacles come from a generator (``obstacles`` then holds the fixed draw,
     or is empty when ``generator.per_episode``)."""
+    layouts: tuple[ObstacleLayout, ...] = ()
+    """A family of fixed layouts (``obstacle_layouts``), one drawn per episode; ``obstacles`` is then empty."""
     pursuer: PursuerParams = field(default_factory=PursuerParams)
     evader: EvaderParams = field(default_factory=EvaderParams)
     lidar: LidarParams = field(default_factory=LidarParams)

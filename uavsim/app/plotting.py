@@ -244,7 +244,9 @@ def _draw_scale_panel(fig, ax, scenario: Scenario, text_x: float, text_y: float)
 
 def _preview_title(scenario: Scenario, n_obstacles: int, note: str | None) -> str:
     gen = scenario.generator
-    if gen is None:
+    if scenario.layouts:
+        kind = f"one of a family of {len(scenario.layouts)} maps"
+    elif gen is None:
         kind = "fixed"
     elif gen.per_episode:
         kind = "generated per episode"

@@ -58,7 +58,9 @@ def _sample(scenario, episodes: int) -> str:
     from uavsim.scenario import ScenarioError
     from uavsim.scenario.sampling import trial_episodes
 
-    per_episode = scenario.generator is not None and scenario.generator.per_episode
+    from uavsim.scenario import varies_per_episode
+
+    per_episode = varies_per_episode(scenario)
     random_spawns = scenario.pursuer.spawn is None or scenario.evader.spawn is None
     if episodes == 0 or not (per_episode or random_spawns):
         return ""
@@ -73,6 +75,10 @@ def _sample(scenario, episodes: int) -> str:
 
 
 def _describe_obstacles(scenario) -> str:
+    if scenario.layouts:
+        sizes = sorted(len(m.obstacles) for m in scenario.layouts)
+        span = f"{sizes[0]}" if sizes[0] == sizes[-1] else f"{sizes[0]}-{sizes[-1]}"
+        return f"a family of {len(sizes)} maps of {span} obstacles, one per episode"
     gen = scenario.generator
     if gen is not None and gen.per_episode:
         count = gen.count if gen.count_max is None else f"{gen.count}-{gen.count_max}"

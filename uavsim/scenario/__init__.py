@@ -30,7 +30,7 @@ from .build import SECTIONS, build, scenario_hash, scenario_to_dict
 from .checks import PER_EPISODE_TEST_DRAWS
 from .errors import ScenarioError
 from .feasibility import FEASIBILITY_GRID, free_space_extremes, free_space_grid
-from .generator import MAX_CANDIDATES_PER_OBSTACLE, draw_obstacles, episode_obstacles
+from .generator import MAX_CANDIDATES_PER_OBSTACLE, draw_obstacles, episode_obstacles, varies_per_episode
 from .messages import SCHEMA_PATH, check_document, scenario_schema
 from .overrides import EXTRA_OVERRIDES, apply_overrides, call_label
 from .reading import SCENARIO_DIR, bundled_scenarios, read_source
@@ -54,6 +54,7 @@ __all__ = [
     "scenario_hash",
     "scenario_schema",
     "scenario_to_dict",
+    "varies_per_episode",
 ]
 
 
@@ -61,7 +62,8 @@ def load_scenario(source: Any = "simple", **overrides: Any) -> P.Scenario:
     """Load, validate and build a scenario.
 
     ``source`` is a bundled name (``"simple"``, ``"complex"``, ``"generated-1000"``), a path to
-    a JSON file, a dict in the JSON layout, or a ``Scenario`` (re-validated, then overridden).
+    a JSON file, a dict in the JSON layout, or a ``Scenario`` (re-validated, then overridden);
+    a list of those is a map family (``uavsim.scenario.family``: one layout drawn per episode).
     ``overrides`` are the flat names of ``uavsim.params.OVERRIDES`` (``capture_radius=3``,
     ``noise=True``...) plus ``obstacles`` (list of ``(x, y, r)``, dicts or an (N, 3) array),
     ``generator`` (dict as the JSON ``obstacle_generator``, or None), ``pursuer_spawn`` and
@@ -71,6 +73,10 @@ def load_scenario(source: Any = "simple", **overrides: Any) -> P.Scenario:
     Raises ``ScenarioError`` (a ``ValueError``) naming the source, the JSON path (or the
     keyword) and the problem.
     """
+    if isinstance(source, (list, tuple)):  # several maps: a family, one layout per episode
+        from .family import family_document
+
+        source = family_document(source) if len(source) != 1 else source[0]
     data, label, origin = read_source(source)
     check_document(data, label)
     if overrides:

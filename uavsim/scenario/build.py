@@ -30,12 +30,17 @@ def build(data: dict, label: str, origin: str | None) -> P.Scenario:
     if "obstacle_generator" in data:
         generator = _section(P.ObstacleGenerator, data["obstacle_generator"])
     obstacles = tuple(_section(P.Obstacle, o) for o in data.get("obstacles", []))
+    layouts = tuple(
+        P.ObstacleLayout(str(m.get("name", "")), tuple(_section(P.Obstacle, o) for o in m.get("obstacles", [])))
+        for m in data.get("obstacle_layouts", [])
+    )
     scenario = P.Scenario(
         name=data.get("name", P.Scenario.name),
         description=data.get("description", P.Scenario.description),
         arena=arena,
         obstacles=obstacles,
         generator=generator,
+        layouts=layouts,
         pursuer=_section(P.PursuerParams, data.get("pursuer", {})),
         evader=_section(P.EvaderParams, data.get("evader", {})),
         lidar=_section(P.LidarParams, data.get("lidar", {})),
@@ -45,6 +50,8 @@ def build(data: dict, label: str, origin: str | None) -> P.Scenario:
     )
     check_ranges(scenario, label)
     check_obstacles_inside(obstacles_array(scenario), arena, label)
+    for i, layout in enumerate(layouts):
+        check_obstacles_inside(obstacles_array(layout.obstacles), arena, label, f"obstacle_layouts[{i}].obstacles")
     if generator is not None and not generator.per_episode:
         layout = draw_for_check(generator, arena, generator.seed, label)
         scenario = dataclasses.replace(scenario, obstacles=tuple(P.Obstacle(*map(float, row)) for row in layout))
@@ -79,6 +86,9 @@ def scenario_to_dict(scenario: P.Scenario) -> dict[str, Any]:
         if gen["count_max"] is None:  # absent, as in files without it (and their hashes)
             del gen["count_max"]
         out["obstacle_generator"] = gen
+    elif scenario.layouts:
+        out["obstacle_layouts"] = [{"name": m.name, "obstacles": [dataclasses.asdict(o) for o in m.obstacles]}
+                                   for m in scenario.layouts]
     else:
         out["obstacles"] = [dataclasses.asdict(o) for o in scenario.obstacles]
     for name in ("pursuer", "evader", "lidar", "reward", "episode"):

@@ -140,8 +140,9 @@ def _check_reward_terms(s: P.Scenario, label: str) -> None:
             )
 
 
-def check_obstacles_inside(obs: np.ndarray, arena: P.ArenaParams, label: str) -> None:
-    """Every circle of ``obs`` (N, 3) fully inside the arena, else the first one outside, by wall."""
+def check_obstacles_inside(obs: np.ndarray, arena: P.ArenaParams, label: str, path: str = "obstacles") -> None:
+    """Every circle of ``obs`` (N, 3) fully inside the arena, else the first one outside, by wall
+    (named ``PATH[i]``)."""
     if len(obs) == 0:
         return
     x, y, r = obs.T
@@ -159,7 +160,7 @@ def check_obstacles_inside(obs: np.ndarray, arena: P.ArenaParams, label: str) ->
     for mask, text, values in tests:
         if mask[i]:
             raise ScenarioError(
-                label, f"obstacles[{i}]",
+                label, f"{path}[{i}]",
                 f"circle (x={num(x[i])}, y={num(y[i])}, radius={num(r[i])}) extends past the "
                 + text.format(v=num(values[i]))
                 + f"; obstacles must lie fully inside the {show(w)} x {show(h)} arena",
@@ -187,6 +188,10 @@ def _layouts_to_check(s: P.Scenario, label: str):
                 layout = draw_for_check(densest, s.arena, k, label)
                 yield (layout, f"the per-episode test draw of count_max ({gen.count_max}) circles from "
                        f"np.random.default_rng({k})", "obstacle_generator.count_max")
+    elif s.layouts:
+        for i, layout in enumerate(s.layouts):
+            yield (obstacles_array(layout.obstacles), f"layout {i} ({layout.name or 'unnamed'})",
+                   f"obstacle_layouts[{i}].obstacles")
     else:
         path = "obstacle_generator" if gen is not None else "obstacles"
         yield obstacles_array(s), "", path

@@ -38,8 +38,9 @@ def check_document(data: Any, label: str) -> None:
     """Schema-validate a whole document (already normalised, so finite)."""
     if not isinstance(data, dict):
         raise ScenarioError(label, "", f"a scenario must be a JSON object {{...}}, got {kind(data)}")
-    if "obstacles" in data and "obstacle_generator" in data:
-        raise ScenarioError(label, "obstacle_generator", "give either obstacles or obstacle_generator, not both")
+    given = [k for k in ("obstacles", "obstacle_generator", "obstacle_layouts") if k in data]
+    if len(given) > 1:
+        raise ScenarioError(label, given[1], f"give either {given[0]} or {given[1]}, not both")
     raise_schema_error(data, label, lambda path: path)
 
 

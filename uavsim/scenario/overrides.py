@@ -42,12 +42,14 @@ def apply_overrides(data: dict, overrides: Mapping[str, Any]) -> dict:
             value = _obstacle_dicts(value, label)
             _validate_piece({"obstacles": value}, label, ("obstacles",), ("obstacles",))
             data.pop("obstacle_generator", None)
+            data.pop("obstacle_layouts", None)
             data["obstacles"] = value
         elif key == "generator":
             data.pop("obstacle_generator", None)
             if value is not None:
                 _validate_piece({"obstacle_generator": value}, label, ("obstacle_generator",), ("generator",))
                 data.pop("obstacles", None)
+                data.pop("obstacle_layouts", None)
                 data["obstacle_generator"] = value
         elif key in ("pursuer_spawn", "evader_spawn"):
             section = key.split("_")[0]
