@@ -185,6 +185,7 @@ def flight(policy: str | os.PathLike, scenario: Any, settings: dict[str, Any], *
     file, a shipped model's name or a Stable-Baselines3 zip), checked against each other.
     Returns (env, act, name, choice); the caller closes the env."""
     from uavsim.app import models, runs
+    from uavsim.app.evaluation import numpy_actor
 
     loaded = None if policy in ("random", "pursuit") else _load(policy)
     trained = (loaded.run or {}) if loaded is not None else {}
@@ -195,7 +196,9 @@ def flight(policy: str | os.PathLike, scenario: Any, settings: dict[str, Any], *
             runs.check_policy_fits(policy, loaded, choice, env, env_given=False)
             models.check_spaces(policy, loaded, env)  # a Stable-Baselines3 zip's spaces
             runs.warn_training_mismatch(trained, choice, env)
-            act, name = loaded, str(policy)
+            # the NumPy actor `uavsim evaluate` flies: a recorded seed is the evaluated episode (torch's
+            # float32 kernels differ from it in the last bits, which flips outcomes in dense maps)
+            act, name = numpy_actor(loaded), str(policy)
         elif policy == "random":
             env.action_space.seed(seed)
             act, name = (lambda obs: env.action_space.sample()), "random actions"
