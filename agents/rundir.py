@@ -6,6 +6,9 @@ a new run in it and reopening it to resume.
     checkpoint.pt   see ``agents.checkpoint``; its replay npz beside it. A new run saves one
                     before its first episode, so a run folder is always resumable
     tb/             TensorBoard scalars
+    evaluations.csv with --eval-every: one row per evaluation during training (``agents.evalcb``)
+    best.pt         with --eval-every: the actor of the best evaluation (``.best-previous.pt``
+                    keeps the one of the last checkpoint until the next, for a resume)
     .train.lock     held (flock) by the process training in the folder; says who that is
 """
 from __future__ import annotations
