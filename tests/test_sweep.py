@@ -234,6 +234,27 @@ def test_sweep_end_to_end_in_local_mode(tmp_path, monkeypatch, one_torch_thread)
     assert set(stats["arms"]) == {"td3", "mptd3"} and "test:simple-s12345" in stats["tasks"]
 
 
+def test_only_selects_trials_by_name_and_names_an_unknown_one(tmp_path):
+    sweep = sw.load_sweep(_spec(grid={"algo": ["td3", "mptd3"], "seed": [0, 1]}))
+    assert [t.name for t in sw.runner.select_trials(sweep, ["mptd3-s1", "td3-s0"])] == ["td3-s0", "mptd3-s1"]
+    assert len(sw.runner.select_trials(sweep, None)) == 4
+    with pytest.raises(sw.SweepError, match=r"--only mptd3-s3: no such trial in sweep 't'; did you mean mptd3-s"):
+        sw.runner.select_trials(sweep, ["mptd3-s3"])
+
+
+@needs_ray
+def test_only_runs_the_chosen_trial_and_a_resume_runs_the_rest(tmp_path, monkeypatch, one_torch_thread):
+    monkeypatch.chdir(tmp_path)
+    path = _write(tmp_path, _spec(episodes=2))
+    assert _run_cli([str(path), "--num-cpus", "1", "--quiet", "--only", "mptd3-s0"]) == 0
+    out = tmp_path / "runs" / "sweeps" / "t"
+    assert _episodes(out / "mptd3-s0") == [1, 2] and not (out / "td3-s0").exists()
+    rows = {r["trial"]: r["status"] for r in csv.DictReader((out / "summary.csv").open())}
+    assert rows["mptd3-s0"] == "done" and rows["td3-s0"] != "done"
+    assert _run_cli(["--resume", str(out), "--num-cpus", "1", "--quiet"]) == 0  # the rest; mptd3-s0 not rerun
+    assert _episodes(out / "td3-s0") == [1, 2] and _episodes(out / "mptd3-s0") == [1, 2]
+
+
 @needs_ray
 @pytest.mark.slow  # two Ray sessions: about 90 s on the shared 2-core box
 def test_a_sweep_killed_mid_trial_resumes_and_every_trial_finishes_once(tmp_path):

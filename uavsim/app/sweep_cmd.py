@@ -37,6 +37,8 @@ def register(groups) -> None:
                    help="CPUs (and torch threads) per trial (default: the file's resources, else 1)")
     p.add_argument("--max-concurrent", type=int, default=None, metavar="N",
                    help="at most N trials at once (default: as many as the CPUs allow)")
+    p.add_argument("--only", nargs="+", default=None, metavar="TRIAL",
+                   help="run (or resume) only these trials, e.g. --only mptd3-value-s0 td3-s0 (names: --check)")
     p.add_argument("--quiet", action="store_true", help="no Tune progress output")
     p.add_argument("--out", default=None, metavar="DIR", help="--report: output folder (default DIR/report)")
     p.add_argument("--reps", type=int, default=DEFAULT_REPS, metavar="N",
@@ -77,7 +79,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             return 0
         _need_ray()
         kwargs = dict(address=args.address, num_cpus=args.num_cpus, cpus_per_trial=args.cpus_per_trial,
-                      max_concurrent=args.max_concurrent, verbose=0 if args.quiet else 1)
+                      max_concurrent=args.max_concurrent, verbose=0 if args.quiet else 1, only=args.only)
         if args.resume:
             out = sw.resume_sweep(args.resume, **kwargs)
         else:
@@ -87,6 +89,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     rows = sw.summary_rows(out)
     done = sum(r["status"] == "done" for r in rows)
     print(f"{done} of {len(rows)} trials done; summary {out / sw.SUMMARY_MD}", file=sys.stderr)
+    if args.only:
+        chosen = [r for r in rows if r["trial"] in set(args.only)]
+        print(f"{sum(r['status'] == 'done' for r in chosen)} of the {len(chosen)} chosen trials done", file=sys.stderr)
+        if any(r["status"] != "done" for r in chosen):
+            print(f"resume with: uavsim sweep --resume {out} --only {' '.join(args.only)}", file=sys.stderr)
+            return 1
+        return 0
     if done < len(rows):
         print(f"resume with: uavsim sweep --resume {out}", file=sys.stderr)
         return 1
