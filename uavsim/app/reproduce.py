@@ -36,12 +36,12 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 from agents.fileio import atomic_write_json as write_json
 from agents.fileio import atomic_write_text as write_text
 from uavsim.app.evaluation import SEEDING
+from uavsim.app.experiments import EXPERIMENTS, PAPER, PAPER_EXPERIMENTS, WALL_MAPS, Experiment  # noqa: F401
 
 ROOT = Path(__file__).resolve().parents[2]
 RUNS = ROOT / "runs" / "repro"
@@ -49,48 +49,6 @@ RESULTS = ROOT / "docs" / "results"
 MODELS = ROOT / "models"
 EVAL_SEED = 12345
 """Seed of the first evaluation episode: disjoint from the training seeds (0...)."""
-
-@dataclass(frozen=True)
-class Experiment:
-    """One training run of the reproduction, and the maps its agent is tested on."""
-
-    algo: str
-    noise: bool = False
-    """Lidar noise during training."""
-    scenario: str = "simple"
-    """Training map: a bundled name or a path (relative to the checkout)."""
-    test_maps: tuple[tuple[str, str], ...] = (("simple", "simple"), ("complex", "complex"))
-    """(label, scenario) pairs: the labels are the table's 'test map' column and the eval file names."""
-    ablation: str | None = None
-    """None for the paper's experiments; else what the run changes (a 'Beyond the paper' row)."""
-
-
-WALL_MAPS = (("simple", "scenarios/simple-walls.json"), ("complex", "scenarios/complex-walls.json"))
-EXPERIMENTS: dict[str, Experiment] = {
-    "td3": Experiment("td3"),
-    "mptd3": Experiment("mptd3"),
-    "mptd3-noise": Experiment("mptd3", noise=True),
-    # Ablations testing RESULTS.md's findings, each a change in the scenario file only; the agent
-    # config is the paper's. Not part of `all` unless named.
-    "mptd3-kT30": Experiment("mptd3", scenario="scenarios/simple-kT30.json",
-                             ablation="k_T = 30 (capture outweighs following)"),
-    "mptd3-kT30-walls": Experiment("mptd3", scenario="scenarios/simple-kT30-walls.json", test_maps=WALL_MAPS,
-                                   ablation="k_T = 30, and the lidar sees the arena walls (tested so too)"),
-}
-PAPER_EXPERIMENTS = [n for n, e in EXPERIMENTS.items() if e.ablation is None]
-GIF_EPISODES = 3
-"""Consecutive episodes per GIF, as they come (no picking of seeds or outcomes)."""
-
-# The paper's reported test success rates (docs/MODEL.md, last section); None = not reported.
-PAPER = {
-    ("td3", "simple", False): "> 97 %",
-    ("mptd3", "simple", False): "> 99 %",
-    ("mptd3-noise", "simple", True): "99.8 %",
-    ("td3", "complex", False): "> 94 %",
-    ("mptd3", "complex", False): "> 98 %",
-    ("mptd3-noise", "complex", True): "> 98 %",
-}
-
 
 def _log(command: str) -> None:
     """Print the command that does the same as the next step (the log of a reproduction)."""
@@ -107,7 +65,7 @@ def _rel(path: Path) -> str:
 
 
 def model_dir(name: str) -> Path:
-    return MODELS / f"{name}-simple"
+    return MODELS / (EXPERIMENTS[name].model or f"{name}-simple")
 
 
 def policy_file(name: str, seed: int) -> Path | None:
@@ -131,10 +89,12 @@ def train(name: str, episodes: int, seed: int, threads: int, progress: bool) -> 
         _log(f"uavsim train --resume {_rel(out)} --episodes {episodes} --threads {threads}")
         result, _ = resume_run(_rel(out), episodes=episodes, progress=progress, threads=threads)
     else:
+        sets = "".join(f" --set {item}" for item in exp.agent)
         _log(f"uavsim train --algo {exp.algo} --scenario {exp.scenario} --episodes {episodes} --seed {seed} "
-             f"--out {_rel(out)} --threads {threads}{' --noise' if exp.noise else ''}")
+             f"--out {_rel(out)} --threads {threads}{' --noise' if exp.noise else ''}{sets}")
         result, _ = train_run(algo=exp.algo, scenario=exp.scenario, noise=True if exp.noise else None,
-                              episodes=episodes, seed=seed, out=_rel(out), progress=progress, threads=threads)
+                              episodes=episodes, seed=seed, out=_rel(out), progress=progress, threads=threads,
+                              overrides=list(exp.agent))
     print(f"{'interrupted' if result.interrupted else 'done'}: {result.episodes} episodes, {result.total_steps} "
           f"steps, success rate (last 100) {result.success_rate:.2%}", file=sys.stderr)
     return 130 if result.interrupted else 0

@@ -14,12 +14,16 @@ def pct(x: float | None) -> str:
     return "—" if x is None else f"{100 * x:.1f} %"
 
 
+def _trained_on(exp) -> str:
+    return "a map family" if "family" in exp.scenario else "the simple map"
+
+
 def model_card(name: str, seed: int, config: dict, summary: dict, evals: dict) -> str:
     exp = R.EXPERIMENTS[name]
     algo, noise = exp.algo, exp.noise
     scenario = exp.scenario if exp.scenario.endswith(".json") else f"scenarios/{exp.scenario}.json"
     lines = [
-        f"# {algo.upper()} pursuer, trained on the simple map{' with lidar noise' if noise else ''}"
+        f"# {algo.upper()} pursuer, trained on {_trained_on(exp)}{' with lidar noise' if noise else ''}"
         + (f" — ablation: {exp.ablation}" if exp.ablation else ""),
         "",
         "Actor network only (20 -> 400 -> 300 -> 2, ReLU, tanh), as written by `agents.export_actor`;",
@@ -27,7 +31,8 @@ def model_card(name: str, seed: int, config: dict, summary: dict, evals: dict) -
         "",
         "## Training",
         f"- command: `python tools/reproduce.py train {name} --seed {seed}` "
-        f"(= `uavsim train --algo {algo} --scenario {exp.scenario}{' --noise' if noise else ''} --seed {seed}`)",
+        f"(= `uavsim train --algo {algo} --scenario {exp.scenario}{' --noise' if noise else ''} --seed {seed}"
+        + "".join(f" --set {item}" for item in exp.agent) + "`)",
         f"- scenario: `{scenario}`; lidar noise: {'on (sigma 0.05)' if noise else 'off'}",
         f"- seed: {seed}; episodes: {summary['episodes']}; env steps: {summary['total_steps']:,}",
         f"- wall-clock: {summary['wall_time_s'] / 60:.1f} min on a 2-core CPU ({platform.processor() or platform.machine()})",
