@@ -25,7 +25,7 @@ def register(groups) -> None:
         help="success / collision / out of bounds / timeout of models against obstacle density",
         description="Build a held-out suite of generated maps from empty to the densest at which every start "
         "remains feasible (several layouts per density, fixed seeds), fly each MODEL on every map with the lidar "
-        "it trained with, and plot the four outcome rates against density with 95 %% intervals over layouts. "
+        "it trained with, and plot the four outcome rates against density with 95 % intervals over layouts. "
         "Writes benchmark.json, benchmark.png and benchmark.md under --out.",
     )
     b.add_argument("models", nargs="*", metavar="MODEL",
