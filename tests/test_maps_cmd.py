@@ -137,3 +137,36 @@ def test_merge_keeps_an_earlier_runs_models(tiny_run, tmp_path, capsys):
     assert main(["maps", "benchmark", "pursuit", *TINY, "--episodes", "3", "--merge", str(out / "benchmark.json"),
                  "--out", str(tmp_path / "x")]) == 2
     assert "--merge" in (err := capsys.readouterr().err) and "its episodes is not this run's (2 there)" in err
+
+
+def test_paired_comparison_by_hand():
+    from uavsim.app.density_plot import paired_comparison
+
+    # two models on 3 layouts (two sparse, one dense): a - b = +0.2, +0.4, -0.3
+    rows = [{"model": m, "level": lv, "slot": 0, "density": d, "success": s}
+            for m, vals in (("a", (0.9, 0.8, 0.3)), ("b", (0.7, 0.4, 0.6)))
+            for lv, (d, s) in enumerate(zip((0.0, 0.1, 0.4), vals))]
+    out = {r["part"]: r for r in paired_comparison(rows, "a")}
+    assert set(out) == {"all", "<= 30 %", "> 30 %"}
+    everything = out["all"]
+    assert everything["diff"] == pytest.approx((0.2 + 0.4 - 0.3) / 3) and everything["layouts"] == 3
+    assert (everything["better"], everything["worse"]) == (2, 1)
+    assert everything["reference_mean"] == pytest.approx(2.0 / 3) and everything["model_mean"] == pytest.approx(1.7 / 3)
+    # the bootstrap means of resampled differences lie between the smallest and the largest difference
+    assert -0.3 - 1e-12 <= everything["lo"] <= everything["diff"] <= everything["hi"] <= 0.4 + 1e-12
+    assert out["<= 30 %"]["diff"] == pytest.approx(0.3) and out["> 30 %"]["lo"] == out["> 30 %"]["hi"] == pytest.approx(-0.3)
+    with pytest.raises(ValueError, match="--reference c: not among"):
+        paired_comparison(rows, "c")
+
+
+def test_reference_names_the_paired_tables_model(tiny_run, tmp_path, capsys):
+    out = tmp_path / "ref"
+    assert main(["maps", "benchmark", "mptd3-kT30-walls-simple", *TINY, "--merge", str(tiny_run / "benchmark.json"),
+                 "--reference", "mptd3-kT30-walls-simple", "--out", str(out), "--no-progress"]) == 0
+    table = (out / "benchmark.md").read_text()
+    assert "Paired over the same layouts: mptd3-kT30-walls-simple minus each model" in table
+    assert "| all (4) | pursuit |" in table
+    capsys.readouterr()
+    assert main(["maps", "benchmark", "pursuit", *TINY, "--reference", "nobody", "--out", str(tmp_path / "x"),
+                 "--no-progress"]) == 2
+    assert "--reference nobody: not among the models of this benchmark (pursuit)" in capsys.readouterr().err

@@ -120,6 +120,62 @@ def markdown_tables(rows: Sequence[dict[str, Any]], flyers: Sequence[dict[str, A
     ]
     for f in flyers:
         lines += [f"Note on {f['label']}: {n}" for n in f["notes"]]
+    if meta.get("reference") and len(names) > 1:
+        lines += ["", *paired_lines(meta["results"], meta["reference"])]
     if meta.get("suite_line"):
         lines += ["", meta["suite_line"]]
     return "\n".join(lines) + "\n"
+
+
+PAIRED_RESAMPLES = 10_000
+DENSE = 0.30
+"""Where the suite's two halves meet in the paired table (about where every agent starts to fail)."""
+
+
+def paired_comparison(results: Sequence[dict[str, Any]], reference: str, seed: int = 0) -> list[dict[str, Any]]:
+    """``reference`` against every other model on the same layouts: the mean over layouts of the
+    difference in success, with a 95 % percentile interval from a paired bootstrap over layouts
+    (``PAIRED_RESAMPLES`` resamples from ``default_rng(seed)``), for all layouts, those up to
+    ``DENSE`` covered and those above. The layouts are shared, so pairing removes the map-to-map
+    variation that the per-density intervals carry."""
+    import numpy as np
+
+    by: dict[str, dict[tuple[int, int], tuple[float, float]]] = {}
+    for r in results:
+        by.setdefault(r["model"], {})[(r["level"], r["slot"])] = (float(r["success"]), float(r["density"]))
+    if reference not in by:
+        raise ValueError(f"--reference {reference}: not among the benchmarked models ({', '.join(by)})")
+    rng = np.random.default_rng(seed)
+    out = []
+    parts = (("all", lambda d: True), (f"<= {100 * DENSE:.0f} %", lambda d: d <= DENSE),
+             (f"> {100 * DENSE:.0f} %", lambda d: d > DENSE))
+    for part, keep in parts:
+        keys = sorted(k for k, (_, d) in by[reference].items() if keep(d))
+        if not keys:
+            continue
+        picks = rng.integers(0, len(keys), (PAIRED_RESAMPLES, len(keys)))
+        a = np.array([by[reference][k][0] for k in keys])
+        for model in by:
+            if model == reference or any(k not in by[model] for k in keys):
+                continue
+            diff = a - np.array([by[model][k][0] for k in keys])
+            boot = diff[picks].mean(axis=1)
+            out.append({"part": part, "layouts": len(keys), "model": model, "reference_mean": float(a.mean()),
+                        "model_mean": float(a.mean() - diff.mean()), "diff": float(diff.mean()),
+                        "lo": float(np.percentile(boot, 2.5)), "hi": float(np.percentile(boot, 97.5)),
+                        "better": int((diff > 0).sum()), "worse": int((diff < 0).sum())})
+    return out
+
+
+def paired_lines(results: Sequence[dict[str, Any]], reference: str) -> list[str]:
+    rows = paired_comparison(results, reference)
+    lines = [f"Paired over the same layouts: {reference} minus each model, success in percentage points "
+             f"(mean over layouts; 95 % paired bootstrap interval over layouts, {PAIRED_RESAMPLES} resamples); "
+             "layouts where it did better / worse.", "",
+             f"| layouts | model | {reference} | model | difference | 95 % interval | better / worse |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['part']} ({r['layouts']}) | {r['model']} | {100 * r['reference_mean']:.1f} | "
+                     f"{100 * r['model_mean']:.1f} | {100 * r['diff']:+.1f} | "
+                     f"{100 * r['lo']:+.1f} to {100 * r['hi']:+.1f} | {r['better']} / {r['worse']} |")
+    return lines

@@ -53,6 +53,9 @@ def register(groups) -> None:
     b.add_argument("--merge", default=None, metavar="FILE",
                    help="an earlier benchmark.json of the same suite: its models are kept (those named again "
                         "are flown anew) and plotted with these")
+    b.add_argument("--reference", default=None, metavar="MODEL",
+                   help="the model the paired table compares every other one with, on the same layouts "
+                        "(default: the first in the tables); its label as the tables show it")
     b.add_argument("--workers", type=_int_in(0, 256), default=1, metavar="W",
                    help="processes per map's episodes (default 1; 0 = one per CPU)")
     b.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
@@ -122,6 +125,9 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     try:
         kept, earlier = ([], []) if args.merge is None else merged(
             Path(args.merge), suite, args.episodes, seeding(episode_seed), kwargs, [f.label for f in flyers])
+        known = [d["label"] for d in kept] + [f.label for f in flyers]
+        if args.reference is not None and args.reference not in known:
+            raise ValueError(f"--reference {args.reference}: not among the models of this benchmark ({', '.join(known)})")
         results = ev.evaluate_suite(suite, flyers, args.episodes, episode_seed=episode_seed, env_kwargs=kwargs,
                                     workers=args.workers, progress=progress)
     except ValueError as exc:
@@ -193,8 +199,10 @@ def _write(out: Path, args, suite, described, results, episode_seed: int, kwargs
                   f"{spec.layouts} layouts each (seeds {lo}-{hi}, held out from training), {args.episodes} "
                   f"episodes per layout (episode i of layout slot j seeded {episode_seed} + j * "
                   f"{ev.SLOT_STRIDE} + i).")
+    reference = getattr(args, "reference", None) or (described[0]["label"] if described else None)
     meta = {"layouts": spec.layouts, "episodes": args.episodes, "suite_line": suite_line,
-            "gaps": [density.median_gap(level) for level in suite.levels]}
+            "gaps": [density.median_gap(level) for level in suite.levels], "reference": reference,
+            "results": results}
     table = density_plot.markdown_tables(rows, described, meta)
     data = {
         "kind": KIND,
