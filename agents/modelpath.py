@@ -64,12 +64,13 @@ def _entry_point_dirs() -> list[Path]:
     return found
 
 
-def model_dirs() -> list[Path]:
-    """Where models are looked for, in order, each folder once."""
+def model_dirs(plugins: bool = True) -> list[Path]:
+    """Where models are looked for, in order, each folder once (``plugins`` False: without the
+    entry points' folders, whose loading imports their packages)."""
     env = [Path(p) for p in os.environ.get(MODEL_PATH_VAR, "").split(os.pathsep) if p]
     out: list[Path] = []
     seen: set[str] = set()
-    for d in [*env, *_registered, *_entry_point_dirs()]:
+    for d in [*env, *_registered, *(_entry_point_dirs() if plugins else ())]:
         key = os.path.normcase(os.path.abspath(d))
         if key not in seen:
             seen.add(key)
@@ -97,11 +98,14 @@ def model_names(dirs: Iterable[Path] | None = None) -> list[str]:
 
 
 def find_model(name: str) -> Path | None:
-    """The policy file of the model ``name``; None when there is none."""
-    for d in model_dirs():
-        path = policy_file(d / name)
-        if path is not None:
-            return path
+    """The policy file of the model ``name``; None when there is none. The entry points are
+    loaded only when the other folders do not have it (a name on ``UAVSIM_MODEL_PATH`` imports
+    nothing more)."""
+    for plugins in (False, True):
+        for d in model_dirs(plugins):
+            path = policy_file(d / name)
+            if path is not None:
+                return path
     return None
 
 
