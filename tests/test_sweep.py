@@ -194,6 +194,22 @@ def test_a_trial_resumes_from_its_checkpoint_and_a_folder_without_one_starts_ove
     assert final["episode"] == 4
 
 
+def test_a_finished_trial_copied_from_git_counts_as_finished_whatever_its_file_times(tmp_path, one_torch_thread):
+    from uavsim.app.sweep.summary import _trial_finished
+
+    spec = _spec(grid={"seed": [0]}, episodes=2, evaluate={"scenarios": ["simple"], "episodes": 2})
+    s = sw.load_sweep(_write(tmp_path, spec))
+    (t,) = s.trials
+    run_dir = tmp_path / "t" / t.name
+    sw.run_trial(t, run_dir, episodes=2, checkpoint_every=1, evaluate=s.evaluate, tensorboard=False, threads=None)
+    assert _trial_finished(run_dir, s)
+    ckpt = run_dir / "checkpoint.pt"
+    os.utime(ckpt, ns=(1, 1))  # a checkout wrote the checkpoint before metrics.csv
+    assert _trial_finished(run_dir, s)
+    (run_dir / "eval-simple-s12345.json").unlink()  # not tested yet: the checkpoint's age decides again
+    assert not _trial_finished(run_dir, s)
+
+
 # --------------------------------------------------------------------------- whole sweeps on Ray Tune
 def _run_cli(argv):
     parser = argparse.ArgumentParser(prog="uavsim")

@@ -17,6 +17,13 @@ from uavsim.app.sweep.trials import eval_files
 
 
 def _trial_finished(run_dir: Path, sweep: Sweep) -> bool:
+    if sweep.evaluate and (run_dir / "checkpoint.pt").exists():
+        # the tests are written only after the last episode: with them there, metrics.csv's last row
+        # is the end, whatever the files' times (a git checkout sets them in any order)
+        tested = all(p.exists() for _, p in eval_files(run_dir, sweep.evaluate).values())
+        rows = _metric_rows(run_dir / "metrics.csv") if (run_dir / "metrics.csv").exists() else []
+        if tested and rows and int(rows[-1]["episode"]) >= sweep.episodes:
+            return True
     if _episodes_done(run_dir) < sweep.episodes:
         return False
     return not sweep.evaluate or all(p.exists() for _, p in eval_files(run_dir, sweep.evaluate).values())
