@@ -171,6 +171,24 @@ def test_plot_two_runs(tmp_path, capsys):
     assert img.ndim == 3 and img.shape[1] > 2 * img.shape[0]  # three panels side by side
 
 
+def test_plot_adds_the_evaluations_of_a_run_that_has_them(tmp_path, capsys):
+    from agents.evalcb import EVAL_HEADER
+    from uavsim.app.plotting import eval_series
+
+    run = write_run(tmp_path / "mptd3", "mptd3")
+    assert eval_series(run) is None
+    plain = tmp_path / "plain.png"
+    assert main(["plot", str(run), "--out", str(plain)]) == 0
+    rows = ["10,900,20,0.25,1.5,0.5,300.0,1", "20,1900,20,0.8,9.0,2.0,150.0,1", "bad,row"]
+    (run / "evaluations.csv").write_text(",".join(EVAL_HEADER) + "\n" + "\n".join(rows) + "\n")
+    episodes, success, k = eval_series(run)
+    assert episodes.tolist() == [10, 20] and success.tolist() == [25.0, 80.0] and k == 20
+    with_evals = tmp_path / "evals.png"
+    assert main(["plot", str(run), "--out", str(with_evals)]) == 0
+    a, b = iio.imread(plain), iio.imread(with_evals)
+    assert a.shape == b.shape and (a != b).any(axis=2).sum() > 200  # a dashed curve and a legend were drawn
+
+
 def test_plot_errors(tmp_path, capsys):
     empty = tmp_path / "empty"
     empty.mkdir()

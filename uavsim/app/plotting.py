@@ -63,11 +63,23 @@ def smooth(values: np.ndarray, window: int) -> np.ndarray:
         return np.where(n > 0, (csum[idx + 1] - csum[lo]) / np.maximum(n, 1), np.nan)
 
 
+def eval_series(run_dir: str | Path):
+    """(episodes, success % , test episodes per evaluation) of a run's evaluations.csv (written by
+    ``uavsim train --eval-every``); None when it has none."""
+    from agents.evalcb import EVALUATIONS_FILE, read_evaluations
+
+    rows = read_evaluations(Path(run_dir) / EVALUATIONS_FILE)
+    if not rows:
+        return None
+    return (np.array([r.episode for r in rows]), np.array([100.0 * r.success_rate for r in rows]), rows[-1].episodes)
+
+
 def plot_curves(run_dirs: list[str | Path], out: str | Path, window: int = 50) -> Path:
     """Cumulative reward, steps per episode and success rate against episode, runs overlaid.
 
     Each panel shows the raw per-episode values faintly and their ``window``-episode trailing
-    mean on top (the success-rate panel's raw values are the logged last-100-episode rate).
+    mean on top (the success-rate panel's raw values are the logged last-100-episode rate); a run
+    with evaluations during training adds their success rate, dashed, to the success panel.
     """
     if not run_dirs:
         raise RunDirError("no run directories given")
@@ -98,6 +110,15 @@ def plot_curves(run_dirs: list[str | Path], out: str | Path, window: int = 50) -
             ax.plot(ep, smooth(raw, window), color=colour, lw=2.0,
                     marker="o" if len(ep) <= 30 else None, ms=3,  # a short run stays visible
                     label=f"{label}  (n={len(ep)})" if ax is axes[0] else None)
+        evals = eval_series(run_dir)
+        if evals is not None:  # uavsim train --eval-every: the deterministic test curve beside the training one
+            axes[2].plot(evals[0], evals[1], color=colour, lw=1.4, ls="--", marker="s", ms=3,
+                         label=f"{label}: evaluation ({evals[2]} episodes each)")
+    evaluated = any(eval_series(d) is not None for d, _ in runs)
+    if evaluated:
+        axes[2].legend(loc="lower right", fontsize=8, framealpha=0.9)
+        panels = (*panels[:2], (panels[2][0], "(c) success rate: training (solid), evaluation (dashed)",
+                                "success rate (%)", 100.0))
     for ax, (_, title, ylabel, _) in zip(axes, panels):
         ax.set_title(title)
         ax.set_xlabel("episode")
