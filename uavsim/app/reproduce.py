@@ -41,7 +41,9 @@ from pathlib import Path
 from agents.fileio import atomic_write_json as write_json
 from agents.fileio import atomic_write_text as write_text
 from uavsim.app.evaluation import SEEDING
-from uavsim.app.experiments import EXPERIMENTS, PAPER, PAPER_EXPERIMENTS, WALL_MAPS, Experiment  # noqa: F401
+from uavsim.app.experiments import (  # noqa: F401
+    EXPERIMENTS, GIF_EPISODES, PAPER, PAPER_EXPERIMENTS, WALL_MAPS, Experiment,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 RUNS = ROOT / "runs" / "repro"
