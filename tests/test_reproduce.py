@@ -87,10 +87,12 @@ def test_evaluate_export_report_on_a_tiny_run(repro_dirs, one_torch_thread, caps
     assert (reproduce.MODELS / "td3-simple" / "actor.pt").exists()
     assert f"episodes: {trained + 1}" in card and "| complex + noise | 2 |" in card
 
+    (reproduce.RESULTS / "flight-mptd3-simple.gif").write_bytes(b"GIF89a")  # a GIF from an earlier report
     assert reproduce.report(0, gifs=False) == 0
     md = (reproduce.RESULTS.parent / "RESULTS.md").read_text()
     assert "| td3 | complex | no |" in md and "> 94 %" in md  # the paper's figure beside ours
     assert "Beyond the paper" not in md  # no ablation trained
+    assert f"{reproduce.GIF_EPISODES} consecutive episodes from seed 7" in md
 
 
 def test_ablations_are_opt_in_and_tested_on_their_own_maps():
