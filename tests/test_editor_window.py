@@ -3,11 +3,8 @@ map being edited, circle by circle, with the overlapping one in red."""
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -16,31 +13,9 @@ import pytest
 from uavsim.app.editor.view import MARGIN, MARKED
 from uavsim.render import BACKGROUND, GRID, OBSTACLE
 
+from conftest import HEADLESS  # the xvfb fixture is in conftest.py too
+
 ROOT = Path(__file__).resolve().parent.parent
-HEADLESS = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
-
-
-@pytest.fixture(scope="module")
-def xvfb():
-    """A virtual X display for this module: its environment for a subprocess."""
-    if not shutil.which("Xvfb"):
-        pytest.skip("Xvfb is not installed (apt-get install -y xvfb): the window test needs a display")
-    for n in range(121, 160):
-        if not os.path.exists(f"/tmp/.X{n}-lock") and not os.path.exists(f"/tmp/.X11-unix/X{n}"):
-            break
-    else:
-        pytest.skip("no free X display number for Xvfb")
-    proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 10
-    while not os.path.exists(f"/tmp/.X11-unix/X{n}"):
-        if proc.poll() is not None or time.monotonic() > deadline:
-            proc.kill()
-            pytest.skip(f"Xvfb :{n} did not start")
-        time.sleep(0.05)
-    yield dict(HEADLESS, DISPLAY=f":{n}", SDL_AUDIODRIVER="dummy")
-    proc.terminate()
-    proc.wait(timeout=10)
 
 
 def test_the_window_shows_the_circles_and_marks_the_overlapping_one(xvfb, tmp_path):

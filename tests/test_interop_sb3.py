@@ -15,7 +15,7 @@ import pytest
 import uavsim
 from uavsim.app import models, sb3_interop
 from uavsim.app.cli import main
-from test_watch import uavsim as watch_cli, xvfb  # noqa: F401  (the Xvfb display fixture)
+from test_watch import uavsim as watch_cli
 
 sb3 = pytest.importorskip("stable_baselines3")
 

@@ -2,12 +2,9 @@
 one-line answer on a machine without a display."""
 from __future__ import annotations
 
-import os
 import re
-import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -15,8 +12,9 @@ import pytest
 
 from uavsim.app.watch_cmd import HELP_LINE, _Controls, parse_keys
 
+from conftest import HEADLESS  # the xvfb fixture is in conftest.py too
+
 ROOT = Path(__file__).resolve().parent.parent
-HEADLESS = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
 
 
 def uavsim(*args: str, env: dict, timeout: float = 90) -> subprocess.CompletedProcess:
@@ -72,27 +70,6 @@ def test_keys_pause_step_restart_toggle_quit():
 
 
 # ---------------------------------------------------------------------------- a real window
-@pytest.fixture(scope="module")
-def xvfb():
-    """A virtual X display for this module's tests: its environment for a subprocess."""
-    if not shutil.which("Xvfb"):
-        pytest.skip("Xvfb is not installed (apt-get install -y xvfb): the live-window tests need a display")
-    for n in range(91, 120):
-        if not os.path.exists(f"/tmp/.X{n}-lock") and not os.path.exists(f"/tmp/.X11-unix/X{n}"):
-            break
-    else:
-        pytest.skip("no free X display number for Xvfb")
-    proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 10
-    while not os.path.exists(f"/tmp/.X11-unix/X{n}"):
-        if proc.poll() is not None or time.monotonic() > deadline:
-            proc.kill()
-            pytest.skip(f"Xvfb :{n} did not start")
-        time.sleep(0.05)
-    yield dict(HEADLESS, DISPLAY=f":{n}", SDL_AUDIODRIVER="dummy")
-    proc.terminate()
-    proc.wait(timeout=10)
 
 
 def last_step(stdout: str) -> int:
