@@ -104,6 +104,17 @@ def test_each_model_flies_with_its_training_lidar():
     assert by_path.label == "mptd3-kT30-walls-simple" and by_path.settings == walls.settings
 
 
+def test_results_record_policy_files_without_this_machines_paths(tmp_path, monkeypatch):
+    # the shipped models lie in the checkout: recorded relative to it, from any working directory
+    monkeypatch.chdir(tmp_path)
+    assert resolve_flyer("mptd3-simple").source == "models/mptd3-simple/actor.pt"
+    from uavsim.app.density_eval import _portable
+
+    (tmp_path / "runs" / "a").mkdir(parents=True)
+    assert _portable(tmp_path / "runs" / "a" / "checkpoint.pt") == "runs/a/checkpoint.pt"
+    assert _portable("/elsewhere/x.pt") == "/elsewhere/x.pt"
+
+
 def test_a_walls_agent_is_flown_with_walls_visible(tmp_path):
     out = tmp_path / "b"
     assert main(["maps", "benchmark", "mptd3-kT30-walls-simple", "--levels", "2", "--layouts", "1",

@@ -142,8 +142,20 @@ def resolve_flyer(label: str) -> Flyer:
         settings["noise"] = True
     actor = numpy_actor(policy)
     shown = label if models.looks_like_name(label) else (Path(label).parent.name or Path(label).stem)
-    return Flyer(shown, str(path), settings, str(run.get("scenario") or "unknown"), lambda sc: actor, run, notes,
+    return Flyer(shown, _portable(path), settings, str(run.get("scenario") or "unknown"), lambda sc: actor, run, notes,
                  policy)
+
+
+def _portable(path) -> str:
+    """A policy file as results should record it: relative to the working directory or the
+    checkout when it lies inside one (so a committed benchmark names no machine's paths)."""
+    from uavsim.app.models import CHECKOUT_MODELS
+
+    path = Path(path).resolve()
+    for base in (Path.cwd().resolve(), CHECKOUT_MODELS.parent.resolve()):
+        if path.is_relative_to(base):
+            return path.relative_to(base).as_posix()
+    return str(path)
 
 
 def _rows(single: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], np.ndarray]:

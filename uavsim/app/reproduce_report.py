@@ -125,6 +125,7 @@ def _diagnose_md(trained: list[str], seed: int) -> list[str]:
 
 def results_md(seed: int, trained: list[str]) -> str:
     head = "| agent (trained on simple) | test map | noise | ours |"
+    ablation_head = "| agent (trained on the map named above) | test map | noise | ours |"
     tail = " collision | out of bounds | timeout | mean steps | trained episodes |"
     lines = ["# Reproducing MPTD3 (Sec. 5 of the paper)", "",
              "Made by `python tools/reproduce.py report` from the runs in `runs/repro/` and the evaluation",
@@ -141,7 +142,7 @@ def results_md(seed: int, trained: list[str]) -> str:
                   "file only. Not the paper's setting, so they are kept out of the table above.", ""]
         lines += [f"- `{n}`: {R.EXPERIMENTS[n].ablation}; trained on `{R.EXPERIMENTS[n].scenario}`, tested on "
                   + ", ".join(f"`{sc}`" for _, sc in R.EXPERIMENTS[n].test_maps) for n in ablations]
-        lines += ["", head + tail, "|---" * 9 + "|"]
+        lines += ["", ablation_head + tail, "|---" * 9 + "|"]
         lines += _eval_rows(ablations, seed, paper_column=False)
     lines += ["", "## Training", "",
               "| run | episodes | env steps | wall-clock | final success (last 100) | 90 % reached | 95 % reached |",
