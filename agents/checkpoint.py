@@ -105,16 +105,28 @@ def save_checkpoint(path: str | os.PathLike, agent: Agent, *, progress: dict[str
                 stale.unlink()
 
 
+def _actor_payload(algo: str, config: dict[str, Any], spaces: dict[str, Any], run: dict[str, Any],
+                   actor_state: dict[str, Any]) -> dict[str, Any]:
+    return {"format": FORMAT, "format_version": FORMAT_VERSION, "kind": "actor", "algo": algo,
+            "config": config, "spaces": spaces, "run": dict(run), "actor": actor_state,
+            "versions": package_versions()}
+
+
 def export_actor(checkpoint: str | os.PathLike, path: str | os.PathLike) -> None:
     """Write a small actor-only file (config + actor weights) from a training checkpoint."""
     data = read_file(checkpoint)
     policy = load_policy(checkpoint)  # validates the actor against its architecture
-    payload = {
-        "format": FORMAT, "format_version": FORMAT_VERSION, "kind": "actor", "algo": data["algo"],
-        "config": data["config"], "spaces": data["spaces"], "run": data.get("run", {}),
-        "actor": policy.actor.state_dict(), "versions": package_versions(),
-    }
-    _write_torch(path, payload)
+    _write_torch(path, _actor_payload(data["algo"], data["config"], data["spaces"], data.get("run", {}),
+                                      policy.actor.state_dict()))
+
+
+def save_actor(path: str | os.PathLike, agent: Agent, *, run: dict[str, Any] | None = None,
+               extra: dict[str, Any] | None = None) -> None:
+    """Write the same actor-only file as ``export_actor``, from a live agent, atomically; ``extra``
+    adds top-level keys (the eval callback records which evaluation made its best model)."""
+    payload = _actor_payload(agent.algo, config_to_dict(agent.config), _spaces(agent), run or {},
+                             agent.state_dict()["actor"])
+    _write_torch(Path(path), {**payload, **(extra or {})})
 
 
 def _write_torch(path: Path | str | os.PathLike, payload: dict[str, Any]) -> None:

@@ -33,6 +33,7 @@ from typing import Any, Callable
 import numpy as np
 
 from agents.callbacks import Callback
+from agents.checkpoint import save_actor
 from agents.fileio import atomic_write_text
 from agents.rollout import run_episode
 
@@ -127,17 +128,6 @@ def evaluate_agent(agent: Any, env: Any, episodes: int, seed: int,
             return None
         out.append(ep)
     return out
-
-
-def save_actor(path: str | os.PathLike, agent: Any, *, run: dict[str, Any], extra: dict[str, Any]) -> None:
-    """An actor file as ``agents.checkpoint.export_actor`` writes one, from a live agent, plus ``extra``."""
-    from agents.checkpoint import FORMAT, FORMAT_VERSION, _spaces, _write_torch, package_versions
-    from agents.config import config_to_dict
-
-    payload = {"format": FORMAT, "format_version": FORMAT_VERSION, "kind": "actor", "algo": agent.algo,
-               "config": config_to_dict(agent.config), "spaces": _spaces(agent), "run": dict(run),
-               "actor": agent.state_dict()["actor"], "versions": package_versions(), **extra}
-    _write_torch(Path(path), payload)
 
 
 def _saved_episode(path: Path) -> int | None:
