@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from agents.fileio import read_json_object
+
 
 TIMEOUT_MODES = ("truncate", "terminal", "fail")
 
@@ -207,12 +209,7 @@ def load_config(algo: str, path: str | Path | None = None, overrides: list[str] 
     (an application passes its task's failure penalty, e.g. the UAV map's k_T)."""
     values: dict[str, Any] = {}
     if path is not None:
-        try:
-            data = json.loads(Path(path).read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ValueError(f"{path}: cannot read config JSON: {exc}") from None
-        if not isinstance(data, dict):
-            raise ValueError(f"{path}: the config must be a JSON object of {algo} config keys")
+        data = read_json_object(path, f"the config must be a JSON object of {algo} config keys")
         _check_part(algo, data, f"{path}: ")
         values.update(data)
     for text in overrides:

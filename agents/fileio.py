@@ -101,6 +101,18 @@ def atomic_write_json(path: str | os.PathLike, data: Any, indent: int = 2) -> No
     atomic_write_text(path, json.dumps(data, indent=indent) + "\n")
 
 
+def read_json_object(path: str | os.PathLike, must_be: str) -> dict[str, Any]:
+    """The JSON object in ``path``; ``ValueError`` naming the file when it cannot be read, is not
+    JSON, or is not an object (``must_be`` says what it should be: "a JSON object of ...")."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read config JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: {must_be}")
+    return data
+
+
 def remove_stale_temp_files(directory: str | os.PathLike) -> list[Path]:
     """Delete the hidden temp files a killed ``atomic_write`` left in ``directory``; the removed paths."""
     directory = Path(directory)

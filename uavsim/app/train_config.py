@@ -91,15 +91,11 @@ def read_config_file(path: str | Path, algo: str | None = None) -> ConfigFile:
     import dataclasses
 
     from agents import registry
+    from agents.fileio import read_json_object
     from uavsim.scenario.errors import unknown_key_problem
 
     path = str(path)
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read config JSON: {exc}") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"{path}: a config must be a JSON object (agent config keys, or a run's config.json)")
+    data = read_json_object(path, "a config must be a JSON object (agent config keys, or a run's config.json)")
     file_algo = data.get("algo")
     if file_algo is not None and file_algo not in registry.algorithm_names():
         known = ", ".join(registry.algorithm_names())
