@@ -1,0 +1,150 @@
+"""Keep a long sweep's live folder outside the checkout, and bring its finished trials back in.
+
+A multi-hour sweep (the issue-12 study: twelve 2000-episode trials, two at a time, each 2-2.5 h
+of a core) outlives a working session, and a work tree laid anew loses whatever ran inside it.
+So the live sweep folder (replay pools, TensorBoard, Tune state) lives elsewhere, e.g.
+``~/study/study``, and only what a result needs is committed under ``runs/sweeps/NAME``:
+
+    python tools/sweep_sync.py start   runs/sweeps/study ~/study/study   # seed it, run what is unfinished
+    python tools/sweep_sync.py collect runs/sweeps/study ~/study/study   # finished trials -> the checkout
+    python tools/sweep_sync.py status  runs/sweeps/study ~/study/study
+
+``start`` copies the committed folder to the live one when that is missing (a fresh machine:
+finished trials come back as finished; unfinished ones start over, since their replay is not
+committed), then launches ``uavsim sweep --resume LIVE --only <unfinished trials>`` in the
+background (nohup, its own session, log in LIVE/../sweep.log), in the sweep file's order, as
+many at a time as there are cores. It refuses while a sweep already runs on LIVE.
+
+``collect`` copies each *finished* trial's config.json, metrics.csv, checkpoint.pt and
+eval-*.json (never replay files or tb/) into the checkout folder and rewrites its summary.csv /
+summary.md there; it prints the ``git add`` line to commit them.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from uavsim.app.sweep.model import SPEC_FILE  # noqa: E402
+from uavsim.app.sweep.spec import load_sweep  # noqa: E402
+from uavsim.app.sweep.summary import _trial_finished, write_summary  # noqa: E402
+
+SWEEP_FILES = (SPEC_FILE, "launch.json")
+TRIAL_FILES = ("config.json", "metrics.csv", "checkpoint.pt")
+
+
+def trial_state(folder: Path) -> dict[str, str]:
+    """trial -> "done" / "partial" (a run folder with episodes) / "absent", in the sweep's order."""
+    sweep = load_sweep(folder / SPEC_FILE)
+    out = {}
+    for t in sweep.trials:
+        run_dir = folder / t.name
+        if _trial_finished(run_dir, sweep):
+            out[t.name] = "done"
+        elif (run_dir / "metrics.csv").exists():
+            out[t.name] = "partial"
+        else:
+            out[t.name] = "absent"
+    return out
+
+
+def sweep_running(live: Path) -> list[str]:
+    """Command lines of uavsim sweep processes working on ``live``."""
+    found = []
+    for proc in Path("/proc").glob("[0-9]*"):
+        try:
+            argv = (proc / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        args = [a.decode(errors="replace") for a in argv if a]
+        if "sweep" in args and any(a.endswith("uavsim") or a.endswith("uavsim/__main__.py") or a == "uavsim"
+                                   for a in args[:3]):
+            if any(Path(a).expanduser().resolve() == live.resolve() for a in args if a.startswith(("/", ".", "~"))):
+                found.append(" ".join(args))
+    return found
+
+
+def start(committed: Path, live: Path, dry_run: bool = False) -> int:
+    if not live.exists():
+        print(f"{live}: missing; seeding it from {committed}")
+        shutil.copytree(committed, live)
+    if (running := sweep_running(live)):
+        print(f"a sweep already runs on {live}:\n  " + "\n  ".join(running), file=sys.stderr)
+        return 1
+    state = trial_state(live)
+    todo = [name for name, s in state.items() if s != "done"]
+    if not todo:
+        print(f"{live}: every trial is finished; run `collect`")
+        return 0
+    uavsim = Path(sys.executable).with_name("uavsim")
+    cmd = [str(uavsim if uavsim.exists() else "uavsim"), "sweep", "--resume", str(live), "--only", *todo, "--quiet"]
+    log = live.parent / "sweep.log"
+    print(f"{len(todo)} trials to run ({', '.join(todo)}); log: {log}\n  " + " ".join(cmd))
+    if dry_run:
+        return 0
+    with log.open("a") as fh:
+        subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                         start_new_session=True, cwd=ROOT)
+    return 0
+
+
+def collect(committed: Path, live: Path) -> int:
+    committed.mkdir(parents=True, exist_ok=True)
+    for name in SWEEP_FILES:
+        if (live / name).exists():
+            shutil.copy2(live / name, committed / name)
+    added = []
+    for name, s in trial_state(live).items():
+        if s != "done":
+            continue
+        src, dst = live / name, committed / name
+        dst.mkdir(exist_ok=True)
+        files = [src / f for f in TRIAL_FILES] + sorted(src.glob("eval-*.json"))
+        for f in files:
+            if not (dst / f.name).exists() or (dst / f.name).read_bytes() != f.read_bytes():
+                shutil.copy2(f, dst / f.name)
+                added.append(dst / f.name)
+    write_summary(committed, load_sweep(committed / SPEC_FILE))
+    rel = [os.path.relpath(p, ROOT) for p in added]
+    print(f"{len(added)} trial files copied" + (":\n  " + "\n  ".join(rel) if rel else ""))
+    print((committed / "summary.md").read_text())
+    print("commit with:\n  git add " + os.path.relpath(committed, ROOT))
+    return 0
+
+
+def status(committed: Path, live: Path) -> int:
+    live_state = trial_state(live) if (live / SPEC_FILE).exists() else {}
+    here = trial_state(committed)
+    print(f"{'trial':28s} {'checkout':10s} {'live':10s}")
+    for name, s in here.items():
+        print(f"{name:28s} {s:10s} {live_state.get(name, '-'):10s}")
+    running = sweep_running(live) if live.exists() else []
+    print(f"sweep process on {live}: " + ("running" if running else "none"))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("action", choices=("start", "collect", "status"))
+    ap.add_argument("committed", type=Path, help="the sweep folder in the checkout, e.g. runs/sweeps/study")
+    ap.add_argument("live", type=Path, help="the live sweep folder outside the checkout, e.g. ~/study/study")
+    ap.add_argument("--dry-run", action="store_true", help="start: print the command, launch nothing")
+    args = ap.parse_args(argv)
+    committed, live = args.committed.expanduser(), args.live.expanduser()
+    if not (committed / SPEC_FILE).exists() and not (live / SPEC_FILE).exists():
+        ap.error(f"no {SPEC_FILE} in {committed} or {live}")
+    if args.action == "start":
+        return start(committed, live, args.dry_run)
+    if args.action == "collect":
+        return collect(committed, live)
+    return status(committed, live)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
