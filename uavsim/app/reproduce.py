@@ -49,6 +49,8 @@ ROOT = Path(__file__).resolve().parents[2]
 RUNS = ROOT / "runs" / "repro"
 RESULTS = ROOT / "docs" / "results"
 MODELS = ROOT / "models"
+STUDY = ROOT / "runs" / "sweeps" / "study"
+"""The issue-12 study's committed sweep folder (tools/sweeps/study.json; docs/SWEEPS.md)."""
 EVAL_SEED = 12345
 """Seed of the first evaluation episode: disjoint from the training seeds (0...)."""
 

@@ -123,6 +123,12 @@ def _diagnose_md(trained: list[str], seed: int) -> list[str]:
     return lines + [""]
 
 
+def _study_lines() -> list[str]:
+    from uavsim.app.study_report import study_md
+
+    return study_md(R.STUDY, shown=R._rel(R.STUDY)) if R.STUDY.exists() else []
+
+
 def results_md(seed: int, trained: list[str]) -> str:
     head = "| agent (trained on simple) | test map | noise | ours |"
     ablation_head = "| agent (trained on the map named above) | test map | noise | ours |"
@@ -132,7 +138,8 @@ def results_md(seed: int, trained: list[str]) -> str:
              "files in `docs/results/`. Every number below is measured; nothing is copied from the paper",
              "except the column labelled *paper*. Each agent is the last checkpoint of its run (no checkpoint",
              f"picking), tested once for 1000 episodes with the deterministic policy, test episode i reset with seed {R.EVAL_SEED} + i.", "",
-             "## Test success rates (the paper's experiments)", "",
+             *_study_lines(),
+             "## Test success rates (the paper's experiments, one seed per row)", "",
              head + " paper |" + tail, "|---" * 10 + "|"]
     lines += _eval_rows([n for n in trained if n in R.PAPER_EXPERIMENTS], seed, paper_column=True)
     ablations = [n for n in trained if n not in R.PAPER_EXPERIMENTS]

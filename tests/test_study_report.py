@@ -1,0 +1,75 @@
+"""The study's section of RESULTS.md (uavsim.app.study_report) on a tiny two-arm sweep whose test
+results are set by hand: the IQM, its interval and the probability of improvement against
+figures worked out independently."""
+import json
+from pathlib import Path
+
+import pytest
+
+from uavsim.app import sweep as sw
+from uavsim.app.study_report import study_md
+
+SPEC = {"name": "study", "episodes": 2, "checkpoint_every": 1, "tensorboard": False,
+        "base": {"scenario": "simple", "env": {"max_steps": 30},
+                 "agent": {"learning_starts": 20, "batch_size": 8, "hidden_sizes": [16, 16]}},
+        "arms": [{"name": "td3", "algo": "td3"},
+                 {"name": "mptd3-value", "algo": "mptd3", "agent": {"grad_clip_mode": "value"}}],
+        "grid": {"seed": [0, 1, 2]},
+        "evaluate": {"scenarios": ["simple", "complex"], "episodes": 2}}
+# test success rates set by hand: (trial -> (simple, complex)); seed 2 of both arms is not run
+RATES = {"td3-s0": (0.50, 0.90), "td3-s1": (0.70, 0.94),
+         "mptd3-value-s0": (0.90, 0.96), "mptd3-value-s1": (0.80, 0.98)}
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    pytest.importorskip("rliable")
+    import torch
+
+    torch.set_num_threads(1)
+    folder = tmp_path_factory.mktemp("sweeps") / "study"
+    folder.mkdir()
+    (folder / "sweep.json").write_text(json.dumps(SPEC))
+    s = sw.load_sweep(folder / "sweep.json")
+    for t in s.trials:
+        if t.name in RATES:
+            sw.run_trial(t, folder / t.name, episodes=2, checkpoint_every=1, evaluate=s.evaluate,
+                         tensorboard=False, threads=None)
+            for scenario, rate in zip(("simple", "complex"), RATES[t.name]):
+                path = folder / t.name / f"eval-{scenario}-s12345.json"
+                data = json.loads(path.read_text())
+                data.update(success_rate=rate, timeout_rate=round(1 - rate, 3), out_of_bounds_rate=0.0)
+                path.write_text(json.dumps(data))
+    return folder
+
+
+def test_each_arm_gets_its_iqm_interval_and_seed_count(study):
+    md = "\n".join(study_md(study, reps=500))
+    assert "(4 of 6 trials done)" in md
+    rows = {line.split(" | ")[0].strip("| "): line for line in md.splitlines() if line.startswith("| td3 |")
+            or line.startswith("| mptd3-value |")}
+    # two seeds: the IQM trims nothing, so it is the mean; the bootstrap interval lies within the two values
+    assert "**60.0 %**" in rows["td3"] and "**92.0 %**" in rows["td3"]
+    assert "**85.0 %**" in rows["mptd3-value"] and "**97.0 %**" in rows["mptd3-value"]
+    simple_ci = rows["td3"].split("**60.0 %** [")[1].split("]")[0]
+    low, high = (float(x) for x in simple_ci.split(", "))
+    assert 50.0 <= low <= 60.0 <= high <= 70.0
+    assert "2 of 3 (provisional)" in rows["td3"] and "grad_clip_mode=\"value\"" in rows["mptd3-value"]
+    assert "> 97 % / > 94 %" in rows["td3"] and "> 99 % / > 98 %" in rows["mptd3-value"]
+
+
+def test_probability_of_improvement_and_every_trial(study):
+    md = study_md(study, reps=500)
+    # every mptd3-value seed beats every td3 seed on both maps: P = 1 exactly
+    poi = [line for line in md if line.startswith("| simple | P(") or line.startswith("| complex | P(")]
+    assert len(poi) == 2 and all("mptd3-value > td3) | 1.00 |" in line for line in poi)
+    trials = [line for line in md if line.startswith("| `")]
+    assert [t.split("`")[1] for t in trials] == ["td3-s0", "mptd3-value-s0", "td3-s1", "mptd3-value-s1"]
+    assert "| `td3-s0` | 0 | 50.0 % | 90.0 % | 50.0 % / 10.0 % |" in trials[0]
+    assert "`td3-s2`, `mptd3-value-s2`" in md[-2]
+
+
+def test_no_finished_trial_no_section(tmp_path):
+    assert study_md(tmp_path) == []
+    (tmp_path / "sweep.json").write_text(json.dumps(SPEC))
+    assert study_md(tmp_path) == []

@@ -1,0 +1,131 @@
+"""The multi-seed study's section of docs/RESULTS.md (``tools/reproduce.py report``), from the
+committed sweep folder ``runs/sweeps/study``: per arm the IQM over seeds of the test success
+rates with rliable's stratified-bootstrap 95 % intervals, the probability of improvement between
+arms that have two seeds or more, and every finished trial's own figures. Unfinished trials are
+listed as such; an arm's figures carry their seed count, so a partial study is read as one.
+
+rliable (the ``sweep`` extra) is imported inside ``study_md`` only; without it the section gives
+the per-trial table and says what is missing.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from uavsim.app.experiments import PAPER
+
+TASKS = (("simple", "test:simple-s12345"), ("complex", "test:complex-s12345"))
+MIN_SEEDS = 3
+"""Seeds per arm the issue asks for before an arm's figures count as a result."""
+
+
+def _pct(x: float | None) -> str:
+    return "–" if x is None else f"{100 * x:.1f} %"
+
+
+def _paper(algo: str, scenario: str) -> str:
+    return PAPER.get((algo, scenario, False)) or "–"
+
+
+def _differs(trial: Any) -> str:
+    """The arm's settings, from one of its trials (all but the seed are the arm's)."""
+    arm = trial
+    parts = [arm.algo] + [f"{k}={json.dumps(v)}" for k, v in sorted(arm.agent.items())]
+    parts += [f"{k}={json.dumps(v)}" for k, v in sorted(arm.env.items())]
+    return " ".join(parts)
+
+
+def _eval(run_dir: Path, scenario: str, seed: int) -> dict[str, Any] | None:
+    path = run_dir / f"eval-{scenario}-s{seed}.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study") -> list[str]:
+    """The section's markdown lines ([] when ``folder`` has no finished trial)."""
+    from uavsim.app.sweep.model import SPEC_FILE
+    from uavsim.app.sweep.spec import load_sweep
+    from uavsim.app.sweep.summary import _trial_finished
+
+    if not (folder / SPEC_FILE).exists():
+        return []
+    sweep = load_sweep(folder / SPEC_FILE)
+    done = [t for t in sweep.trials if _trial_finished(folder / t.name, sweep)]
+    if not done:
+        return []
+    eval_seed = int((sweep.evaluate or {}).get("seed", 12345))
+    by_arm: dict[str, list] = {}
+    for t in done:
+        by_arm.setdefault(t.arm or t.algo, []).append(t)
+    unfinished = [t.name for t in sweep.trials if t not in done]
+    seeds_asked = len({t.seed for t in sweep.trials})
+    lines = [f"## The multi-seed study: why MPTD3 trails TD3 ({len(done)} of {len(sweep.trials)} trials done)", "",
+             f"`{shown}` (`tools/sweeps/study.json`): {sweep.episodes} training episodes on the simple map per "
+             f"trial, as in the paper; then 1000 test episodes on simple and on complex (deterministic policy, "
+             f"last checkpoint, no picking; test episode i reset with seed {eval_seed} + i). Each cell is the "
+             "IQM over the arm's seeds of the test success rate, with its 95 % stratified-bootstrap interval "
+             f"(rliable, {reps} replications); *n* is the number of seeds. With 3 seeds the IQM is the mean. "
+             f"An arm with fewer than {MIN_SEEDS} seeds is **provisional**: its interval (none with one seed) "
+             "does not yet say how much seeds vary.", ""]
+    stats = poi = None
+    try:
+        from uavsim.app.aggregate import aggregate
+
+        result = aggregate([folder / t.name for t in done], reps=reps, seed=0, tasks=[task for _, task in TASKS])
+        stats, poi = result["stats"], result["poi"]
+    except ImportError as exc:
+        lines += [f"(rliable is not installed here, so there are no intervals: {exc}; "
+                  "`pip install -e .[sweep]`.)", ""]
+    lines += ["| arm | what it sets | n | simple: IQM [95 % CI] | complex: IQM [95 % CI] | paper (simple / complex) |",
+              "|---|---|---|---|---|---|"]
+    for name, trials in by_arm.items():
+        cells = []
+        for scenario, task in TASKS:
+            est = (stats or {}).get(task, {}).get(name)
+            if est is None:
+                rates = [e["success_rate"] for t in trials if (e := _eval(folder / t.name, scenario, eval_seed))]
+                cells.append(_pct(sum(rates) / len(rates)) if rates else "–")
+            elif len(trials) == 1:
+                cells.append(f"{100 * est['iqm'].point:.1f} % (one seed)")
+            else:
+                i = est["iqm"]
+                cells.append(f"**{100 * i.point:.1f} %** [{100 * i.low:.1f}, {100 * i.high:.1f}]")
+        algo = trials[0].algo
+        n = f"{len(trials)}" + ("" if len(trials) >= MIN_SEEDS else f" of {seeds_asked} (provisional)")
+        lines.append(f"| {name} | {_differs(trials[0])} | {n} | {cells[0]} | {cells[1]} | "
+                     f"{_paper(algo, 'simple')} / {_paper(algo, 'complex')} |")
+    pairs = []
+    order = list(by_arm)  # the sweep's arm order: each arm against those before it (the baseline first)
+    for scenario, task in TASKS:
+        for (x, y), e in ((poi or {}).get(task) or {}).items():
+            if x not in order or y not in order or order.index(x) < order.index(y) \
+                    or len(by_arm[x]) < 2 or len(by_arm[y]) < 2:
+                continue
+            pairs.append(f"| {scenario} | P({x} > {y}) | {e.point:.2f} | [{e.low:.2f}, {e.high:.2f}] |")
+    if pairs:
+        lines += ["", "Probability of improvement (arms with two seeds or more): the chance that a seed of the "
+                  "first arm beats a seed of the second on that map's test.", "",
+                  "| map | P(X > Y) | P | 95 % CI |", "|---|---|---|---|"] + pairs
+    lines += ["", "Every finished trial:", "",
+              "| trial | seed | test simple | test complex | timeouts simple / complex | out of bounds simple / complex "
+              "| env steps | training hours |", "|---|---|---|---|---|---|---|---|"]
+    for t in done:
+        run_dir = folder / t.name
+        s, c = _eval(run_dir, "simple", eval_seed), _eval(run_dir, "complex", eval_seed)
+        rows = (run_dir / "metrics.csv").read_text().strip().splitlines()
+        last = dict(zip(rows[0].split(","), rows[-1].split(",")))
+
+        def rate(e, key):
+            return _pct(e[key]) if e else "–"
+
+        lines.append(f"| `{t.name}` | {t.seed} | {rate(s, 'success_rate')} | {rate(c, 'success_rate')} | "
+                     f"{rate(s, 'timeout_rate')} / {rate(c, 'timeout_rate')} | "
+                     f"{rate(s, 'out_of_bounds_rate')} / {rate(c, 'out_of_bounds_rate')} | "
+                     f"{int(last['total_steps']):,} | {float(last['wall_time']) / 3600:.2f} |")
+    if unfinished:
+        lines += ["", f"Not yet run or unfinished: {', '.join(f'`{n}`' for n in unfinished)} "
+                  "(docs/SWEEPS.md says how the study goes on). No conclusion is drawn from the arms "
+                  "until each has its seeds.", ""]
+    else:
+        lines.append("")
+    return lines
