@@ -30,9 +30,8 @@ def _paper(algo: str, scenario: str) -> str:
 
 def _differs(trial: Any) -> str:
     """The arm's settings, from one of its trials (all but the seed are the arm's)."""
-    arm = trial
-    parts = [arm.algo] + [f"{k}={json.dumps(v)}" for k, v in sorted(arm.agent.items())]
-    parts += [f"{k}={json.dumps(v)}" for k, v in sorted(arm.env.items())]
+    parts = [trial.algo] + [f"{k}={json.dumps(v)}" for k, v in sorted(trial.agent.items())]
+    parts += [f"{k}={json.dumps(v)}" for k, v in sorted(trial.env.items())]
     return " ".join(parts)
 
 
@@ -45,7 +44,7 @@ def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study"
     """The section's markdown lines ([] when ``folder`` has no finished trial)."""
     from uavsim.app.sweep.model import SPEC_FILE
     from uavsim.app.sweep.spec import load_sweep
-    from uavsim.app.sweep.summary import _trial_finished
+    from uavsim.app.sweep.summary import _metric_rows, _trial_finished
 
     if not (folder / SPEC_FILE).exists():
         return []
@@ -112,8 +111,7 @@ def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study"
     for t in done:
         run_dir = folder / t.name
         s, c = _eval(run_dir, "simple", eval_seed), _eval(run_dir, "complex", eval_seed)
-        rows = (run_dir / "metrics.csv").read_text().strip().splitlines()
-        last = dict(zip(rows[0].split(","), rows[-1].split(",")))
+        last = _metric_rows(run_dir / "metrics.csv")[-1]
 
         def rate(e, key):
             return _pct(e[key]) if e else "–"
