@@ -73,3 +73,25 @@ def test_no_finished_trial_no_section(tmp_path):
     assert study_md(tmp_path) == []
     (tmp_path / "sweep.json").write_text(json.dumps(SPEC))
     assert study_md(tmp_path) == []
+
+
+def test_learning_curves_of_the_finished_trials_are_drawn_and_shown(study, tmp_path, monkeypatch):
+    from uavsim.app import aggregate_plots
+    from uavsim.app.study_report import study_curves
+
+    drawn = {}
+    real = aggregate_plots.plot_learning_curves
+
+    def spy(curves, out, **kw):
+        drawn["runs"] = sorted(Path(c).name for c in curves)
+        return real(curves, out, **kw)
+
+    monkeypatch.setattr(aggregate_plots, "plot_learning_curves", spy)
+    png = study_curves(study, tmp_path / "curves.png", reps=200)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert drawn["runs"] == sorted(RATES)  # the unfinished seed-2 trials are left out
+    md = study_md(study, reps=200, figure="results/curves-study.png")
+    at = md.index("![Training success of the study's arms: IQM over seeds with 95 % bands](results/curves-study.png)")
+    assert next(i for i, l in enumerate(md) if l.startswith("| td3 |")) < at
+    assert at < next(i for i, l in enumerate(md) if l.startswith("| simple | P("))
+    assert study_curves(tmp_path / "none", tmp_path / "x.png") is None

@@ -51,6 +51,8 @@ RESULTS = ROOT / "docs" / "results"
 MODELS = ROOT / "models"
 STUDY = ROOT / "runs" / "sweeps" / "study"
 """The issue-12 study's committed sweep folder (tools/sweeps/study.json; docs/SWEEPS.md)."""
+STUDY_CURVES = "curves-study"
+"""Its learning curves' picture in RESULTS (docs/results/curves-study.png)."""
 EVAL_SEED = 12345
 """Seed of the first evaluation episode: disjoint from the training seeds (0...)."""
 
@@ -278,6 +280,12 @@ def report(seed: int, gifs: bool) -> int:
             dirs, png = [_rel(run_dir(n, seed)) for n in names], _rel(RESULTS / f"{group}.png")
             _log(f"uavsim plot {' '.join(dirs)} --out {png}")
             plot_curves(dirs, png)
+    if STUDY.exists():  # the study's arms: IQM over seeds with bands
+        from uavsim.app.study_report import study_curves
+
+        png = RESULTS / f"{STUDY_CURVES}.png"
+        if study_curves(STUDY, png):
+            print(f"study curves (IQM over seeds, 95 % bands): {_rel(png)}")
     if gifs and GIF_AGENT in trained:
         policy = _rel(policy_file(GIF_AGENT, seed))
         for scenario in ("simple", "complex"):

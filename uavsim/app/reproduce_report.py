@@ -126,7 +126,9 @@ def _diagnose_md(trained: list[str], seed: int) -> list[str]:
 def _study_lines() -> list[str]:
     from uavsim.app.study_report import study_md
 
-    return study_md(R.STUDY, shown=R._rel(R.STUDY)) if R.STUDY.exists() else []
+    figure = R.RESULTS / f"{R.STUDY_CURVES}.png"
+    return study_md(R.STUDY, shown=R._rel(R.STUDY),
+                    figure=f"results/{figure.name}" if figure.exists() else None) if R.STUDY.exists() else []
 
 
 def results_md(seed: int, trained: list[str]) -> str:

@@ -40,16 +40,34 @@ def _eval(run_dir: Path, scenario: str, seed: int) -> dict[str, Any] | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study") -> list[str]:
-    """The section's markdown lines ([] when ``folder`` has no finished trial)."""
+def _finished(folder: Path):
+    """(the sweep, its finished trials), or (None, []) when ``folder`` is no sweep folder."""
     from uavsim.app.sweep.model import SPEC_FILE
     from uavsim.app.sweep.spec import load_sweep
-    from uavsim.app.sweep.summary import _metric_rows, _trial_finished
+    from uavsim.app.sweep.summary import _trial_finished
 
     if not (folder / SPEC_FILE).exists():
-        return []
+        return None, []
     sweep = load_sweep(folder / SPEC_FILE)
-    done = [t for t in sweep.trials if _trial_finished(folder / t.name, sweep)]
+    return sweep, [t for t in sweep.trials if _trial_finished(folder / t.name, sweep)]
+
+
+def study_curves(folder: Path, out: Path, *, reps: int = 2000) -> Path | None:
+    """The finished trials' learning curves, one line (IQM over seeds) and 95 % band per arm, as
+    ``out`` (a PNG); None when no trial has finished."""
+    from uavsim.app.aggregate_plots import plot_learning_curves
+
+    _, done = _finished(folder)
+    return plot_learning_curves([folder / t.name for t in done], out, reps=reps) if done else None
+
+
+def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study",
+             figure: str | None = None) -> list[str]:
+    """The section's markdown lines ([] when ``folder`` has no finished trial); ``figure``, the
+    path (relative to the page) of ``study_curves``' picture, is shown under the arms' table."""
+    from uavsim.app.sweep.summary import _metric_rows
+
+    sweep, done = _finished(folder)
     if not done:
         return []
     eval_seed = int((sweep.evaluate or {}).get("seed", 12345))
@@ -93,6 +111,10 @@ def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study"
         n = f"{len(trials)}" + ("" if len(trials) >= MIN_SEEDS else f" of {seeds_asked} (provisional)")
         lines.append(f"| {name} | {_differs(trials[0])} | {n} | {cells[0]} | {cells[1]} | "
                      f"{_paper(algo, 'simple')} / {_paper(algo, 'complex')} |")
+    if figure:
+        lines += ["", f"![Training success of the study's arms: IQM over seeds with 95 % bands]({figure})", "",
+                  "Training success (last 100 episodes) against episode; the band is the 95 % stratified-bootstrap "
+                  "interval over the arm's seeds (none with one seed)."]
     pairs = []
     order = list(by_arm)  # the sweep's arm order: each arm against those before it (the baseline first)
     for scenario, task in TASKS:
