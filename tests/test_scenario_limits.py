@@ -101,6 +101,25 @@ def test_trial_episodes_stop_after_enough_failures():
     assert trial_episodes(s, 30).failures == 0
 
 
+def test_trial_episodes_name_the_family_map_whose_spawns_fail():
+    import dataclasses
+
+    from uavsim import params as P
+    from uavsim.scenario.sampling import trial_episodes
+
+    s = load_scenario({})
+    # arena 300 x 300: a circle of radius 220 at the centre leaves no point 'spawn_clearance' from
+    # it inside the walls (the corners are 212 from the centre); map 0 is empty
+    full = P.ObstacleLayout("full", (P.Obstacle(150.0, 150.0, 220.0),))
+    family = dataclasses.replace(s, layouts=(P.ObstacleLayout("empty"), full))  # unchecked
+    report = trial_episodes(family, 200)
+    assert 0 < report.failures < report.episodes  # only the draws of map 1 fail: about half
+    assert report.path == "obstacle_layouts[1].obstacles" and "could not sample valid spawns" in report.problem
+    # when spawns fail without any obstacle, the map is not to blame
+    never = dataclasses.replace(family, episode=dataclasses.replace(s.episode, min_spawn_separation=405.0))
+    assert trial_episodes(never, 50).path == "episode.min_spawn_separation"
+
+
 def test_a_failing_per_episode_draw_at_reset_is_a_scenario_error():
     env = gym.make("uavsim/Pursuit-v0", scenario=jamming_generator())
     failures = 0

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uavsim import params as P
+from uavsim.geometry import obstacles_array
 
 from .errors import ScenarioError
 from .generator import episode_obstacles
@@ -69,11 +70,21 @@ def trial_episodes(s: P.Scenario, episodes: int, seed: int = 0) -> TrialReport:
     failures, path, problem, drawn = 0, "", "", 0
     while drawn < episodes and failures < STOP_AFTER_FAILURES:
         drawn += 1
+        where = "obstacle_generator" if per_episode else "episode.min_spawn_separation"
+        if s.layouts:  # as episode_obstacles draws a family's map (the same one rng call), so the map is known
+            k = int(rng.integers(len(s.layouts)))
+            layout, where = obstacles_array(s.layouts[k].obstacles), f"obstacle_layouts[{k}].obstacles"
         try:
-            _sample_spawns(s, episode_obstacles(s, rng), rng)
+            if not s.layouts:
+                layout = episode_obstacles(s, rng)
+            _sample_spawns(s, layout, rng)
         except ScenarioError as exc:
             if not failures:
-                path = exc.path or ("obstacle_generator" if per_episode else "episode.min_spawn_separation")
-                problem = exc.problem
+                path, problem = exc.path or where, exc.problem
+                if s.layouts and len(layout):  # a map's fault only if its spawns can be drawn without it
+                    try:
+                        _sample_spawns(s, np.zeros((0, 3)), np.random.default_rng(seed))
+                    except ScenarioError:
+                        path = "episode.min_spawn_separation"
             failures += 1
     return TrialReport(drawn, failures, path, problem)
