@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from uavsim.app import sweep as sw
-from uavsim.app.study_report import study_md
+from uavsim.app.study_report import TASKS, study_md
 
 SPEC = {"name": "study", "episodes": 2, "checkpoint_every": 1, "tensorboard": False,
         "base": {"scenario": "simple", "env": {"max_steps": 30},
@@ -67,6 +67,7 @@ def test_probability_of_improvement_and_every_trial(study):
     assert [t.split("`")[1] for t in trials] == ["td3-s0", "mptd3-value-s0", "td3-s1", "mptd3-value-s1"]
     assert "| `td3-s0` | 0 | 50.0 % | 90.0 % | 50.0 % / 10.0 % |" in trials[0]
     assert "`td3-s2`, `mptd3-value-s2`" in md[-2]
+    assert not any("Against the paper" in line for line in md)  # two seeds each: no verdict yet
 
 
 def test_no_finished_trial_no_section(tmp_path):
@@ -95,3 +96,41 @@ def test_learning_curves_of_the_finished_trials_are_drawn_and_shown(study, tmp_p
     assert next(i for i, l in enumerate(md) if l.startswith("| td3 |")) < at
     assert at < next(i for i, l in enumerate(md) if l.startswith("| simple | P("))
     assert study_curves(tmp_path / "none", tmp_path / "x.png") is None
+
+
+def test_paper_figures_as_fractions():
+    from uavsim.app.study_report import paper_threshold
+
+    assert paper_threshold("> 99 %") == 0.99 and paper_threshold("99.8 %") == 0.998
+    assert paper_threshold("> 94 %") == 0.94 and paper_threshold("–") is None
+
+
+def test_verdicts_read_the_intervals_against_the_paper_and_the_baseline():
+    from types import SimpleNamespace
+
+    from uavsim.app.aggregate_stats import Estimate
+    from uavsim.app.study_report import verdict_lines
+
+    def arm(algo, n=3):
+        return [SimpleNamespace(algo=algo)] * n
+
+    by_arm = {"td3": arm("td3"), "a": arm("mptd3"), "b": arm("mptd3"), "c": arm("mptd3", n=2)}
+    iqm = {  # (simple, complex) IQM intervals set by hand
+        "td3": (Estimate(0.95, 0.93, 0.98), Estimate(0.96, 0.95, 0.97)),
+        "a": (Estimate(0.995, 0.991, 0.998), Estimate(0.97, 0.96, 0.985)),   # simple above 99 %, complex spans 98 %
+        "b": (Estimate(0.99, 0.985, 0.996), Estimate(0.97, 0.96, 0.975)),    # simple spans 99 %, complex below 98 %
+        "c": (Estimate(1.0, 1.0, 1.0), Estimate(1.0, 1.0, 1.0))}
+    stats = {task: {name: {"iqm": iqm[name][k]} for name in iqm} for k, (_, task) in enumerate(TASKS)}
+    poi = {task: {("a", "td3"): Estimate(0.9, 0.6, 1.0), ("b", "td3"): Estimate(0.7, 0.3, 1.0),
+                  ("c", "td3"): Estimate(1.0, 1.0, 1.0)} for _, task in TASKS}
+    poi[TASKS[1][1]][("b", "td3")] = Estimate(0.1, 0.0, 0.4)
+    lines = verdict_lines(by_arm, stats, poi, baseline="td3")
+    rows = {line.split(" | ")[0].strip("| "): line.split(" | ") for line in lines if line.startswith("| ")}
+    assert "c" not in rows  # two seeds: no verdict
+    assert rows["td3"][1:3] == ["interval spans it (> 97 %)", "reaches it (> 94 %)"]
+    assert rows["a"][1:4] == ["reaches it (> 99 %)", "interval spans it (> 98 %)", "better (P = 0.90 [0.60, 1.00])"]
+    assert rows["b"][1:5] == ["interval spans it (> 99 %)", "below it (> 98 %)", "not separated (P = 0.70 [0.30, 1.00])",
+                              "worse (P = 0.10 [0.00, 0.40]) |"]
+    assert lines[-1] == "Reproduces the paper on simple (above its figure and better than td3): `a`."
+    del by_arm["a"]
+    assert verdict_lines(by_arm, stats, poi, baseline="td3")[-1].startswith("No MPTD3 arm with 3 seeds reproduces")

@@ -10,6 +10,7 @@ the per-trial table and says what is missing.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,71 @@ def _pct(x: float | None) -> str:
 
 def _paper(algo: str, scenario: str) -> str:
     return PAPER.get((algo, scenario, False)) or "–"
+
+
+def paper_threshold(figure: str) -> float | None:
+    """The paper's success rate as a fraction: "> 99 %" -> 0.99, "99.8 %" -> 0.998; None for "–"."""
+    m = re.search(r"(\d+(?:\.\d+)?)\s*%", figure)
+    return float(m.group(1)) / 100 if m else None
+
+
+def _against(low: float, high: float, threshold: float) -> str:
+    """Where a 95 % interval lies against a figure: above it, below it, or across it."""
+    if low >= threshold:
+        return "reaches it"
+    if high < threshold:
+        return "below it"
+    return "interval spans it"
+
+
+def _order(low: float, high: float) -> str:
+    """What a P(X > Y) interval says: X better (above 0.5), worse (below), or not separated."""
+    if low > 0.5:
+        return "better"
+    if high < 0.5:
+        return "worse"
+    return "not separated"
+
+
+def verdict_lines(by_arm: dict[str, list], stats: dict, poi: dict, baseline: str) -> list[str]:
+    """Issue 12's question, read off the intervals and nothing else: per arm with ``MIN_SEEDS``
+    seeds, does its IQM interval lie above the paper's figure on each map, and is it better than
+    ``baseline`` (P(arm > baseline) with its interval above 0.5)? An arm reproduces the paper when
+    both hold on the simple map (the paper's ordering MPTD3 > TD3 and its >= 99 %)."""
+    ready = [a for a, trials in by_arm.items() if len(trials) >= MIN_SEEDS]
+    if not ready:
+        return []
+    lines = ["", f"Against the paper (arms with {MIN_SEEDS} seeds or more; the 95 % intervals decide, a point "
+             "estimate alone does not): the IQM interval against the paper's figure, and P(arm > "
+             f"{baseline}) against 0.5.", "",
+             f"| arm | simple vs paper | complex vs paper | vs {baseline} on simple | vs {baseline} on complex |",
+             "|---|---|---|---|---|"]
+    reproduces = []
+    for arm in ready:
+        algo = by_arm[arm][0].algo
+        cells, order = [], []
+        for scenario, task in TASKS:
+            est, figure = (stats.get(task) or {}).get(arm), _paper(algo, scenario)
+            threshold = paper_threshold(figure)
+            if est is None or threshold is None:
+                cells.append("–")
+            else:
+                i = est["iqm"]
+                cells.append(f"{_against(i.low, i.high, threshold)} ({figure})")
+            e = (poi.get(task) or {}).get((arm, baseline))
+            ok = baseline in ready and e is not None and arm != baseline
+            order.append(f"{_order(e.low, e.high)} (P = {e.point:.2f} [{e.low:.2f}, {e.high:.2f}])" if ok else "–")
+        lines.append(f"| {arm} | {cells[0]} | {cells[1]} | {order[0]} | {order[1]} |")
+        if algo != "td3" and cells[0].startswith("reaches") and order[0].startswith("better"):
+            reproduces.append(arm)
+    mptd3 = [a for a in ready if by_arm[a][0].algo != "td3"]
+    if reproduces:
+        lines += ["", f"Reproduces the paper on simple (above its figure and better than {baseline}): "
+                  + ", ".join(f"`{a}`" for a in reproduces) + "."]
+    elif mptd3:
+        lines += ["", f"No MPTD3 arm with {MIN_SEEDS} seeds reproduces the paper on simple (above its figure "
+                  f"and better than {baseline}, both by their intervals)."]
+    return lines
 
 
 def _differs(trial: Any) -> str:
@@ -127,6 +193,9 @@ def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study"
         lines += ["", "Probability of improvement (arms with two seeds or more): the chance that a seed of the "
                   "first arm beats a seed of the second on that map's test.", "",
                   "| map | P(X > Y) | P | 95 % CI |", "|---|---|---|---|"] + pairs
+    if stats is not None:
+        lines += verdict_lines(by_arm, stats, poi,
+                               baseline=next((a for a in order if by_arm[a][0].algo == "td3"), order[0]))
     lines += ["", "Every finished trial:", "",
               "| trial | seed | test simple | test complex | timeouts simple / complex | out of bounds simple / complex "
               "| env steps | training hours |", "|---|---|---|---|---|---|---|---|"]
