@@ -194,6 +194,20 @@ def test_a_trial_resumes_from_its_checkpoint_and_a_folder_without_one_starts_ove
     assert final["episode"] == 4
 
 
+def test_a_trials_env_settings_hold_in_its_tests(tmp_path, one_torch_thread):
+    # an arm whose lidar sees the walls is tested with walls visible on each test map, as it trained
+    spec = _spec(grid={"seed": [0]}, episodes=1, evaluate={"scenarios": ["simple", "complex"], "episodes": 2})
+    spec["base"]["env"] = {"max_steps": 40, "detect_walls": True}
+    s = sw.load_sweep(_write(tmp_path, spec))
+    (t,) = s.trials
+    sw.run_trial(t, tmp_path / "run", episodes=1, checkpoint_every=1, evaluate=s.evaluate, tensorboard=False,
+                 threads=None)
+    for scenario in ("simple", "complex"):
+        result = json.loads((tmp_path / "run" / f"eval-{scenario}-s12345.json").read_text())
+        assert result["meta"]["env_settings"] == {"max_steps": 40, "detect_walls": True}
+        assert result["meta"]["scenario"] == scenario and result["mean_steps"] <= 40
+
+
 def test_a_finished_trial_copied_from_git_counts_as_finished_whatever_its_file_times(tmp_path, one_torch_thread):
     from uavsim.app.sweep.summary import _trial_finished
 

@@ -168,17 +168,21 @@ def eval_files(run_dir: str | os.PathLike, evaluate: dict[str, Any]) -> dict[str
 def evaluate_trial(t: Trial, run_dir: str | os.PathLike, evaluate: dict[str, Any],
                    threads: int | None = None) -> dict[str, Path]:
     """Test the final checkpoint's deterministic policy on each scenario of ``evaluate`` with
-    ``uavsim evaluate``'s own function; result files already there (a resume) are kept."""
+    ``uavsim evaluate``'s own function; result files already there (a resume) are kept.
+
+    The trial's own env settings (the arm's ``env``: a lidar that sees walls, say) hold in its
+    tests too, on each test map: the map is what a test changes, not the agent's world."""
     from uavsim.app.train_cmd import evaluate_checkpoint
 
     out: dict[str, Path] = {}
     ckpt = Path(run_dir) / "checkpoint.pt"
+    env_kwargs = dict(t.env) if t.env and t.env_id == DEFAULT_ENV_ID else None
     for label, (scenario, path) in eval_files(run_dir, evaluate).items():
         out[label] = path
         if path.exists() and json.loads(path.read_text()).get("episodes") == int(evaluate["episodes"]):
             continue
         evaluate_checkpoint(ckpt, scenario=scenario, episodes=int(evaluate["episodes"]), noise=evaluate.get("noise"),
-                            seed=int(evaluate["seed"]), out=path, threads=threads, workers=1,
+                            seed=int(evaluate["seed"]), out=path, threads=threads, workers=1, env_kwargs=env_kwargs,
                             extra_meta={"sweep_trial": t.name})  # one process: the trial's own CPU
     return out
 
