@@ -49,12 +49,17 @@ def varies_per_episode(scenario: P.Scenario) -> bool:
     return bool(scenario.layouts) or (scenario.generator is not None and scenario.generator.per_episode)
 
 
+def draw_layout(scenario: P.Scenario, rng: np.random.Generator) -> int:
+    """Which of a family's maps (``obstacle_layouts``) an episode gets: one ``rng.integers`` call."""
+    return int(rng.integers(len(scenario.layouts)))
+
+
 def episode_obstacles(scenario: P.Scenario, rng: np.random.Generator) -> np.ndarray:
     """The obstacles of one episode, (N, 3): the fixed layout, one of a family's layouts (one
     ``rng.integers(len(layouts))`` call), or a fresh draw for a per-episode generator (consuming ``rng`` as ``draw_obstacles`` documents; a failed draw's
     ``ScenarioError`` names the scenario's file or name)."""
     if scenario.layouts:  # a family of fixed maps: one drawn uniformly
-        return obstacles_array(scenario.layouts[int(rng.integers(len(scenario.layouts)))].obstacles)
+        return obstacles_array(scenario.layouts[draw_layout(scenario, rng)].obstacles)
     gen = scenario.generator
     if gen is None or not gen.per_episode:
         return obstacles_array(scenario)

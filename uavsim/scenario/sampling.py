@@ -15,7 +15,7 @@ from uavsim import params as P
 from uavsim.geometry import obstacles_array
 
 from .errors import ScenarioError
-from .generator import episode_obstacles
+from .generator import draw_layout, episode_obstacles
 
 STOP_AFTER_FAILURES = 20
 """``trial_episodes`` stops once this many resets failed: enough for a rate, without drawing on."""
@@ -29,6 +29,16 @@ def _sample_spawns(s: P.Scenario, layout: np.ndarray, rng: np.random.Generator) 
     sample_spawns(s, layout, rng)
 
 
+def _blame(s: P.Scenario, obstacles_path: str, seed: int) -> str:
+    """The path to name for a failed spawn draw on some obstacles: ``obstacles_path``, unless the
+    draw of ``default_rng(seed)`` fails without any obstacle too (then the spawn settings)."""
+    try:
+        _sample_spawns(s, np.zeros((0, 3)), np.random.default_rng(seed))
+    except ScenarioError:
+        return "episode.min_spawn_separation"
+    return obstacles_path
+
+
 def check_spawn_sampling(s: P.Scenario, layout: np.ndarray, draw_words: str, obstacles_path: str, label: str,
                          seeds: range) -> None:
     """Raise when the env's spawn sampler fails on ``layout`` for a draw of ``default_rng(seed)``;
@@ -37,11 +47,7 @@ def check_spawn_sampling(s: P.Scenario, layout: np.ndarray, draw_words: str, obs
         try:
             _sample_spawns(s, layout, np.random.default_rng(seed))
         except ScenarioError as exc:
-            path = obstacles_path
-            try:
-                _sample_spawns(s, np.zeros((0, 3)), np.random.default_rng(seed))
-            except ScenarioError:
-                path = "episode.min_spawn_separation"
+            path = _blame(s, obstacles_path, seed)
             where = f" on {draw_words}" if draw_words else ""
             raise ScenarioError(label, path, f"random spawns could not be sampled{where}: {exc.problem}") from None
 
@@ -71,20 +77,15 @@ def trial_episodes(s: P.Scenario, episodes: int, seed: int = 0) -> TrialReport:
     while drawn < episodes and failures < STOP_AFTER_FAILURES:
         drawn += 1
         where = "obstacle_generator" if per_episode else "episode.min_spawn_separation"
-        if s.layouts:  # as episode_obstacles draws a family's map (the same one rng call), so the map is known
-            k = int(rng.integers(len(s.layouts)))
+        if s.layouts:  # the family's map drawn as episode_obstacles draws it, so the failure can name it
+            k = draw_layout(s, rng)
             layout, where = obstacles_array(s.layouts[k].obstacles), f"obstacle_layouts[{k}].obstacles"
         try:
-            if not s.layouts:
-                layout = episode_obstacles(s, rng)
-            _sample_spawns(s, layout, rng)
+            _sample_spawns(s, layout if s.layouts else episode_obstacles(s, rng), rng)
         except ScenarioError as exc:
             if not failures:
                 path, problem = exc.path or where, exc.problem
-                if s.layouts and len(layout):  # a map's fault only if its spawns can be drawn without it
-                    try:
-                        _sample_spawns(s, np.zeros((0, 3)), np.random.default_rng(seed))
-                    except ScenarioError:
-                        path = "episode.min_spawn_separation"
+                if s.layouts and len(layout):  # a map's fault only if spawns can be drawn without it
+                    path = _blame(s, path, seed)
             failures += 1
     return TrialReport(drawn, failures, path, problem)
