@@ -61,3 +61,21 @@ def test_start_seeds_a_missing_live_folder_and_runs_only_unfinished_trials(tmp_p
     assert (fresh / done / "checkpoint.pt").exists()
     assert f"--only {partial} --quiet" in out and f"--only {done}" not in out
     assert sync.sweep_running(fresh) == []
+
+
+def test_status_shows_a_partial_trials_episode_rate_and_eta(tmp_path):
+    """Rate over the last 10 min of the trial's own clock, ETA from the last 100 episodes' mean length."""
+    run = tmp_path / "trial"
+    run.mkdir()
+    lines = ["episode,steps,total_steps,return,outcome,success,success_rate,critic_loss,actor_loss,wall_time"]
+    total = 0
+    for ep in range(1, 201):  # 200 episodes of 50 steps, one every 10 s: 5 steps/s
+        total += 50
+        lines.append(f"{ep},50,{total},1.0,captured,1,1.0,0.1,-0.1,{ep * 10.0}")
+    (run / "metrics.csv").write_text("\n".join(lines) + "\n")
+    text = sync.progress(run, episodes=1000)
+    # 800 episodes left x 50 steps / 5 steps/s = 8000 s = 133 min
+    assert text == "episode 200 of 1000, 10,000 env steps, 5 steps/s over the last 10 min, about 133 min to go"
+    # under 10 min of clock: no rate yet
+    (run / "metrics.csv").write_text("\n".join(lines[:30]) + "\n")
+    assert sync.progress(run, episodes=1000) == "episode 29 of 1000, 1,450 env steps"

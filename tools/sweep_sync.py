@@ -22,6 +22,7 @@ summary.md there; it prints the ``git add`` line to commit them.
 from __future__ import annotations
 
 import argparse
+import csv
 import os
 import shutil
 import subprocess
@@ -118,12 +119,41 @@ def collect(committed: Path, live: Path) -> int:
     return 0
 
 
+WINDOW_S = 600.0
+"""Seconds of training clock over which ``status`` measures a partial trial's rate."""
+
+
+def progress(run_dir: Path, episodes: int) -> str:
+    """Where a partial trial is, read off its metrics.csv: episode, env steps, the rate over the
+    last WINDOW_S seconds of its own clock, and an ETA that assumes the last 100 episodes' mean
+    length (it runs early while the policy still changes how long an episode is)."""
+    with (run_dir / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return "no episode yet"
+    last = rows[-1]
+    ep, steps, t = int(last["episode"]), int(last["total_steps"]), float(last["wall_time"])
+    text = f"episode {ep} of {episodes}, {steps:,} env steps"
+    # a resumed run's clock goes on from its checkpoint, so the window never spans a restart's gap
+    before = [r for r in rows if float(r["wall_time"]) <= t - WINDOW_S]
+    if before and t > float(before[-1]["wall_time"]):
+        rate = (steps - int(before[-1]["total_steps"])) / (t - float(before[-1]["wall_time"]))
+        recent = rows[-100:]
+        mean_len = sum(int(r["steps"]) for r in recent) / len(recent)
+        eta = (episodes - ep) * mean_len / rate if rate > 0 else float("inf")
+        text += f", {rate:.0f} steps/s over the last {WINDOW_S / 60:.0f} min, about {eta / 60:.0f} min to go"
+    return text
+
+
 def status(committed: Path, live: Path) -> int:
     live_state = trial_state(live) if (live / SPEC_FILE).exists() else {}
     here = trial_state(committed)
+    episodes = load_sweep((live if live_state else committed) / SPEC_FILE).episodes
     print(f"{'trial':28s} {'checkout':10s} {'live':10s}")
     for name, s in here.items():
-        print(f"{name:28s} {s:10s} {live_state.get(name, '-'):10s}")
+        where = live_state.get(name, "-")
+        extra = f"  {progress(live / name, episodes)}" if where == "partial" else ""
+        print(f"{name:28s} {s:10s} {where:10s}{extra}")
     running = sweep_running(live) if live.exists() else []
     print(f"sweep process on {live}: " + ("running" if running else "none"))
     return 0
