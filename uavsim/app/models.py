@@ -107,7 +107,10 @@ def read_card(name: str) -> ModelInfo:
     m = re.search(r"^- scenario: (.+)$", text, flags=re.M)
     scenario = m.group(1).replace("`", "").strip() if m else "map not stated"
     rates = []
-    for ln in text.splitlines():
+    # the evaluation table only (a card may hold other tables, e.g. a study arm's figures over seeds)
+    evaluation = re.split(r"^## Evaluation.*$", text, maxsplit=1, flags=re.M)
+    table = re.split(r"^## ", evaluation[1], maxsplit=1, flags=re.M)[0] if len(evaluation) > 1 else text
+    for ln in table.splitlines():
         cells = [c.strip() for c in ln.strip().strip("|").split("|")]
         if len(cells) >= 3 and cells[0] not in ("map", "") and not set(cells[0]) <= set("-") and "%" in cells[2]:
             rates.append((cells[0], cells[2].replace(" %", "%")))

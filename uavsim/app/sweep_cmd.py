@@ -5,6 +5,7 @@
     uavsim sweep --resume runs/sweeps/NAME  # after any interruption
     uavsim sweep --report runs/sweeps/NAME  # IQM / mean with 95 % CIs, P(X > Y), curves
     uavsim sweep --check SWEEP.json         # validate and list the trials, run nothing
+    uavsim sweep --ship runs/sweeps/NAME/TRIAL --out models/AGENT   # a finished trial as a named agent
 
 Ray, rliable and torch are imported inside the command function only.
 """
@@ -28,6 +29,8 @@ def register(groups) -> None:
     p.add_argument("--resume", metavar="DIR", help="continue the sweep in DIR (runs/sweeps/NAME)")
     p.add_argument("--report", nargs="+", metavar="DIR",
                    help="aggregate the run folders in DIR... (sweep folders or run folders) across seeds")
+    p.add_argument("--ship", metavar="TRIAL_DIR",
+                   help="write a finished trial's actor and a model card (its arm across seeds) to --out DIR")
     p.add_argument("--check", action="store_true", help="validate SWEEP.json and list its trials; run nothing")
     p.add_argument("--root", default="runs/sweeps", metavar="DIR", help="where sweep folders go (default runs/sweeps)")
     p.add_argument("--address", default=None, metavar="ADDR",
@@ -40,7 +43,7 @@ def register(groups) -> None:
     p.add_argument("--only", nargs="+", default=None, metavar="TRIAL",
                    help="run (or resume) only these trials, e.g. --only mptd3-value-s0 td3-s0 (names: --check)")
     p.add_argument("--quiet", action="store_true", help="no Tune progress output")
-    p.add_argument("--out", default=None, metavar="DIR", help="--report: output folder (default DIR/report)")
+    p.add_argument("--out", default=None, metavar="DIR", help="--report: output folder (default DIR/report); --ship: the agent's folder, e.g. models/NAME")
     p.add_argument("--reps", type=int, default=DEFAULT_REPS, metavar="N",
                    help=f"--report: bootstrap replications (default {DEFAULT_REPS}; >= 2000 for reports)")
     p.add_argument("--window", type=int, default=100, metavar="K",
@@ -55,10 +58,12 @@ def _fail(message: str) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     chosen = [name for name, value in (("SWEEP.json", args.sweep), ("--resume", args.resume),
-                                       ("--report", args.report)) if value]
+                                       ("--report", args.report), ("--ship", args.ship)) if value]
     if len(chosen) != 1:
-        return _fail("give exactly one of SWEEP.json, --resume DIR, --report DIR..."
+        return _fail("give exactly one of SWEEP.json, --resume DIR, --report DIR..., --ship TRIAL_DIR"
                      + (f" (got {' and '.join(chosen)})" if chosen else ""))
+    if args.ship and not args.out:
+        return _fail("--ship: needs --out DIR, the agent's folder (e.g. --out models/mptd3-simple)")
     if args.check and not args.sweep:
         return _fail("--check: needs SWEEP.json")
     for flag, value in (("--num-cpus", args.num_cpus), ("--cpus-per-trial", args.cpus_per_trial),
@@ -68,6 +73,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     try:
         if args.report:
             return _report(args)
+        if args.ship:
+            from uavsim.app.sweep.ship import ship
+
+            out = ship(args.ship, args.out, reps=args.reps)
+            print(f"shipped {args.ship} as {out}/actor.pt with {out}/MODEL_CARD.md "
+                  f"(use it by name if {out.parent} is a model folder: uavsim evaluate {out.name})", file=sys.stderr)
+            return 0
         from uavsim.app import sweep as sw
 
         if args.check:
