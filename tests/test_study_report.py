@@ -38,7 +38,7 @@ def study(tmp_path_factory):
             for scenario, rate in zip(("simple", "complex"), RATES[t.name]):
                 path = folder / t.name / f"eval-{scenario}-s12345.json"
                 data = json.loads(path.read_text())
-                data.update(success_rate=rate, timeout_rate=round(1 - rate, 3), out_of_bounds_rate=0.0)
+                data.update(success_rate=rate, timeout_rate=round(1 - rate, 3), out_of_bounds_rate=0.0, collision_rate=0.0)
                 path.write_text(json.dumps(data))
     return folder
 
@@ -134,3 +134,11 @@ def test_verdicts_read_the_intervals_against_the_paper_and_the_baseline():
     assert lines[-1] == "Reproduces the paper on simple (above its figure and better than td3): `a`."
     del by_arm["a"]
     assert verdict_lines(by_arm, stats, poi, baseline="td3")[-1].startswith("No MPTD3 arm with 3 seeds reproduces")
+
+
+def test_how_each_arms_failed_tests_end_is_the_mean_over_its_seeds(study):
+    md = study_md(study, reps=200)
+    rows = [ln for ln in md[md.index("| arm (seeds) | simple | complex |"):] if "(mean of" in ln]
+    # the fixture's timeouts are 1 - success; no episode leaves the arena or collides
+    assert rows == ["| td3 (mean of 2) | 40.0 % / 0.0 % / 0.0 % | 8.0 % / 0.0 % / 0.0 % |",
+                    "| mptd3-value (mean of 2) | 15.0 % / 0.0 % / 0.0 % | 3.0 % / 0.0 % / 0.0 % |"]

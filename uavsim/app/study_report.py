@@ -101,6 +101,27 @@ def _differs(trial: Any) -> str:
     return " ".join(parts)
 
 
+FAILURES = (("timeout_rate", "timeout"), ("out_of_bounds_rate", "out of bounds"), ("collision_rate", "collision"))
+
+
+def _failure_lines(folder: Path, by_arm: dict[str, list], eval_seed: int) -> list[str]:
+    """How each arm's failed test episodes end: the mean over its finished seeds of each failure's
+    share of the test episodes (the reasons behind a success rate: loitering to the time limit,
+    leaving the arena, hitting an obstacle)."""
+    lines = ["", "How the failed tests end, per arm: the mean over its seeds of each outcome's share of the "
+             "test episodes (timeout / out of bounds / collision).", "",
+             "| arm (seeds) | simple | complex |", "|---|---|---|"]
+    for name, trials in by_arm.items():
+        cells = []
+        for scenario, _ in TASKS:
+            evals = [e for t in trials if (e := _eval(folder / t.name, scenario, eval_seed))]
+            cells.append(" / ".join(_pct(sum(e[key] for e in evals) / len(evals)) for key, _ in FAILURES)
+                         if evals else "–")
+        seeds = "1 seed" if len(trials) == 1 else f"mean of {len(trials)}"
+        lines.append(f"| {name} ({seeds}) | {cells[0]} | {cells[1]} |")
+    return lines
+
+
 def _eval(run_dir: Path, scenario: str, seed: int) -> dict[str, Any] | None:
     path = run_dir / f"eval-{scenario}-s{seed}.json"
     return json.loads(path.read_text()) if path.exists() else None
@@ -177,6 +198,7 @@ def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study"
         n = f"{len(trials)}" + ("" if len(trials) >= MIN_SEEDS else f" of {seeds_asked} (provisional)")
         lines.append(f"| {name} | {_differs(trials[0])} | {n} | {cells[0]} | {cells[1]} | "
                      f"{_paper(algo, 'simple')} / {_paper(algo, 'complex')} |")
+    lines += _failure_lines(folder, by_arm, eval_seed)
     if figure:
         lines += ["", f"![Training success of the study's arms: IQM over seeds with 95 % bands]({figure})", "",
                   "Training success (last 100 episodes) against episode; the band is the 95 % stratified-bootstrap "
