@@ -79,3 +79,23 @@ def test_status_shows_a_partial_trials_episode_rate_and_eta(tmp_path):
     # under 10 min of clock: no rate yet
     (run / "metrics.csv").write_text("\n".join(lines[:30]) + "\n")
     assert sync.progress(run, episodes=1000) == "episode 29 of 1000, 1,450 env steps"
+
+
+def test_group_priority_sets_the_scheduling_group_of_a_new_session(tmp_path):
+    import subprocess
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"], start_new_session=True)
+    try:
+        path = Path(f"/proc/{child.pid}/autogroup")
+        if not path.exists():
+            assert "no autogroup" in sync.group_priority(child.pid, 5)
+            return
+        before = path.read_text()
+        said = sync.group_priority(child.pid, 5)  # raising a nice value needs no privilege
+        assert path.read_text().split()[-1] == "5" and "nice 5" in said
+        assert before.split()[0] == path.read_text().split()[0]  # the child's own group, not ours
+        assert Path("/proc/self/autogroup").read_text().split()[0] != path.read_text().split()[0]
+    finally:
+        child.kill()
+        child.wait()

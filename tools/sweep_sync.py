@@ -71,7 +71,7 @@ def sweep_running(live: Path) -> list[str]:
     return found
 
 
-def start(committed: Path, live: Path, dry_run: bool = False) -> int:
+def start(committed: Path, live: Path, dry_run: bool = False, priority: int | None = -5) -> int:
     if not live.exists():
         print(f"{live}: missing; seeding it from {committed}")
         shutil.copytree(committed, live)
@@ -90,9 +90,26 @@ def start(committed: Path, live: Path, dry_run: bool = False) -> int:
     if dry_run:
         return 0
     with log.open("a") as fh:
-        subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                         start_new_session=True, cwd=ROOT)
+        proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                start_new_session=True, cwd=ROOT)
+    if priority is not None:
+        print(group_priority(proc.pid, priority))
     return 0
+
+
+def group_priority(pid: int, nice: int) -> str:
+    """Give the session of ``pid`` (the sweep and every trial it starts) the nice value ``nice`` as a
+    scheduling group. Where the kernel groups processes by session (autogroup), the CPU is shared
+    between groups before nice values count, so this, not ``renice``, keeps other shells' work from
+    taking a trial's core (docs/SWEEPS.md). Returns what it did, or why it could not."""
+    path = Path(f"/proc/{pid}/autogroup")
+    if not path.exists():
+        return f"scheduling group: not changed ({path} missing: no autogroup on this kernel; nice values apply as usual)"
+    try:
+        path.write_text(f"{nice}\n")
+    except OSError as exc:
+        return f"scheduling group: not changed ({path}: {exc.strerror}; a negative value needs root or CAP_SYS_NICE)"
+    return f"scheduling group of the sweep's session: {path.read_text().strip()}"
 
 
 def collect(committed: Path, live: Path) -> int:
@@ -165,12 +182,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("committed", type=Path, help="the sweep folder in the checkout, e.g. runs/sweeps/study")
     ap.add_argument("live", type=Path, help="the live sweep folder outside the checkout, e.g. ~/study/study")
     ap.add_argument("--dry-run", action="store_true", help="start: print the command, launch nothing")
+    ap.add_argument("--priority", type=int, default=-5, metavar="NICE",
+                    help="start: the sweep session's scheduling-group nice (autogroup; default -5, so work in "
+                         "other shells does not slow the trials)")
     args = ap.parse_args(argv)
     committed, live = args.committed.expanduser(), args.live.expanduser()
     if not (committed / SPEC_FILE).exists() and not (live / SPEC_FILE).exists():
         ap.error(f"no {SPEC_FILE} in {committed} or {live}")
     if args.action == "start":
-        return start(committed, live, args.dry_run)
+        return start(committed, live, args.dry_run, args.priority)
     if args.action == "collect":
         return collect(committed, live)
     return status(committed, live)
