@@ -38,21 +38,32 @@ def model_card(name: str, seed: int, config: dict, summary: dict, evals: dict) -
         f"- wall-clock: {summary['wall_time_s'] / 60:.1f} min on a 2-core CPU ({platform.processor() or platform.machine()})",
         f"- final training success rate (last 100 episodes): {pct(summary['final_success_rate'])}",
     ]
-    for level, m in summary["milestones"].items():
-        lines.append(f"- reached {level} training success: " + (
-            "not reached" if m is None else
-            f"episode {m['episode']}, {m['total_steps']:,} env steps, {m['wall_time_s'] / 60:.1f} min"))
+    lines += milestone_lines(summary)
     lines += ["", "## Agent config", "```json", json.dumps(config.get("agent_config", {}), indent=2), "```", ""]
-    lines += ["## Evaluation (deterministic policy; test episode i reset with seed %d + i)" % R.EVAL_SEED, "",
-              "| map | episodes | success | collision | out of bounds | timeout | mean steps | mean path |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += evaluation_lines(evals, R.EVAL_SEED, empty="(not evaluated yet)")
+    return "\n".join(lines) + "\n"
+
+
+def milestone_lines(summary: dict) -> list[str]:
+    """A card's "reached 90 % / 95 % training success" lines (``reproduce._training_summary``)."""
+    return [f"- reached {level} training success: " + (
+        "not reached" if m is None else
+        f"episode {m['episode']}, {m['total_steps']:,} env steps, {m['wall_time_s'] / 60:.1f} min")
+        for level, m in summary["milestones"].items()]
+
+
+def evaluation_lines(evals: dict, eval_seed: int, empty: str) -> list[str]:
+    """A card's evaluation section: one row per test (label -> an eval file's dict), in order."""
+    lines = [f"## Evaluation (deterministic policy; test episode i reset with seed {eval_seed} + i)", "",
+             "| map | episodes | success | collision | out of bounds | timeout | mean steps | mean path |",
+             "|---|---|---|---|---|---|---|---|"]
     for label, e in evals.items():
         lines.append(f"| {label} | {e['episodes']} | {pct(e['success_rate'])} | {pct(e['collision_rate'])} | "
                      f"{pct(e['out_of_bounds_rate'])} | {pct(e['timeout_rate'])} | {e['mean_steps']:.1f} | "
                      f"{e['mean_path_length']:.1f} |")
     if not evals:
-        lines.append("| (not evaluated yet) | | | | | | | |")
-    return "\n".join(lines) + "\n"
+        lines.append(f"| {empty} | | | | | | | |")
+    return lines
 
 
 CURVES = (

@@ -138,7 +138,7 @@ def _arm_lines(folder: Path, sweep, trial: Trial, reps: int) -> list[str]:
 def model_card(trial_dir: str | os.PathLike, *, reps: int = 2000) -> str:
     """The MODEL_CARD.md text of a finished sweep trial (see the module's docstring)."""
     from uavsim.app.reproduce import _training_summary
-    from uavsim.app.reproduce_report import pct
+    from uavsim.app.reproduce_report import evaluation_lines, milestone_lines, pct
     from uavsim.app.study_report import _differs
 
     trial_dir = Path(trial_dir)
@@ -167,27 +167,16 @@ def model_card(trial_dir: str | os.PathLike, *, reps: int = 2000) -> str:
         f"({platform.processor() or platform.machine()})",
         f"- final training success rate (last 100 episodes): {pct(summary['final_success_rate'])}",
     ]
-    for level, m in summary["milestones"].items():
-        lines.append(f"- reached {level} training success: " + (
-            "not reached" if m is None else
-            f"episode {m['episode']}, {m['total_steps']:,} env steps, {m['wall_time_s'] / 60:.1f} min"))
+    lines += milestone_lines(summary)
     lines += ["", "## Agent config", "```json", json.dumps(config.get("agent_config", {}), indent=2), "```"]
     lines += _arm_lines(folder, sweep, trial, reps)
     eval_seed = int((sweep.evaluate or {}).get("seed", 12345))
-    lines += ["", f"## Evaluation (deterministic policy; test episode i reset with seed {eval_seed} + i)", "",
-              "| map | episodes | success | collision | out of bounds | timeout | mean steps | mean path |",
-              "|---|---|---|---|---|---|---|---|"]
     found = sorted(trial_dir.glob(f"eval-*-s{eval_seed}.json"))
     order = [Path(str(s)).stem for s in (sweep.evaluate or {}).get("scenarios", ())]
     labels = sorted((p.name[len("eval-"):-len(f"-s{eval_seed}.json")] for p in found),
                     key=lambda lb: (order.index(lb) if lb in order else len(order), lb))
-    for label in labels:
-        e = json.loads((trial_dir / f"eval-{label}-s{eval_seed}.json").read_text())
-        lines.append(f"| {label} | {e['episodes']} | {pct(e['success_rate'])} | {pct(e['collision_rate'])} | "
-                     f"{pct(e['out_of_bounds_rate'])} | {pct(e['timeout_rate'])} | {e['mean_steps']:.1f} | "
-                     f"{e['mean_path_length']:.1f} |")
-    if not found:
-        lines.append("| (no test files) | | | | | | | |")
+    evals = {lb: json.loads((trial_dir / f"eval-{lb}-s{eval_seed}.json").read_text()) for lb in labels}
+    lines += [""] + evaluation_lines(evals, eval_seed, empty="(no test files)")
     return "\n".join(lines) + "\n"
 
 
