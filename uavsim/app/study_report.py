@@ -109,7 +109,7 @@ def _failure_lines(folder: Path, by_arm: dict[str, list], eval_seed: int) -> lis
     share of the test episodes (the reasons behind a success rate: loitering to the time limit,
     leaving the arena, hitting an obstacle)."""
     lines = ["", "How the failed tests end, per arm: the mean over its seeds of each outcome's share of the "
-             "test episodes (timeout / out of bounds / collision).", "",
+             f"test episodes ({' / '.join(label for _, label in FAILURES)}).", "",
              "| arm (seeds) | simple | complex |", "|---|---|---|"]
     for name, trials in by_arm.items():
         cells = []
