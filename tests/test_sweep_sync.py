@@ -91,11 +91,17 @@ def test_group_priority_sets_the_scheduling_group_of_a_new_session(tmp_path):
         if not path.exists():
             assert "no autogroup" in sync.group_priority(child.pid, 5)
             return
-        before = path.read_text()
+        before = path.read_text().split()
         said = sync.group_priority(child.pid, 5)  # raising a nice value needs no privilege
-        assert path.read_text().split()[-1] == "5" and "nice 5" in said
-        assert before.split()[0] == path.read_text().split()[0]  # the child's own group, not ours
-        assert Path("/proc/self/autogroup").read_text().split()[0] != path.read_text().split()[0]
+        assert "nice 5" in said
+        after = path.read_text().split()
+        if not after:  # a sandbox (CI's, once) may read these files back empty: the message is all we can check
+            return
+        assert after[-1] == "5"
+        assert before[0] == after[0]  # the child's own group, not ours
+        ours = Path("/proc/self/autogroup").read_text().split()
+        if ours:  # CI's sandbox read our own file back empty while the child's was readable
+            assert ours[0] != after[0]
     finally:
         child.kill()
         child.wait()

@@ -109,7 +109,10 @@ def group_priority(pid: int, nice: int) -> str:
         path.write_text(f"{nice}\n")
     except OSError as exc:
         return f"scheduling group: not changed ({path}: {exc.strerror}; a negative value needs root or CAP_SYS_NICE)"
-    return f"scheduling group of the sweep's session: {path.read_text().strip()}"
+    shown = path.read_text().strip()
+    if not shown:  # some sandboxes let the write through but read the file back empty
+        return f"scheduling group of the sweep's session: nice {nice} (the kernel shows nothing in {path})"
+    return f"scheduling group of the sweep's session: {shown}"
 
 
 def collect(committed: Path, live: Path) -> int:
