@@ -142,3 +142,16 @@ def test_how_each_arms_failed_tests_end_is_the_mean_over_its_seeds(study):
     # the fixture's timeouts are 1 - success; no episode leaves the arena or collides
     assert rows == ["| td3 (mean of 2) | 40.0 % / 0.0 % / 0.0 % | 8.0 % / 0.0 % / 0.0 % |",
                     "| mptd3-value (mean of 2) | 15.0 % / 0.0 % / 0.0 % | 3.0 % / 0.0 % / 0.0 % |"]
+
+
+def test_arm_cell_reads_one_seed_several_seeds_and_no_rliable():
+    from types import SimpleNamespace
+
+    from uavsim.app.study_report import arm_cell
+
+    est = {"iqm": SimpleNamespace(point=0.964, low=0.939, high=0.988)}
+    assert arm_cell(est, [0.939, 0.988]) == "96.4 % [93.9, 98.8]"
+    assert arm_cell(est, [0.939, 0.988], bold=True) == "**96.4 %** [93.9, 98.8]"
+    assert arm_cell({"iqm": SimpleNamespace(point=0.5, low=0.5, high=0.5)}, [0.5]) == "50.0 % (one seed)"
+    assert arm_cell(None, [0.8, 0.9]) == "mean 85.0 %"  # rliable missing: (0.8 + 0.9) / 2
+    assert arm_cell(None, []) == "–"

@@ -73,7 +73,7 @@ def test_ship_writes_the_final_actor_and_a_card_with_the_arm_across_seeds(study,
     # the arm over its two finished seeds: rliable's IQM of two values is their mean
     rates = [json.loads((folder / f"plain-s{k}" / "eval-simple-s12345.json").read_text())["success_rate"]
              for k in (0, 1)]
-    assert f"| simple | 2 | {100 * sum(rates) / 2:.1f} [" in card
+    assert f"| simple | 2 | {100 * sum(rates) / 2:.1f} % [" in card
     assert "(`plain`: 2 of 2 seeds finished)" in card
 
 

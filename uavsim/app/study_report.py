@@ -25,6 +25,19 @@ def _pct(x: float | None) -> str:
     return "–" if x is None else f"{100 * x:.1f} %"
 
 
+def arm_cell(est: dict | None, rates: list[float], *, bold: bool = False) -> str:
+    """One arm's test success on one map, for a table cell: the IQM over its seeds with the 95 %
+    interval; with one seed the rate alone (no interval); without rliable (``est`` None) the plain
+    mean of ``rates``, the seeds' own rates. Shared by RESULTS' study table and a shipped card."""
+    if est is None:
+        return f"mean {_pct(sum(rates) / len(rates))}" if rates else "–"
+    i = est["iqm"]
+    if len(rates) == 1:
+        return f"{100 * i.point:.1f} % (one seed)"
+    point = f"**{100 * i.point:.1f} %**" if bold else f"{100 * i.point:.1f} %"
+    return f"{point} [{100 * i.low:.1f}, {100 * i.high:.1f}]"
+
+
 def _paper(algo: str, scenario: str) -> str:
     return PAPER.get((algo, scenario, False)) or "–"
 
@@ -185,15 +198,8 @@ def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study"
     for name, trials in by_arm.items():
         cells = []
         for scenario, task in TASKS:
-            est = (stats or {}).get(task, {}).get(name)
-            if est is None:
-                rates = [e["success_rate"] for t in trials if (e := _eval(folder / t.name, scenario, eval_seed))]
-                cells.append(_pct(sum(rates) / len(rates)) if rates else "–")
-            elif len(trials) == 1:
-                cells.append(f"{100 * est['iqm'].point:.1f} % (one seed)")
-            else:
-                i = est["iqm"]
-                cells.append(f"**{100 * i.point:.1f} %** [{100 * i.low:.1f}, {100 * i.high:.1f}]")
+            rates = [e["success_rate"] for t in trials if (e := _eval(folder / t.name, scenario, eval_seed))]
+            cells.append(arm_cell((stats or {}).get(task, {}).get(name), rates, bold=True))
         algo = trials[0].algo
         n = f"{len(trials)}" + ("" if len(trials) >= MIN_SEEDS else f" of {seeds_asked} (provisional)")
         lines.append(f"| {name} | {_differs(trials[0])} | {n} | {cells[0]} | {cells[1]} | "

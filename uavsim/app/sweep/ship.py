@@ -110,14 +110,8 @@ def _arm_lines(folder: Path, sweep, trial: Trial, reps: int) -> list[str]:
         if own is None:
             continue
         est = (stats or {}).get(task, {}).get(name)
-        if est is None:
-            rates = [e["success_rate"] for t in arm if (e := sr._eval(folder / t.name, scenario, eval_seed))]
-            cell = f"mean {sr._pct(sum(rates) / len(rates))}"
-        elif len(arm) == 1:
-            cell = "(one seed)"
-        else:
-            i = est["iqm"]
-            cell = f"{100 * i.point:.1f} [{100 * i.low:.1f}, {100 * i.high:.1f}]"
+        rates = [e["success_rate"] for t in arm if (e := sr._eval(folder / t.name, scenario, eval_seed))]
+        cell = sr.arm_cell(est, rates)
         figure = sr._paper(trial.algo, scenario)
         lines.append(f"| {scenario} | {len(arm)} | {cell} | {sr._pct(own['success_rate'])} | {figure} |")
         threshold = sr.paper_threshold(figure)
