@@ -64,7 +64,8 @@ def test_start_seeds_a_missing_live_folder_and_runs_only_unfinished_trials(tmp_p
 
 
 def test_status_shows_a_partial_trials_episode_rate_and_eta(tmp_path):
-    """Rate over the last 10 min of the trial's own clock, ETA from the last 100 episodes' mean length."""
+    """Rate over the last 10 min of the trial's own clock; ETA from the last 100 episodes' mean length, or
+    from the env steps a finished seed of the same arm took from this episode on."""
     run = tmp_path / "trial"
     run.mkdir()
     lines = ["episode,steps,total_steps,return,outcome,success,success_rate,critic_loss,actor_loss,wall_time"]
@@ -75,7 +76,16 @@ def test_status_shows_a_partial_trials_episode_rate_and_eta(tmp_path):
     (run / "metrics.csv").write_text("\n".join(lines) + "\n")
     text = sync.progress(run, episodes=1000)
     # 800 episodes left x 50 steps / 5 steps/s = 8000 s = 133 min
-    assert text == "episode 200 of 1000, 10,000 env steps, 5 steps/s over the last 10 min, about 133 min to go"
+    assert text == ("episode 200 of 1000, 10,000 env steps, 5 steps/s over the last 10 min, about 133 min to go "
+                    "(at the last 100 episodes' length)")
+    # a finished seed of the same arm whose episodes after 200 were 100 steps long: 800 x 100 / 5 = 267 min
+    seed = tmp_path / "other-seed"
+    seed.mkdir()
+    rows = [lines[0]] + [f"{ep},0,{10_000 + 100 * (ep - 200) if ep > 200 else 50 * ep},1.0,captured,1,1.0,0,0,0"
+                         for ep in range(1, 1001)]
+    (seed / "metrics.csv").write_text("\n".join(rows) + "\n")
+    assert sync.progress(run, episodes=1000, like=[seed]).endswith(
+        "about 267 min to go (as its arm's 1 finished seed(s) went on)")
     # under 10 min of clock: no rate yet
     (run / "metrics.csv").write_text("\n".join(lines[:30]) + "\n")
     assert sync.progress(run, episodes=1000) == "episode 29 of 1000, 1,450 env steps"

@@ -143,10 +143,17 @@ WINDOW_S = 600.0
 """Seconds of training clock over which ``status`` measures a partial trial's rate."""
 
 
-def progress(run_dir: Path, episodes: int) -> str:
+def _steps_at(metrics: Path) -> dict[int, int]:
+    with metrics.open() as f:
+        return {int(r["episode"]): int(r["total_steps"]) for r in csv.DictReader(f)}
+
+
+def progress(run_dir: Path, episodes: int, like: list[Path] = ()) -> str:
     """Where a partial trial is, read off its metrics.csv: episode, env steps, the rate over the
-    last WINDOW_S seconds of its own clock, and an ETA that assumes the last 100 episodes' mean
-    length (it runs early while the policy still changes how long an episode is)."""
+    last WINDOW_S seconds of its own clock, and an ETA. ``like`` are finished runs of the same arm
+    (other seeds): the ETA assumes the env steps they took from this episode to their end, on
+    average. Without them it assumes the last 100 episodes' mean length, which runs early while
+    the policy still changes how long an episode is."""
     with (run_dir / "metrics.csv").open() as f:
         rows = list(csv.DictReader(f))
     if not rows:
@@ -158,21 +165,34 @@ def progress(run_dir: Path, episodes: int) -> str:
     before = [r for r in rows if float(r["wall_time"]) <= t - WINDOW_S]
     if before and t > float(before[-1]["wall_time"]):
         rate = (steps - int(before[-1]["total_steps"])) / (t - float(before[-1]["wall_time"]))
-        recent = rows[-100:]
-        mean_len = sum(int(r["steps"]) for r in recent) / len(recent)
-        eta = (episodes - ep) * mean_len / rate if rate > 0 else float("inf")
-        text += f", {rate:.0f} steps/s over the last {WINDOW_S / 60:.0f} min, about {eta / 60:.0f} min to go"
+        to_go = []
+        for other in like:
+            at = _steps_at(other / "metrics.csv")
+            if ep in at and episodes in at:
+                to_go.append(at[episodes] - at[ep])
+        if to_go:
+            left, basis = sum(to_go) / len(to_go), f"as its arm's {len(to_go)} finished seed(s) went on"
+        else:
+            recent = rows[-100:]
+            left = (episodes - ep) * sum(int(r["steps"]) for r in recent) / len(recent)
+            basis = "at the last 100 episodes' length"
+        eta = left / rate if rate > 0 else float("inf")
+        text += f", {rate:.0f} steps/s over the last {WINDOW_S / 60:.0f} min, about {eta / 60:.0f} min to go ({basis})"
     return text
 
 
 def status(committed: Path, live: Path) -> int:
     live_state = trial_state(live) if (live / SPEC_FILE).exists() else {}
     here = trial_state(committed)
-    episodes = load_sweep((live if live_state else committed) / SPEC_FILE).episodes
+    sweep = load_sweep((live if live_state else committed) / SPEC_FILE)
+    episodes = sweep.episodes
+    arm = {t.name: t.arm or t.algo for t in sweep.trials}
     print(f"{'trial':28s} {'checkout':10s} {'live':10s}")
     for name, s in here.items():
         where = live_state.get(name, "-")
-        extra = f"  {progress(live / name, episodes)}" if where == "partial" else ""
+        like = [(committed if here.get(o) == "done" else live) / o for o in arm
+                if o != name and arm.get(o) == arm.get(name) and "done" in (here.get(o), live_state.get(o))]
+        extra = f"  {progress(live / name, episodes, like)}" if where == "partial" else ""
         print(f"{name:28s} {s:10s} {where:10s}{extra}")
     running = sweep_running(live) if live.exists() else []
     print(f"sweep process on {live}: " + ("running" if running else "none"))
