@@ -127,9 +127,9 @@ def test_verdicts_read_the_intervals_against_the_paper_and_the_baseline():
     lines = verdict_lines(by_arm, stats, poi, baseline="td3")
     rows = {line.split(" | ")[0].strip("| "): line.split(" | ") for line in lines if line.startswith("| ")}
     assert "c" not in rows  # two seeds: no verdict
-    assert rows["td3"][1:3] == ["interval spans it (> 97 %)", "reaches it (> 94 %)"]
-    assert rows["a"][1:4] == ["reaches it (> 99 %)", "interval spans it (> 98 %)", "better (P = 0.90 [0.60, 1.00])"]
-    assert rows["b"][1:5] == ["interval spans it (> 99 %)", "below it (> 98 %)", "not separated (P = 0.70 [0.30, 1.00])",
+    assert rows["td3"][1:3] == ["spans it (> 97 %)", "lies above it (> 94 %)"]
+    assert rows["a"][1:4] == ["lies above it (> 99 %)", "spans it (> 98 %)", "better (P = 0.90 [0.60, 1.00])"]
+    assert rows["b"][1:5] == ["spans it (> 99 %)", "lies below it (> 98 %)", "not separated (P = 0.70 [0.30, 1.00])",
                               "worse (P = 0.10 [0.00, 0.40]) |"]
     assert lines[-1] == "Reproduces the paper on simple (above its figure and better than td3): `a`."
     del by_arm["a"]

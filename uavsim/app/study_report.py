@@ -51,10 +51,10 @@ def paper_threshold(figure: str) -> float | None:
 def _against(low: float, high: float, threshold: float) -> str:
     """Where a 95 % interval lies against a figure: above it, below it, or across it."""
     if low >= threshold:
-        return "reaches it"
+        return "lies above it"
     if high < threshold:
-        return "below it"
-    return "interval spans it"
+        return "lies below it"
+    return "spans it"
 
 
 def _order(low: float, high: float) -> str:
@@ -95,7 +95,7 @@ def verdict_lines(by_arm: dict[str, list], stats: dict, poi: dict, baseline: str
             ok = baseline in ready and e is not None and arm != baseline
             order.append(f"{_order(e.low, e.high)} (P = {e.point:.2f} [{e.low:.2f}, {e.high:.2f}])" if ok else "–")
         lines.append(f"| {arm} | {cells[0]} | {cells[1]} | {order[0]} | {order[1]} |")
-        if algo != "td3" and cells[0].startswith("reaches") and order[0].startswith("better"):
+        if algo != "td3" and cells[0].startswith("lies above") and order[0].startswith("better"):
             reproduces.append(arm)
     mptd3 = [a for a in ready if by_arm[a][0].algo != "td3"]
     if reproduces:
