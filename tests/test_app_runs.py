@@ -168,7 +168,14 @@ def test_the_shipped_actors_still_say_what_they_trained_on():
     for actor in sorted((Path(__file__).resolve().parents[1] / "models").glob("*/actor.pt")):
         run = agents.load_policy(actor).run
         choice = runs.choose_env(trained=run)
-        assert choice.label == run["scenario"] and choice.settings.get("noise") == bool(run.get("noise"))
+        assert choice.label == run["scenario"], actor
+        # the env rebuilt for it has the lidar noise it trained with: an old record passes it as a
+        # setting, a new one (e.g. a shipped sweep trial) inside the stored map content
+        env = runs.make_env(choice)
+        try:
+            assert env.unwrapped.scenario.lidar.noise == bool(run.get("noise")), actor
+        finally:
+            env.close()
 
 
 def test_env_settings_keep_only_what_was_given():
