@@ -27,6 +27,7 @@ import os
 import shutil
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -148,7 +149,7 @@ def _steps_at(metrics: Path) -> dict[int, int]:
         return {int(r["episode"]): int(r["total_steps"]) for r in csv.DictReader(f)}
 
 
-def progress(run_dir: Path, episodes: int, like: list[Path] = ()) -> str:
+def progress(run_dir: Path, episodes: int, like: Sequence[Path] = ()) -> str:
     """Where a partial trial is, read off its metrics.csv: episode, env steps, the rate over the
     last WINDOW_S seconds of its own clock, and an ETA. ``like`` are finished runs of the same arm
     (other seeds): the ETA assumes the env steps they took from this episode to their end, on
@@ -190,9 +191,12 @@ def status(committed: Path, live: Path) -> int:
     print(f"{'trial':28s} {'checkout':10s} {'live':10s}")
     for name, s in here.items():
         where = live_state.get(name, "-")
-        like = [(committed if here.get(o) == "done" else live) / o for o in arm
-                if o != name and arm.get(o) == arm.get(name) and "done" in (here.get(o), live_state.get(o))]
-        extra = f"  {progress(live / name, episodes, like)}" if where == "partial" else ""
+        extra = ""
+        if where == "partial":  # its arm's finished seeds, wherever they are, tell the ETA
+            done = [o for o in arm if o != name and arm[o] == arm.get(name)
+                    and "done" in (here.get(o), live_state.get(o))]
+            like = [(committed if here.get(o) == "done" else live) / o for o in done]
+            extra = f"  {progress(live / name, episodes, like)}"
         print(f"{name:28s} {s:10s} {where:10s}{extra}")
     running = sweep_running(live) if live.exists() else []
     print(f"sweep process on {live}: " + ("running" if running else "none"))

@@ -25,6 +25,11 @@ def _pct(x: float | None) -> str:
     return "–" if x is None else f"{100 * x:.1f} %"
 
 
+def arm_evals(folder: Path, trials: list, scenario: str, seed: int) -> list[dict[str, Any]]:
+    """The test files of ``trials`` on ``scenario`` (those that have one), in the trials' order."""
+    return [e for t in trials if (e := _eval(folder / t.name, scenario, seed))]
+
+
 def arm_cell(est: dict | None, rates: list[float], *, bold: bool = False) -> str:
     """One arm's test success on one map, for a table cell: the IQM over its seeds with the 95 %
     interval; with one seed the rate alone (no interval); without rliable (``est`` None) the plain
@@ -127,7 +132,7 @@ def _failure_lines(folder: Path, by_arm: dict[str, list], eval_seed: int) -> lis
     for name, trials in by_arm.items():
         cells = []
         for scenario, _ in TASKS:
-            evals = [e for t in trials if (e := _eval(folder / t.name, scenario, eval_seed))]
+            evals = arm_evals(folder, trials, scenario, eval_seed)
             cells.append(" / ".join(_pct(sum(e[key] for e in evals) / len(evals)) for key, _ in FAILURES)
                          if evals else "–")
         seeds = "1 seed" if len(trials) == 1 else f"mean of {len(trials)}"
@@ -198,7 +203,7 @@ def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study"
     for name, trials in by_arm.items():
         cells = []
         for scenario, task in TASKS:
-            rates = [e["success_rate"] for t in trials if (e := _eval(folder / t.name, scenario, eval_seed))]
+            rates = [e["success_rate"] for e in arm_evals(folder, trials, scenario, eval_seed)]
             cells.append(arm_cell((stats or {}).get(task, {}).get(name), rates, bold=True))
         algo = trials[0].algo
         n = f"{len(trials)}" + ("" if len(trials) >= MIN_SEEDS else f" of {seeds_asked} (provisional)")

@@ -110,7 +110,7 @@ def _arm_lines(folder: Path, sweep, trial: Trial, reps: int) -> list[str]:
         if own is None:
             continue
         est = (stats or {}).get(task, {}).get(name)
-        rates = [e["success_rate"] for t in arm if (e := sr._eval(folder / t.name, scenario, eval_seed))]
+        rates = [e["success_rate"] for e in sr.arm_evals(folder, arm, scenario, eval_seed)]
         cell = sr.arm_cell(est, rates)
         figure = sr._paper(trial.algo, scenario)
         lines.append(f"| {scenario} | {len(arm)} | {cell} | {sr._pct(own['success_rate'])} | {figure} |")
