@@ -31,8 +31,11 @@ def test_models_lists_every_shipped_agent_with_its_card(capsys):
         assert "success:" in line and "%" in line and "scenarios/" in line
     walls = next(ln for ln in out.splitlines() if ln.startswith("mptd3-kT30-walls-simple:"))
     assert re.search(r"simple-walls \d+\.\d%", walls) and "recommended for maps you draw" in walls
-    paper = next(ln for ln in out.splitlines() if ln.startswith("mptd3-simple:"))
-    assert "the paper's setting" in paper
+    paper = next(ln for ln in out.splitlines() if ln.startswith("mptd3-value-simple:"))
+    assert "the paper's setting" in paper and 'grad_clip_mode="value"' in paper
+    first = next(ln for ln in out.splitlines() if ln.startswith("mptd3-simple:"))
+    assert "by total norm at 0.5" in first and "the paper's setting" not in first  # the first reading, named
+    assert "The paper's setting: mptd3-value-simple." in out
     assert "Recommended for maps you draw: mptd3-kT30-walls-simple" in out
 
 

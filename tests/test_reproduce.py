@@ -115,3 +115,18 @@ def test_the_tool_script_runs_the_library_and_its_help_names_every_part():
     for part in reproduce.PARTS:
         assert f"  {part} " in out
     assert "about" in out.split("  all ")[1].split("\n")[0]  # what `all` costs
+
+
+@pytest.mark.parametrize("algo, mode, said", [("mptd3", "norm", "gradient clipping by total norm at 0.5"),
+                                               ("mptd3", "value", None), ("td3", None, None)])
+def test_a_card_title_names_norm_clipping_the_first_reading(algo, mode, said):
+    """The shipped reproduction runs clipped by total norm, where the default (the paper's words)
+    clips by value: their cards' titles, and so `uavsim models`, must say which they used."""
+    from uavsim.app.reproduce_report import model_card
+
+    agent = {"grad_clip": 0.5} | ({"grad_clip_mode": mode} if mode else {})
+    summary = {"episodes": 3, "total_steps": 30, "wall_time_s": 6.0, "final_success_rate": 1.0,
+               "milestones": {"90%": None, "95%": None}}
+    title = model_card(algo, 0, {"algo": algo, "agent_config": agent}, summary, {}).splitlines()[0]
+    assert title.startswith(f"# {algo.upper()} pursuer, trained on the simple map")
+    assert (said in title) if said else ("—" not in title and "clipping" not in title)

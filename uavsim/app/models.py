@@ -28,8 +28,11 @@ POLICY_FILES = modelpath.POLICY_FILES
 RECOMMENDED = "mptd3-kT30-walls-simple"
 """The agent that flies best on maps a user draws: k_T = 30 and a lidar that sees the arena
 walls (over 99.5 % on simple-walls and complex-walls, 1000 test episodes each; its model card)."""
-PAPERS = "mptd3-simple"
-"""The paper's setting (MPTD3, k_T = 10, walls invisible to the lidar)."""
+PAPERS = "mptd3-value-simple"
+"""The paper's setting as the model reads it (MPTD3, k_T = 10, walls invisible to the lidar, the
+critic's gradient clipped element-wise: Sec. 4.3's words, the default). ``mptd3-simple`` is the
+same but for clipping by total norm, the first reading; the study (docs/RESULTS.md) found that
+neither reaches the paper's figures on simple, so neither name was changed (the issue's rule)."""
 
 
 def shipped_model_dirs() -> list[Path]:

@@ -18,13 +18,24 @@ def _trained_on(exp) -> str:
     return "a map family" if "family" in exp.scenario else "the simple map"
 
 
+def _clipping(config: dict) -> str:
+    """How an MPTD3 run clipped its critic's gradient, in a card's title: by total norm, the first
+    reading of Sec. 4.3, which the shipped reproduction runs used (value, the paper's wording, is
+    the default now); "" for value clipping and for TD3, which does not clip."""
+    agent = config.get("agent_config", {})
+    if config.get("algo") == "mptd3" and agent.get("grad_clip_mode") == "norm":
+        return f"gradient clipping by total norm at {agent.get('grad_clip')} (our first reading of the paper)"
+    return ""
+
+
 def model_card(name: str, seed: int, config: dict, summary: dict, evals: dict) -> str:
     exp = R.EXPERIMENTS[name]
     algo, noise = exp.algo, exp.noise
     scenario = exp.scenario if exp.scenario.endswith(".json") else f"scenarios/{exp.scenario}.json"
+    said = [s for s in (_clipping(config), f"ablation: {exp.ablation}" if exp.ablation else "") if s]
     lines = [
         f"# {algo.upper()} pursuer, trained on {_trained_on(exp)}{' with lidar noise' if noise else ''}"
-        + (f" — ablation: {exp.ablation}" if exp.ablation else ""),
+        + (f" — {'; '.join(said)}" if said else ""),
         "",
         "Actor network only (20 -> 400 -> 300 -> 2, ReLU, tanh), as written by `agents.export_actor`;",
         "load it with `agents.load_policy(\"actor.pt\")` or pass it to `uavsim evaluate` / `uavsim record`.",

@@ -154,8 +154,8 @@ def model_card(trial_dir: str | os.PathLike, *, reps: int = 2000) -> str:
         "checkpoint.pt and its test files)",
         f"- command (the same run outside the sweep): `{train_command(trial, sweep.episodes)}`",
         f"- scenario: `{scenario if str(scenario).endswith('.json') else f'scenarios/{scenario}.json'}`; "
-        f"lidar noise: {'on' if lidar.get('noise') else 'off'}; the lidar sees the arena walls: "
-        f"{'yes' if lidar.get('detect_walls') else 'no'}",
+        f"lidar noise: {'on' if lidar.get('noise') else 'off'}"
+        + ("; the lidar sees the arena walls" if lidar.get("detect_walls") else ""),  # as the other cards say it
         f"- seed: {trial.seed}; episodes: {summary['episodes']}; env steps: {summary['total_steps']:,}",
         f"- wall-clock (the trainer's clock): {summary['wall_time_s'] / 60:.1f} min on a CPU core "
         f"({platform.processor() or platform.machine()})",
