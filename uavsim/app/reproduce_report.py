@@ -83,7 +83,8 @@ CURVES = (
     ("curves-ablations", ("mptd3", "mptd3-kT30", "mptd3-kT30-walls"), "MPTD3 and the two ablations (beyond the paper; with k_T = 30 their returns are on another scale: compare steps and success)"),
 )
 GIF_AGENT = "mptd3"
-"""The agent flown in the GIFs: the paper's MPTD3 (shipped as the demo agent)."""
+"""The agent flown in the GIFs: MPTD3 as first read, clipping by total norm (``models/mptd3-simple``,
+the demo agent)."""
 
 
 def _eval_rows(names: list[str], seed: int, paper_column: bool) -> list[str]:
