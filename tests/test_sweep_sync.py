@@ -115,3 +115,37 @@ def test_group_priority_sets_the_scheduling_group_of_a_new_session(tmp_path):
     finally:
         child.kill()
         child.wait()
+
+
+def test_a_sweep_started_fresh_outside_the_checkout_is_seen_and_listed(tmp_path, capsys):
+    """`uavsim sweep SWEEP.json --root R` works in R/NAME (NAME the file's own name): status finds that
+    process for the live folder R/NAME, and lists the live trials when nothing is committed yet."""
+    import subprocess
+    import sys
+
+    spec = tmp_path / "extra.json"
+    spec.write_text(json.dumps(SPEC))  # name "t"
+    live = tmp_path / "root" / "t"
+    live.mkdir(parents=True)
+    (live / "sweep.json").write_text(json.dumps(SPEC))
+    fake = tmp_path / "bin" / "uavsim"  # a process whose command line reads like the sweep's
+    fake.parent.mkdir()
+    fake.write_text("import time; time.sleep(30)\n")
+    child = subprocess.Popen([sys.executable, str(fake), "sweep", str(spec), "--root", str(tmp_path / "root"),
+                              "--quiet"])
+    try:
+        other = tmp_path / "root" / "other"
+        other.mkdir()
+        for _ in range(100):  # until the child's command line is readable
+            if sync.sweep_running(live):
+                break
+            import time
+            time.sleep(0.05)
+        assert sync.sweep_running(live) and sync.sweep_running(other) == []
+        assert sync.status(tmp_path / "repo" / "t", live) == 0  # nothing committed: no traceback
+        out = capsys.readouterr().out
+        assert out.splitlines()[1].split() == ["td3-s0", "absent", "absent"]
+        assert out.rstrip().endswith("running")
+    finally:
+        child.kill()
+        child.wait()

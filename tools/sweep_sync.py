@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import os
 import shutil
 import subprocess
@@ -67,9 +68,25 @@ def sweep_running(live: Path) -> list[str]:
         args = [a.decode(errors="replace") for a in argv if a]
         if "sweep" in args and any(a.endswith("uavsim") or a.endswith("uavsim/__main__.py") or a == "uavsim"
                                    for a in args[:3]):
-            if any(Path(a).expanduser().resolve() == live.resolve() for a in args if a.startswith(("/", ".", "~"))):
+            if any(Path(a).expanduser().resolve() == live.resolve() for a in args + _fresh_dirs(args)
+                   if a.startswith(("/", ".", "~"))):
                 found.append(" ".join(args))
     return found
+
+
+def _fresh_dirs(args: list[str]) -> list[str]:
+    """The folder a fresh ``uavsim sweep SWEEP.json [--root R]`` works in: R/NAME, NAME the file's
+    ``name`` (R default runs/sweeps, relative to where it was started: taken as the checkout)."""
+    files = [a for a in args if a.endswith(".json")]
+    if not files or "--resume" in args:
+        return []
+    root = args[args.index("--root") + 1] if "--root" in args[:-1] else str(ROOT / "runs" / "sweeps")
+    try:
+        name = json.loads((ROOT / files[0]).read_text() if not Path(files[0]).is_absolute()
+                          else Path(files[0]).read_text())["name"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    return [str(Path(root).expanduser() / name)]
 
 
 def start(committed: Path, live: Path, dry_run: bool = False, priority: int | None = -5) -> int:
@@ -184,7 +201,8 @@ def progress(run_dir: Path, episodes: int, like: Sequence[Path] = ()) -> str:
 
 def status(committed: Path, live: Path) -> int:
     live_state = trial_state(live) if (live / SPEC_FILE).exists() else {}
-    here = trial_state(committed)
+    # a sweep started outside the checkout has nothing committed yet: every trial is absent here
+    here = trial_state(committed) if (committed / SPEC_FILE).exists() else {n: "absent" for n in live_state}
     sweep = load_sweep((live if live_state else committed) / SPEC_FILE)
     episodes = sweep.episodes
     arm = {t.name: t.arm or t.algo for t in sweep.trials}
