@@ -133,7 +133,11 @@ def test_verdicts_read_the_intervals_against_the_paper_and_the_baseline():
                               "worse (P = 0.10 [0.00, 0.40]) |"]
     assert lines[-1] == "Reproduces the paper on simple (above its figure and better than td3): `a`."
     del by_arm["a"]
-    assert verdict_lines(by_arm, stats, poi, baseline="td3")[-1].startswith("No MPTD3 arm with 3 seeds reproduces")
+    last = verdict_lines(by_arm, stats, poi, baseline="td3")[-1]
+    assert last.startswith("No MPTD3 arm with 3 seeds reproduces") and "None is better than td3 on simple" in last
+    poi[TASKS[0][1]][("b", "td3")] = Estimate(1.0, 1.0, 1.0)  # b now beats td3 on simple, still spans 99 %
+    last = verdict_lines(by_arm, stats, poi, baseline="td3")[-1]
+    assert "ordering on simple (better than td3) holds for `b`, none above the paper's figure by its interval" in last
 
 
 def test_how_each_arms_failed_tests_end_is_the_mean_over_its_seeds(study):

@@ -84,7 +84,7 @@ def verdict_lines(by_arm: dict[str, list], stats: dict, poi: dict, baseline: str
              f"{baseline}) against 0.5.", "",
              f"| arm | simple vs paper | complex vs paper | vs {baseline} on simple | vs {baseline} on complex |",
              "|---|---|---|---|---|"]
-    reproduces = []
+    reproduces, ordering = [], []
     for arm in ready:
         algo = by_arm[arm][0].algo
         cells, order = [], []
@@ -100,15 +100,21 @@ def verdict_lines(by_arm: dict[str, list], stats: dict, poi: dict, baseline: str
             ok = baseline in ready and e is not None and arm != baseline
             order.append(f"{_order(e.low, e.high)} (P = {e.point:.2f} [{e.low:.2f}, {e.high:.2f}])" if ok else "–")
         lines.append(f"| {arm} | {cells[0]} | {cells[1]} | {order[0]} | {order[1]} |")
-        if algo != "td3" and cells[0].startswith("lies above") and order[0].startswith("better"):
-            reproduces.append(arm)
+        if algo != "td3" and order[0].startswith("better"):
+            ordering.append(arm)
+            if cells[0].startswith("lies above"):
+                reproduces.append(arm)
     mptd3 = [a for a in ready if by_arm[a][0].algo != "td3"]
     if reproduces:
         lines += ["", f"Reproduces the paper on simple (above its figure and better than {baseline}): "
                   + ", ".join(f"`{a}`" for a in reproduces) + "."]
     elif mptd3:
         lines += ["", f"No MPTD3 arm with {MIN_SEEDS} seeds reproduces the paper on simple (above its figure "
-                  f"and better than {baseline}, both by their intervals)."]
+                  f"and better than {baseline}, both by their intervals). "
+                  + (f"The paper's ordering on simple (better than {baseline}) holds for "
+                     + ", ".join(f"`{a}`" for a in ordering) + ", none above the paper's figure by its interval."
+                     if ordering else f"None is better than {baseline} on simple, the paper's ordering.")
+                  + " What the evidence says instead: \"What the study says\" in \"What we found\", below."]
     return lines
 
 
@@ -181,7 +187,7 @@ def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study"
         by_arm.setdefault(t.arm or t.algo, []).append(t)
     unfinished = [t.name for t in sweep.trials if t not in done]
     seeds_asked = len({t.seed for t in sweep.trials})
-    lines = [f"## The multi-seed study: why MPTD3 trails TD3 ({len(done)} of {len(sweep.trials)} trials done)", "",
+    lines = [f"## The multi-seed study: why our MPTD3 trailed TD3 ({len(done)} of {len(sweep.trials)} trials done)", "",
              f"`{shown}` (`tools/sweeps/study.json`): {sweep.episodes} training episodes on the simple map per "
              f"trial, as in the paper; then 1000 test episodes on simple and on complex (deterministic policy, "
              f"last checkpoint, no picking; test episode i reset with seed {eval_seed} + i). Each cell is the "
