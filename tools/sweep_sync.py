@@ -80,13 +80,12 @@ def _fresh_dirs(args: list[str]) -> list[str]:
     files = [a for a in args if a.endswith(".json")]
     if not files or "--resume" in args:
         return []
-    root = args[args.index("--root") + 1] if "--root" in args[:-1] else str(ROOT / "runs" / "sweeps")
-    try:
-        name = json.loads((ROOT / files[0]).read_text() if not Path(files[0]).is_absolute()
-                          else Path(files[0]).read_text())["name"]
+    root = Path(args[args.index("--root") + 1] if "--root" in args[:-1] else "runs/sweeps").expanduser()
+    try:  # ROOT / an absolute path is that path
+        name = json.loads((ROOT / Path(files[0]).expanduser()).read_text())["name"]
     except (OSError, ValueError, KeyError, TypeError):
         return []
-    return [str(Path(root).expanduser() / name)]
+    return [str(ROOT / root / name)]
 
 
 def start(committed: Path, live: Path, dry_run: bool = False, priority: int | None = -5) -> int:
