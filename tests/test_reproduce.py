@@ -55,7 +55,7 @@ def test_never_reached_is_reported_as_none(tmp_path):
 @pytest.fixture
 def repro_dirs(tmp_path, monkeypatch):
     for name, sub in (("RUNS", "runs"), ("RESULTS", "docs/results"), ("MODELS", "models"),
-                      ("STUDY", "runs/sweeps/study")):
+                      ("STUDY", "runs/sweeps/study"), ("STUDY_EXTRA", "runs/sweeps/study-extra")):
         (tmp_path / sub).mkdir(parents=True)
         monkeypatch.setattr(reproduce, name, tmp_path / sub)
     return tmp_path

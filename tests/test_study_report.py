@@ -21,26 +21,41 @@ RATES = {"td3-s0": (0.50, 0.90), "td3-s1": (0.70, 0.94),
          "mptd3-value-s0": (0.90, 0.96), "mptd3-value-s1": (0.80, 0.98)}
 
 
-@pytest.fixture(scope="module")
-def study(tmp_path_factory):
-    pytest.importorskip("rliable")
+def _sweep(folder: Path, spec: dict, rates: dict) -> Path:
+    """A sweep folder whose trials named in ``rates`` are run (2 episodes) and given those test rates."""
     import torch
 
     torch.set_num_threads(1)
-    folder = tmp_path_factory.mktemp("sweeps") / "study"
     folder.mkdir()
-    (folder / "sweep.json").write_text(json.dumps(SPEC))
+    (folder / "sweep.json").write_text(json.dumps(spec))
     s = sw.load_sweep(folder / "sweep.json")
     for t in s.trials:
-        if t.name in RATES:
+        if t.name in rates:
             sw.run_trial(t, folder / t.name, episodes=2, checkpoint_every=1, evaluate=s.evaluate,
                          tensorboard=False, threads=None)
-            for scenario, rate in zip(("simple", "complex"), RATES[t.name]):
+            for scenario, rate in zip(("simple", "complex"), rates[t.name]):
                 path = folder / t.name / f"eval-{scenario}-s12345.json"
                 data = json.loads(path.read_text())
                 data.update(success_rate=rate, timeout_rate=round(1 - rate, 3), out_of_bounds_rate=0.0, collision_rate=0.0)
                 path.write_text(json.dumps(data))
     return folder
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    pytest.importorskip("rliable")
+    return _sweep(tmp_path_factory.mktemp("sweeps") / "study", SPEC, RATES)
+
+
+# optional arms in a sweep of their own: one arm, two seeds, seed 1 not run
+EXTRA = {**SPEC, "name": "study-extra", "grid": {"seed": [0, 1]},
+         "arms": [{"name": "mptd3-value-fail", "algo": "mptd3",
+                   "agent": {"grad_clip_mode": "value", "timeout_mode": "fail"}}]}
+
+
+@pytest.fixture(scope="module")
+def extra(study):
+    return _sweep(study.parent / "study-extra", EXTRA, {"mptd3-value-fail-s0": (1.0, 0.92)})
 
 
 def test_each_arm_gets_its_iqm_interval_and_seed_count(study):
@@ -159,3 +174,31 @@ def test_arm_cell_reads_one_seed_several_seeds_and_no_rliable():
     assert arm_cell({"iqm": SimpleNamespace(point=0.5, low=0.5, high=0.5)}, [0.5]) == "50.0 % (one seed)"
     assert arm_cell(None, [0.8, 0.9]) == "mean 85.0 %"  # rliable missing: (0.8 + 0.9) / 2
     assert arm_cell(None, []) == "–"
+
+
+def test_optional_arms_join_the_study_without_moving_its_figures(study, extra):
+    alone = study_md(study, reps=300)
+    both = study_md([study, extra], reps=300, shown=["runs/sweeps/study", "runs/sweeps/study-extra"])
+    assert both[0].endswith("(4 of 6 trials done; optional arms: 1 of 2)")
+    assert "optional arms in `runs/sweeps/study-extra` (`tools/sweeps/study-extra.json`)" in both[2]
+    # the main arms' cells and probabilities are those the main folder gives alone: their bootstrap
+    # draws come first, the optional arm's after them
+    main = [ln for ln in alone if ln.startswith(("| td3", "| mptd3-value |", "| simple | P(", "| complex | P("))]
+    assert main and all(ln in both for ln in main)
+    row = next(ln for ln in both if ln.startswith("| mptd3-value-fail |"))
+    assert "1 of 2 (provisional)" in row and "100.0 % (one seed)" in row and "92.0 % (one seed)" in row
+    assert "| mptd3-value-fail (1 seed) | 0.0 % / 0.0 % / 0.0 % | 8.0 % / 0.0 % / 0.0 % |" in both
+    trials = [ln.split("`")[1] for ln in both if ln.startswith("| `")]
+    assert trials == ["td3-s0", "mptd3-value-s0", "td3-s1", "mptd3-value-s1", "mptd3-value-fail-s0"]
+    assert "`mptd3-value-s2`, `mptd3-value-fail-s1`" in both[-2]
+    # a single seed pairs with nothing: no new probability of improvement
+    assert not any("mptd3-value-fail >" in ln or "> mptd3-value-fail" in ln for ln in both)
+
+
+def test_the_curves_read_every_folders_finished_trials_main_study_first(study, extra, tmp_path):
+    from uavsim.app.study_report import _done_dirs, study_curves
+
+    assert [d.name for d in _done_dirs([study, extra])] == [
+        "td3-s0", "mptd3-value-s0", "td3-s1", "mptd3-value-s1", "mptd3-value-fail-s0"]
+    assert [d.parent for d in _done_dirs([study, extra])][-1] == extra and _done_dirs(study)[0].parent == study
+    assert study_curves([tmp_path / "none", extra], tmp_path / "x.png") is None  # no main study, no curves

@@ -51,10 +51,18 @@ RESULTS = ROOT / "docs" / "results"
 MODELS = ROOT / "models"
 STUDY = ROOT / "runs" / "sweeps" / "study"
 """The issue-12 study's committed sweep folder (tools/sweeps/study.json; docs/SWEEPS.md)."""
+STUDY_EXTRA = ROOT / "runs" / "sweeps" / "study-extra"
+"""The study's optional arms (``tools/sweeps/study-extra.json``), reported with it."""
 STUDY_CURVES = "curves-study"
 """Its learning curves' picture in RESULTS (docs/results/curves-study.png)."""
 EVAL_SEED = 12345
 """Seed of the first evaluation episode: disjoint from the training seeds (0...)."""
+
+
+def study_folders() -> list[Path]:
+    """The study's sweep folders that exist: the main one first, then the optional arms'."""
+    return [f for f in (STUDY, STUDY_EXTRA) if f.exists()]
+
 
 def _log(command: str) -> None:
     """Print the command that does the same as the next step (the log of a reproduction)."""
@@ -284,7 +292,7 @@ def report(seed: int, gifs: bool) -> int:
         from uavsim.app.study_report import study_curves
 
         png = RESULTS / f"{STUDY_CURVES}.png"
-        if study_curves(STUDY, png):
+        if study_curves(study_folders(), png):
             print(f"study curves (IQM over seeds, 95 % bands): {_rel(png)}")
     if gifs and GIF_AGENT in trained:
         policy = _rel(policy_file(GIF_AGENT, seed))

@@ -150,7 +150,8 @@ def _study_lines() -> list[str]:
     from uavsim.app.study_report import study_md
 
     figure = R.RESULTS / f"{R.STUDY_CURVES}.png"
-    return study_md(R.STUDY, shown=R._rel(R.STUDY),
+    folders = R.study_folders()
+    return study_md(folders, shown=[R._rel(f) for f in folders],
                     figure=f"results/{figure.name}" if figure.exists() else None) if R.STUDY.exists() else []
 
 

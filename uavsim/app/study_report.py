@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 from uavsim.app.experiments import PAPER
 
@@ -128,7 +128,7 @@ def _differs(trial: Any) -> str:
 FAILURES = (("timeout_rate", "timeout"), ("out_of_bounds_rate", "out of bounds"), ("collision_rate", "collision"))
 
 
-def _failure_lines(folder: Path, by_arm: dict[str, list], eval_seed: int) -> list[str]:
+def _failure_lines(dirs: dict[str, Path], by_arm: dict[str, list], eval_seed: int) -> list[str]:
     """How each arm's failed test episodes end: the mean over its finished seeds of each failure's
     share of the test episodes (the reasons behind a success rate: loitering to the time limit,
     leaving the arena, hitting an obstacle)."""
@@ -138,12 +138,17 @@ def _failure_lines(folder: Path, by_arm: dict[str, list], eval_seed: int) -> lis
     for name, trials in by_arm.items():
         cells = []
         for scenario, _ in TASKS:
-            evals = arm_evals(folder, trials, scenario, eval_seed)
+            evals = _evals(dirs, trials, scenario, eval_seed)
             cells.append(" / ".join(_pct(sum(e[key] for e in evals) / len(evals)) for key, _ in FAILURES)
                          if evals else "–")
         seeds = "1 seed" if len(trials) == 1 else f"mean of {len(trials)}"
         lines.append(f"| {name} ({seeds}) | {cells[0]} | {cells[1]} |")
     return lines
+
+
+def _evals(dirs: dict[str, Path], trials: list, scenario: str, seed: int) -> list[dict[str, Any]]:
+    """``arm_evals`` for trials that may lie in different sweep folders (``dirs``: name -> run folder)."""
+    return [e for t in trials if (e := _eval(dirs[t.name], scenario, seed))]
 
 
 def _eval(run_dir: Path, scenario: str, seed: int) -> dict[str, Any] | None:
@@ -163,32 +168,63 @@ def _finished(folder: Path):
     return sweep, [t for t in sweep.trials if _trial_finished(folder / t.name, sweep)]
 
 
-def study_curves(folder: Path, out: Path, *, reps: int = 2000) -> Path | None:
+def _folders(folders: Path | Sequence[Path]) -> list[Path]:
+    return [Path(folders)] if isinstance(folders, (str, Path)) else [Path(f) for f in folders]
+
+
+def _done_dirs(folders: Path | Sequence[Path]) -> list[Path]:
+    """The finished trials' run folders: each sweep folder's in its file's trial order, folder by folder."""
+    return [f / t.name for f in _folders(folders) for t in _finished(f)[1]]
+
+
+def study_curves(folders: Path | Sequence[Path], out: Path, *, reps: int = 2000) -> Path | None:
     """The finished trials' learning curves, one line (IQM over seeds) and 95 % band per arm, as
-    ``out`` (a PNG); None when no trial has finished."""
+    ``out`` (a PNG); None when no trial of the main study has finished (as ``study_md`` gives no
+    section then). ``folders``: the study's sweep folder, or several (the main study first, then
+    its optional arms)."""
     from uavsim.app.aggregate_plots import plot_learning_curves
 
-    _, done = _finished(folder)
-    return plot_learning_curves([folder / t.name for t in done], out, reps=reps) if done else None
+    folders = _folders(folders)
+    if not _finished(folders[0])[1]:
+        return None
+    return plot_learning_curves(_done_dirs(folders), out, reps=reps)
 
 
-def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study",
+def study_md(folders: Path | Sequence[Path], *, reps: int = 2000, shown: str | Sequence[str] = "runs/sweeps/study",
              figure: str | None = None) -> list[str]:
-    """The section's markdown lines ([] when ``folder`` has no finished trial); ``figure``, the
-    path (relative to the page) of ``study_curves``' picture, is shown under the arms' table."""
+    """The section's markdown lines ([] when the main folder has no finished trial); ``figure``, the
+    path (relative to the page) of ``study_curves``' picture, is shown under the arms' table.
+
+    ``folders``: the study's sweep folder, or the main one followed by sweeps of optional arms
+    (``shown``: how each is named on the page). Their finished trials are read as one study, main
+    arms first, so the main arms' figures are those the main folder gives alone (the bootstrap
+    draws for the arms and pairs that follow come after theirs)."""
     from uavsim.app.sweep.summary import _metric_rows
 
-    sweep, done = _finished(folder)
-    if not done:
+    folders = _folders(folders)
+    shown = [shown] if isinstance(shown, str) else list(shown)
+    if len(shown) != len(folders):
+        shown += [str(f) for f in folders[len(shown):]]
+    sweeps = [_finished(f) for f in folders]
+    sweep, main_done = sweeps[0]
+    if not main_done:
         return []
+    done = [t for _, d in sweeps for t in d]
+    dirs = {t.name: f / t.name for f, (_, d) in zip(folders, sweeps) for t in d}
     eval_seed = int((sweep.evaluate or {}).get("seed", 12345))
     by_arm: dict[str, list] = {}
     for t in done:
         by_arm.setdefault(t.arm or t.algo, []).append(t)
-    unfinished = [t.name for t in sweep.trials if t not in done]
-    seeds_asked = len({t.seed for t in sweep.trials})
-    lines = [f"## The multi-seed study: why our MPTD3 trailed TD3 ({len(done)} of {len(sweep.trials)} trials done)", "",
-             f"`{shown}` (`tools/sweeps/study.json`): {sweep.episodes} training episodes on the simple map per "
+    unfinished = [t.name for sw_, d in sweeps if sw_ is not None for t in sw_.trials if t not in d]
+    seeds_asked = {t.arm or t.algo: len({u.seed for u in sw_.trials}) for sw_, _ in sweeps if sw_ is not None
+                   for t in sw_.trials}
+    optional = [(name, sw_, d) for name, (sw_, d) in zip(shown[1:], sweeps[1:]) if sw_ is not None]
+    count = f"{len(main_done)} of {len(sweep.trials)} trials done" + "".join(
+        f"; optional arms: {len(d)} of {len(sw_.trials)}" for _, sw_, d in optional)
+    lines = [f"## The multi-seed study: why our MPTD3 trailed TD3 ({count})", "",
+             f"`{shown[0]}` (`tools/sweeps/{sweep.name}.json`)"
+             + "".join(f", and the optional arms in `{name}` (`tools/sweeps/{sw_.name}.json`)" for name, sw_, _ in optional)
+             + f": {sweep.episodes} training episodes on the simple map per "
              f"trial, as in the paper; then 1000 test episodes on simple and on complex (deterministic policy, "
              f"last checkpoint, no picking; test episode i reset with seed {eval_seed} + i). Each cell is the "
              "IQM over the arm's seeds of the test success rate, with its 95 % stratified-bootstrap interval "
@@ -199,7 +235,7 @@ def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study"
     try:
         from uavsim.app.aggregate import aggregate
 
-        result = aggregate([folder / t.name for t in done], reps=reps, seed=0, tasks=[task for _, task in TASKS])
+        result = aggregate([dirs[t.name] for t in done], reps=reps, seed=0, tasks=[task for _, task in TASKS])
         stats, poi = result["stats"], result["poi"]
     except ImportError as exc:
         lines += [f"(rliable is not installed here, so there are no intervals: {exc}; "
@@ -209,13 +245,13 @@ def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study"
     for name, trials in by_arm.items():
         cells = []
         for scenario, task in TASKS:
-            rates = [e["success_rate"] for e in arm_evals(folder, trials, scenario, eval_seed)]
+            rates = [e["success_rate"] for e in _evals(dirs, trials, scenario, eval_seed)]
             cells.append(arm_cell((stats or {}).get(task, {}).get(name), rates, bold=True))
         algo = trials[0].algo
-        n = f"{len(trials)}" + ("" if len(trials) >= MIN_SEEDS else f" of {seeds_asked} (provisional)")
+        n = f"{len(trials)}" + ("" if len(trials) >= MIN_SEEDS else f" of {seeds_asked[name]} (provisional)")
         lines.append(f"| {name} | {_differs(trials[0])} | {n} | {cells[0]} | {cells[1]} | "
                      f"{_paper(algo, 'simple')} / {_paper(algo, 'complex')} |")
-    lines += _failure_lines(folder, by_arm, eval_seed)
+    lines += _failure_lines(dirs, by_arm, eval_seed)
     if figure:
         lines += ["", f"![Training success of the study's arms: IQM over seeds with 95 % bands]({figure})", "",
                   "Training success (last 100 episodes) against episode; the band is the 95 % stratified-bootstrap "
@@ -239,7 +275,7 @@ def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study"
               "| trial | seed | test simple | test complex | timeouts simple / complex | out of bounds simple / complex "
               "| env steps | training hours |", "|---|---|---|---|---|---|---|---|"]
     for t in done:
-        run_dir = folder / t.name
+        run_dir = dirs[t.name]
         s, c = _eval(run_dir, "simple", eval_seed), _eval(run_dir, "complex", eval_seed)
         last = _metric_rows(run_dir / "metrics.csv")[-1]
 
@@ -252,8 +288,8 @@ def study_md(folder: Path, *, reps: int = 2000, shown: str = "runs/sweeps/study"
                      f"{int(last['total_steps']):,} | {float(last['wall_time']) / 3600:.2f} |")
     if unfinished:
         lines += ["", f"Not yet run or unfinished: {', '.join(f'`{n}`' for n in unfinished)} "
-                  "(docs/SWEEPS.md says how the study goes on). No conclusion is drawn from the arms "
-                  "until each has its seeds.", ""]
+                  "(docs/SWEEPS.md says how the study goes on). No conclusion is drawn from an arm "
+                  "until it has its seeds.", ""]
     else:
         lines.append("")
     return lines
