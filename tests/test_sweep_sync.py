@@ -149,3 +149,32 @@ def test_a_sweep_started_fresh_outside_the_checkout_is_seen_and_listed(tmp_path,
     finally:
         child.kill()
         child.wait()
+
+
+def test_record_keeps_trials_in_flight_and_retrace_finds_the_first_row_that_differs(tmp_path, one_torch_thread, capsys):
+    live, done, partial = _live(tmp_path)
+    committed = tmp_path / "repo" / "t"
+    assert sync.record(committed, live) == 0
+    rec = tmp_path / "repo" / "t-inflight"
+    assert sorted(p.name for p in rec.iterdir()) == ["README.md", partial]  # the finished trial is not in flight
+    assert sorted(p.name for p in (rec / partial).iterdir()) == ["config.json", "metrics.csv"]
+    readme = (rec / "README.md").read_text()
+    assert f"`{partial}`: episode 1 of 2" in readme and "retrace" in readme
+    capsys.readouterr()
+    # the same run, on a slower machine: only the clock differs
+    lines = (live / partial / "metrics.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    t_col, ret = head.index("wall_time"), head.index("return")
+    row = lines[1].split(",")
+    row[t_col] = str(float(row[t_col]) + 99.0)
+    (live / partial / "metrics.csv").write_text("\n".join([lines[0], ",".join(row)]) + "\n")
+    assert sync.retrace(rec, live) == 0
+    assert "identical over the 1 episodes both have" in capsys.readouterr().out
+    # a different return in episode 1: reported with both values
+    row[ret] = "123.5"
+    (live / partial / "metrics.csv").write_text("\n".join([lines[0], ",".join(row)]) + "\n")
+    assert sync.retrace(rec, live) == 1
+    out = capsys.readouterr().out
+    assert "DIFFERS from episode 1 on (return)" in out and "now return=123.5" in out
+    assert sync.record(committed, live, out=tmp_path / "elsewhere") == 0
+    assert (tmp_path / "elsewhere" / partial / "metrics.csv").exists()

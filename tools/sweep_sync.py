@@ -8,6 +8,8 @@ So the live sweep folder (replay pools, TensorBoard, Tune state) lives elsewhere
     python tools/sweep_sync.py start   runs/sweeps/study ~/study/study   # seed it, run what is unfinished
     python tools/sweep_sync.py collect runs/sweeps/study ~/study/study   # finished trials -> the checkout
     python tools/sweep_sync.py status  runs/sweeps/study ~/study/study
+    python tools/sweep_sync.py record  runs/sweeps/study ~/study/study   # before a stop: trials in flight -> study-inflight/
+    python tools/sweep_sync.py retrace runs/sweeps/study-inflight ~/study/study   # started over: same rows?
 
 ``start`` copies the committed folder to the live one when that is missing (a fresh machine:
 finished trials come back as finished; unfinished ones start over, since their replay is not
@@ -18,6 +20,12 @@ many at a time as there are cores. It refuses while a sweep already runs on LIVE
 ``collect`` copies each *finished* trial's config.json, metrics.csv, checkpoint.pt and
 eval-*.json (never replay files or tb/) into the checkout folder and rewrites its summary.csv /
 summary.md there; it prints the ``git add`` line to commit them.
+
+``record`` (before a session ends on a machine that may not come back) copies each trial in
+flight's config.json and metrics.csv to ``runs/sweeps/NAME-inflight/`` with a README; if the
+machine is new and the trials start over, ``retrace RECORD LIVE`` checks that they retrace the
+record row for row (every column but the clock), which is the same-seed-same-result promise
+held across machines.
 """
 from __future__ import annotations
 
@@ -28,6 +36,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -220,23 +229,108 @@ def status(committed: Path, live: Path) -> int:
     return 0
 
 
+RECORD_FILES = ("config.json", "metrics.csv")
+CLOCK_COLUMNS = ("wall_time",)
+"""metrics.csv columns that measure the machine, not the run: ``retrace`` ignores them."""
+
+
+def record(committed: Path, live: Path, out: Path | None = None) -> int:
+    """Before a session ends on a machine that may not come back: copy each partial trial's
+    config.json and metrics.csv (not its checkpoint: without its replay pool it must not be resumed)
+    to ``out`` (default: the committed folder's name + "-inflight"), with a README saying where each
+    stood. If the trials must start over on a new machine, ``retrace`` checks the new run against it."""
+    out = out or committed.with_name(committed.name + "-inflight")
+    state = trial_state(live)
+    partial = [n for n, s in state.items() if s == "partial"]
+    if not partial:
+        print(f"{live}: no trial in flight; nothing to record")
+        return 0
+    episodes = load_sweep(live / SPEC_FILE).episodes
+    out.mkdir(parents=True, exist_ok=True)
+    where = []
+    for name in partial:
+        (out / name).mkdir(exist_ok=True)
+        for f in RECORD_FILES:
+            shutil.copy2(live / name / f, out / name / f)
+        with (live / name / "metrics.csv").open() as fh:
+            rows = list(csv.DictReader(fh))
+        last = f"episode {rows[-1]['episode']} of {episodes}, {int(rows[-1]['total_steps']):,} env steps" if rows else "no episode yet"
+        where.append(f"- `{name}`: {last}")
+    stamp = time.strftime("%H:%M UTC on %Y-%m-%d", time.gmtime())
+    rel = os.path.relpath(committed, ROOT) if committed.is_absolute() and committed.is_relative_to(ROOT) else str(committed)
+    text = (f"# In flight at {stamp}: a record, not for resuming\n\n"
+            f"Trials of `{rel}` that were running in `{live}`, their `config.json` and `metrics.csv` as they stood:\n\n"
+            + "\n".join(where) + "\n\n"
+            f"Their checkpoints and replay pools stay in `{live}` (a checkpoint without its replay must not be resumed):\n"
+            f"`tools/sweep_sync.py start {rel} {live}` resumes them from there, and starts them over if that folder is gone.\n"
+            f"A trial started over should retrace this record exactly (same seed, same result):\n"
+            f"`tools/sweep_sync.py retrace {os.path.relpath(out, ROOT) if out.is_absolute() and out.is_relative_to(ROOT) else out} {live}` compares them.\n"
+            f"Delete this folder once every trial above is collected into `{rel}`.\n")
+    (out / "README.md").write_text(text)
+    print(f"recorded {len(partial)} trial(s) in flight in {out}:\n" + "\n".join(where))
+    return 0
+
+
+def compare_metrics(recorded: Path, live: Path) -> str:
+    """How a trial's live metrics.csv compares with a recorded one, row by row, on every column but
+    the clock's: "identical ..." over the rows both have, or the first episode and columns that differ."""
+    with recorded.open() as f:
+        old = list(csv.DictReader(f))
+    with live.open() as f:
+        new = list(csv.DictReader(f))
+    n = min(len(old), len(new))
+    for i in range(n):
+        diff = [c for c in old[i] if c not in CLOCK_COLUMNS and old[i][c] != new[i].get(c)]
+        if diff:
+            return (f"DIFFERS from episode {old[i]['episode']} on ({', '.join(diff)}): recorded "
+                    + ", ".join(f"{c}={old[i][c]}" for c in diff) + "; now "
+                    + ", ".join(f"{c}={new[i].get(c)}" for c in diff) + f" (rows 1-{i} identical)")
+    ahead = "the record is longer; the live run has not got there yet" if len(old) > n else "the live run is at or past the record's end"
+    return f"identical over the {n:,} episodes both have (record {len(old):,}, live {len(new):,}; {ahead})"
+
+
+def retrace(record_dir: Path, live: Path) -> int:
+    """Check trials started over against a ``record`` of an earlier run of them: 0 if every one
+    retraces it so far, 1 if any differs (a change of code, library or machine broke determinism)."""
+    names = sorted(p.parent.name for p in record_dir.glob("*/metrics.csv"))
+    if not names:
+        print(f"{record_dir}: no recorded trial (no */metrics.csv)", file=sys.stderr)
+        return 1
+    bad = 0
+    for name in names:
+        if not (live / name / "metrics.csv").exists():
+            print(f"{name:28s} not started in {live}")
+            continue
+        verdict = compare_metrics(record_dir / name / "metrics.csv", live / name / "metrics.csv")
+        bad += verdict.startswith("DIFFERS")
+        print(f"{name:28s} {verdict}")
+    return 1 if bad else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("action", choices=("start", "collect", "status"))
-    ap.add_argument("committed", type=Path, help="the sweep folder in the checkout, e.g. runs/sweeps/study")
+    ap.add_argument("action", choices=("start", "collect", "status", "record", "retrace"))
+    ap.add_argument("committed", type=Path, help="the sweep folder in the checkout, e.g. runs/sweeps/study "
+                    "(retrace: the record, e.g. runs/sweeps/study-inflight)")
     ap.add_argument("live", type=Path, help="the live sweep folder outside the checkout, e.g. ~/study/study")
     ap.add_argument("--dry-run", action="store_true", help="start: print the command, launch nothing")
     ap.add_argument("--priority", type=int, default=-5, metavar="NICE",
                     help="start: the sweep session's scheduling-group nice (autogroup; default -5, so work in "
                          "other shells does not slow the trials)")
+    ap.add_argument("--to", type=Path, default=None, metavar="DIR",
+                    help="record: where to write the record (default: COMMITTED-inflight beside it)")
     args = ap.parse_args(argv)
     committed, live = args.committed.expanduser(), args.live.expanduser()
+    if args.action == "retrace":
+        return retrace(committed, live)
     if not (committed / SPEC_FILE).exists() and not (live / SPEC_FILE).exists():
         ap.error(f"no {SPEC_FILE} in {committed} or {live}")
     if args.action == "start":
         return start(committed, live, args.dry_run, args.priority)
     if args.action == "collect":
         return collect(committed, live)
+    if args.action == "record":
+        return record(committed, live, args.to.expanduser() if args.to else None)
     return status(committed, live)
 
 
