@@ -234,6 +234,11 @@ CLOCK_COLUMNS = ("wall_time",)
 """metrics.csv columns that measure the machine, not the run: ``retrace`` ignores them."""
 
 
+def _shown(path: Path) -> str:
+    """A path as a README in the checkout names it: relative to the checkout when inside it."""
+    return os.path.relpath(path, ROOT) if path.is_absolute() and path.is_relative_to(ROOT) else str(path)
+
+
 def record(committed: Path, live: Path, out: Path | None = None) -> int:
     """Before a session ends on a machine that may not come back: copy each partial trial's
     config.json and metrics.csv (not its checkpoint: without its replay pool it must not be resumed)
@@ -257,14 +262,14 @@ def record(committed: Path, live: Path, out: Path | None = None) -> int:
         last = f"episode {rows[-1]['episode']} of {episodes}, {int(rows[-1]['total_steps']):,} env steps" if rows else "no episode yet"
         where.append(f"- `{name}`: {last}")
     stamp = time.strftime("%H:%M UTC on %Y-%m-%d", time.gmtime())
-    rel = os.path.relpath(committed, ROOT) if committed.is_absolute() and committed.is_relative_to(ROOT) else str(committed)
+    rel = _shown(committed)
     text = (f"# In flight at {stamp}: a record, not for resuming\n\n"
             f"Trials of `{rel}` that were running in `{live}`, their `config.json` and `metrics.csv` as they stood:\n\n"
             + "\n".join(where) + "\n\n"
             f"Their checkpoints and replay pools stay in `{live}` (a checkpoint without its replay must not be resumed):\n"
             f"`tools/sweep_sync.py start {rel} {live}` resumes them from there, and starts them over if that folder is gone.\n"
             f"A trial started over should retrace this record exactly (same seed, same result):\n"
-            f"`tools/sweep_sync.py retrace {os.path.relpath(out, ROOT) if out.is_absolute() and out.is_relative_to(ROOT) else out} {live}` compares them.\n"
+            f"`tools/sweep_sync.py retrace {_shown(out)} {live}` compares them.\n"
             f"Delete this folder once every trial above is collected into `{rel}`.\n")
     (out / "README.md").write_text(text)
     print(f"recorded {len(partial)} trial(s) in flight in {out}:\n" + "\n".join(where))
