@@ -71,6 +71,8 @@ def test_evaluate_export_report_on_a_tiny_run(repro_dirs, one_torch_thread, caps
                      "eval-td3-s0-simple-noise.json", "eval-td3-s0-simple.json"]
     first = json.loads((reproduce.RESULTS / "eval-td3-s0-complex-noise.json").read_text())
     assert first["episodes"] == 2 and first["meta"]["noise"] is True and first["meta"]["scenario"] == "complex"
+    assert len(first["per_episode"]["outcomes"]) == len(first["per_episode"]["steps"]) == 2
+    assert sum(first["per_episode"]["steps"]) / 2 == first["mean_steps"]
     trained = first["meta"]["trained_episodes"]
     assert trained == sum(1 for _ in csv.DictReader((run / "metrics.csv").open())) >= 1
 

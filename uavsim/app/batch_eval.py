@@ -205,7 +205,7 @@ def run_episodes(policy: BatchPolicy, make_env: Callable[[], Any], seeds: Iterab
 
 def summarize(records: Sequence[EpisodeRecord], seed: int, meta: dict[str, Any] | None = None):
     """The ``EvaluationResult`` of finished episodes (sums taken in episode order)."""
-    from uavsim.app.evaluation import EvaluationResult
+    from uavsim.app.evaluation import OUTCOME_LETTERS, EvaluationResult
 
     n = len(records)
     if n < 1:
@@ -221,6 +221,8 @@ def summarize(records: Sequence[EpisodeRecord], seed: int, meta: dict[str, Any] 
         mean_return=math.fsum(r.ret for r in records) / n,
         mean_path_length=math.fsum(r.path_length for r in records) / n if has_path else None,
         outcomes=dict(outcomes), meta=dict(meta or {}),
+        per_episode={"outcomes": "".join(OUTCOME_LETTERS.get(r.outcome, "?") for r in records),
+                     "steps": [int(r.steps) for r in records]},
     )
 
 

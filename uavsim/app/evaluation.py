@@ -35,9 +35,18 @@ class EvaluationResult:
     """Episodes per outcome (UAV outcomes always listed, others as they occur)."""
     meta: dict[str, Any] = field(default_factory=dict)
     """What was evaluated (checkpoint, scenario, noise, env id)."""
+    per_episode: dict[str, Any] | None = None
+    """Each episode in episode order: ``{"outcomes": "ccxt...", "steps": [int, ...]}``, one letter
+    per episode (``OUTCOME_LETTERS``), so that a re-run can say which episodes differ."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+OUTCOME_LETTERS = {"captured": "c", "collision": "x", "out_of_bounds": "o", "timeout": "t", "terminated": "e"}
+"""The letter of each outcome in ``per_episode["outcomes"]`` ("terminated": a non-UAV env's
+episode that ended before its time limit); any other outcome is written "?"."""
+LETTER_OUTCOMES = {letter: outcome for outcome, letter in OUTCOME_LETTERS.items()}
 
 
 SEEDING = "per-episode seed+i"
