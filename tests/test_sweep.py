@@ -206,6 +206,7 @@ def test_a_trials_env_settings_hold_in_its_tests(tmp_path, one_torch_thread):
         result = json.loads((tmp_path / "run" / f"eval-{scenario}-s12345.json").read_text())
         assert result["meta"]["env_settings"] == {"max_steps": 40, "detect_walls": True}
         assert result["meta"]["scenario"] == scenario and result["mean_steps"] <= 40
+        assert result["meta"]["checkpoint"] == "checkpoint.pt"  # beside it, in the run folder: no machine's path
 
 
 def test_a_finished_trial_copied_from_git_counts_as_finished_whatever_its_file_times(tmp_path, one_torch_thread):

@@ -89,7 +89,11 @@ def _test_score(path: Path) -> tuple[str, float, Path | None] | None:
         task = f"test:{Path(str(meta['scenario'])).stem}{'-noise' if meta.get('noise') else ''}-s{result['seed']}"
     else:
         task = f"test:{path.stem.removeprefix('eval-')}"
-    run = Path(meta["checkpoint"]).resolve().parent if meta.get("checkpoint") else None
+    run = None
+    if meta.get("checkpoint"):  # a sweep trial's file names it relative to its own folder, the run's
+        ckpt = Path(str(meta["checkpoint"]))
+        ckpt = path.parent / ckpt if not ckpt.is_absolute() and (path.parent / ckpt).is_file() else ckpt
+        run = ckpt.resolve().parent
     return task, rate, run
 
 

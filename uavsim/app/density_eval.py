@@ -3,8 +3,8 @@ then per density level the mean over layouts of each layout's rates with a 95 % 
 
 Which settings a model flies with (``resolve_flyer``): the lidar section (ray count, range, field
 of view, ``detect_walls``, noise and its sigma) and the reward section of the map it trained on
-(its run record, read as ``uavsim evaluate`` reads it: ``uavsim.app.runs.trained_scenario``),
-written as the flat overrides ``gym.make`` takes, plus the noise flag its run recorded. The
+(its run record), written as the flat overrides ``gym.make`` takes: ``uavsim.app.runs.trained_settings``,
+the one rule every command that flies a model follows. The
 task itself (arena, obstacles, dynamics, episode rules: capture radius, step limit, spawns) is
 the suite's, the same for every model; ``--env-kwargs`` changes it for all. The reward does not
 change an outcome, only the return. The scripted ``pursuit`` policy flies the suite's defaults.
@@ -98,14 +98,11 @@ def _section_overrides(section: str, trained: Any) -> dict[str, Any]:
 
 
 def _trained_scenario(run: dict[str, Any], label: str):
-    """The map a run trained on (``runs.trained_scenario``; a relative path also from the checkout)."""
+    """The map a run trained on (``runs.trained_map``: a relative path also from the checkout)."""
     from uavsim.app import runs
-    from uavsim.app.models import CHECKOUT_MODELS
 
-    sc = runs.trained_scenario(run)
+    sc = runs.trained_map(run)
     name = run.get("scenario")
-    if sc is None and isinstance(name, str) and not Path(name).is_absolute():
-        sc = runs.trained_scenario({"scenario": str(CHECKOUT_MODELS.parent / name)})
     if sc is None and (run.get("scenario_dict") or name):
         raise ValueError(f"{label}: cannot read the map it trained on ({name!r}), so its lidar settings are "
                          "unknown; run from the directory it was trained in")
@@ -132,14 +129,13 @@ def resolve_flyer(label: str) -> Flyer:
     settings: dict[str, Any] = {}
     notes = []
     if trained is not None:
-        settings.update(_section_overrides("lidar", trained))
-        settings.update(_section_overrides("reward", trained))
+        from uavsim.app import runs
+
+        settings.update(runs.trained_settings(run))  # the suite's maps have the default lidar and reward
         for section in ("pursuer", "evader", "episode"):
             if (diff := _section_overrides(section, trained)):
                 notes.append(f"trained with {section} " + ", ".join(f"{k}={v!r}" for k, v in diff.items())
                              + "; flown with the suite's")
-    if run.get("noise"):  # the run's own record: older runs stored no map content
-        settings["noise"] = True
     actor = numpy_actor(policy)
     shown = label if models.looks_like_name(label) else (Path(label).parent.name or Path(label).stem)
     return Flyer(shown, _portable(path), settings, str(run.get("scenario") or "unknown"), lambda sc: actor, run, notes,
@@ -156,6 +152,16 @@ def _portable(path) -> str:
         if path.is_relative_to(base):
             return path.relative_to(base).as_posix()
     return str(path)
+
+
+def portable_argument(value):
+    """A command-line path as a result file records it: a relative one as given, an absolute one
+    relative to the working directory or the checkout, or else by its file name alone (a scratch
+    file elsewhere on one machine), so a committed result names no machine's folders."""
+    if not isinstance(value, str) or not Path(value).is_absolute():
+        return value
+    shown = _portable(value)
+    return Path(shown).name if Path(shown).is_absolute() else shown
 
 
 def _rows(single: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], np.ndarray]:

@@ -206,7 +206,8 @@ def _write(out: Path, args, suite, described, results, episode_seed: int, kwargs
     table = density_plot.markdown_tables(rows, described, meta)
     data = {
         "kind": KIND,
-        "arguments": {k: v for k, v in vars(args).items() if k != "func"},
+        "arguments": {k: ([ev.portable_argument(m) for m in v] if k == "models" else ev.portable_argument(v))
+                      for k, v in vars(args).items() if k != "func"},  # paths: no machine's folders
         "suite": density.suite_summary(suite),
         "episodes": args.episodes,
         "episode_seeding": seeding(episode_seed),

@@ -183,7 +183,9 @@ def evaluate_trial(t: Trial, run_dir: str | os.PathLike, evaluate: dict[str, Any
             continue
         evaluate_checkpoint(ckpt, scenario=scenario, episodes=int(evaluate["episodes"]), noise=evaluate.get("noise"),
                             seed=int(evaluate["seed"]), out=path, threads=threads, workers=1, env_kwargs=env_kwargs,
-                            extra_meta={"sweep_trial": t.name})  # one process: the trial's own CPU
+                            # one process: the trial's own CPU; the checkpoint named relative to the
+                            # result file's folder (the run folder), so no machine's folders are recorded
+                            extra_meta={"checkpoint": ckpt.name, "sweep_trial": t.name})
     return out
 
 
