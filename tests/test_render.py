@@ -177,7 +177,44 @@ def test_size_and_aspect():
         Renderer(scenario(), size=10)
 
 
-def test_show_without_display_is_a_clear_error():
+def test_show_without_display_warns_once_and_opens_nothing():
+    """No display (as Gymnasium's CartPole on the same machine): show() draws nowhere, says so
+    once, and leaves pygame's display alone; a frame of the wrong shape is still an error."""
+    code = textwrap.dedent(
+        """
+        import sys, warnings
+        import numpy as np
+        from uavsim.params import Scenario
+        from uavsim.render import Renderer
+        r = Renderer(Scenario())
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            for _ in range(3):
+                r.show(np.zeros((600, 600, 3), np.uint8))
+        print("WARNINGS", len(caught))
+        print("TEXT", caught[0].message)
+        print("SHOWN", r.frames_shown, r.can_show())
+        print("DISPLAY", "pygame" in sys.modules and sys.modules["pygame"].display.get_init())
+        try:
+            r.show(np.zeros((600, 600), np.uint8))
+        except ValueError as exc:
+            print("BAD", exc)
+        r.close(); r.close()
+        """
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    out = res.stdout
+    assert "WARNINGS 1\n" in out  # three frames, one warning
+    assert 'render_mode="human" shows nothing' in out and "display" in out and "rgb_array" in out
+    assert "SHOWN 0 False" in out and "DISPLAY False" in out
+    assert "BAD show() needs an (H, W, 3) uint8 frame" in out
+
+
+def test_show_with_a_display_that_cannot_open_is_a_clear_error():
+    """A display is set but no window opens (DISPLAY names no server): that is an error, not
+    the silent headless path."""
     code = textwrap.dedent(
         """
         import numpy as np
@@ -188,13 +225,14 @@ def test_show_without_display_is_a_clear_error():
             r.show(np.zeros((600, 600, 3), np.uint8))
         except RuntimeError as exc:
             print("ERR", exc)
-        r.close(); r.close()
+        r.close()
         """
     )
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
+    env = {k: v for k, v in os.environ.items() if k not in ("WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
+    env.update(DISPLAY=":9999", SDL_VIDEODRIVER="x11")  # no X server on display 9999
     res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
-    assert "ERR" in res.stdout and "rgb_array" in res.stdout
+    assert "ERR render_mode=\"human\" could not open a window" in res.stdout and "rgb_array" in res.stdout
 
 
 def test_show_with_dummy_video_driver():

@@ -390,6 +390,8 @@ class PursuitEnv(gym.Env):
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' "
                             "or 'human' to PursuitEnv / gymnasium.make.")
             return None
+        if self.render_mode == "human" and not self.renderer.can_show():
+            return None  # no display: warned once, nothing to draw for
         frame = self.renderer.draw(self.snapshot())
         if self.render_mode == "rgb_array":
             return frame

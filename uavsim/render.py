@@ -11,6 +11,11 @@ Everything is drawn on an offscreen ``pygame.Surface``: no display, no SDL video
 ``pygame.init()`` are needed (only ``pygame.font.init()``). pygame is imported lazily, inside
 this module's methods, so ``import uavsim`` never pulls it in.
 
+"human" mode (``show``) needs a display. Without one it warns once and shows nothing, as
+Gymnasium's own envs do (CartPole's window then opens on SDL's offscreen driver): so
+``gymnasium.utils.env_checker.check_env``, which also makes the env in every declared render
+mode, passes on a headless machine. ``uavsim watch`` refuses to start there instead.
+
 Frame size: the arena takes the left ``size`` pixels (``size`` = ``render_size``, the arena's
 width in pixels), ``round(size * h / w)`` rows tall, y up as in the world: world ``(x, y)`` is
 pixel ``(x * size / w, H - y * H / h)`` (column, row). The panel adds ``Renderer.panel_width``
@@ -99,6 +104,8 @@ class Renderer:
         self.closed = False
         """True once the user closed the window (``show`` reopens it on the next call)."""
         self.frames_shown = 0
+        """Frames put in a window (none without a display)."""
+        self._warned_no_display = False
         self._panel_size: tuple[int, int] | None = None
         self._frame_surface = None
         self._perception = None
@@ -309,24 +316,41 @@ class Renderer:
         frame.blit(self._legend, (x0 + pad // 2, y))
 
     # ------------------------------------------------------------------ human mode
+    def can_show(self) -> bool:
+        """Whether ``show`` puts frames in a window: False on a machine without a display, where
+        ``show`` does nothing (the first call says so in a warning, later ones are silent)."""
+        if self._window is not None:
+            return True
+        problem = display_problem()
+        if problem is None:
+            return True
+        if not self._warned_no_display:
+            self._warned_no_display = True
+            from gymnasium import logger  # Gymnasium's warning channel, as its envs and checkers use
+
+            logger.warn(
+                f'render_mode="human" shows nothing: it needs a display, and {problem}. Use '
+                'render_mode="rgb_array" (or `uavsim record` for a GIF/MP4) on a headless machine.',
+                stacklevel=3,
+            )
+        return False
+
     def show(self, frame: np.ndarray) -> None:
-        """Put ``frame`` in a pygame window (render_mode "human"); needs a display.
+        """Put ``frame`` in a pygame window (render_mode "human"). Without a display it shows
+        nothing and warns once (``can_show``); a display that is set but cannot open a window
+        (a wrong ``DISPLAY``) is a ``RuntimeError``.
 
         With ``help_text`` set, a line of it is shown under the frame. Key presses are kept in
         ``keys`` (``take_keys``); closing the window sets ``closed``."""
-        pg = self._ensure()
         frame = np.ascontiguousarray(frame, dtype=np.uint8)
         if frame.ndim != 3 or frame.shape[2] != 3:
             raise ValueError(f"show() needs an (H, W, 3) uint8 frame, got shape {frame.shape}")
+        if not self.can_show():
+            return
+        pg = self._ensure()
         strip = self._font.get_linesize() + self._pad() if self.help_text else 0
         size = (frame.shape[1], frame.shape[0] + strip)
         if self._window is None or self._window.get_size() != size:
-            problem = display_problem()
-            if problem is not None:
-                raise RuntimeError(
-                    f'render_mode="human" needs a display: {problem}. Use render_mode="rgb_array" '
-                    "(or `uavsim record` for a GIF/MP4) on a headless machine."
-                )
             try:
                 pg.display.init()
                 self._window = pg.display.set_mode(size)

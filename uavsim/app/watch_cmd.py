@@ -189,7 +189,11 @@ def watch(policy: str | os.PathLike, *, scenario: Any = None, seed: int = 0, fps
     if screenshot is not None and screenshot.suffix.lower() not in (".png", ".bmp", ".tga", ".jpg", ".jpeg"):
         raise ValueError(f"--screenshot must end in .png (or .bmp/.jpg), got {str(screenshot)!r}")
     from uavsim.app.record_cmd import flight
+    from uavsim.render import display_problem
 
+    problem = display_problem()  # without a display, human mode shows nothing: nothing to watch
+    if problem is not None:
+        raise NoWindow(f"no display ({problem})")
     settings = envkw.merge(env_kwargs, noise=noise, max_steps=max_steps)
     env, act, name, choice = flight(policy, scenario, settings, render_mode="human", size=size, seed=seed)
     try:
