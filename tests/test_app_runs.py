@@ -199,3 +199,61 @@ def test_timeout_mode_fail_costs_the_maps_k_T(tmp_path):
         assert main(["train", "--algo", "mptd3", "--scenario", str(path), "--episodes", "1", "--out", str(run),
                      *extra, "--set", 'timeout_mode="fail"', *TINY]) == 0
         assert json.loads((run / "config.json").read_text())["agent_config"]["timeout_penalty"] == penalty
+
+
+# ---------------------------------------------------------------------------- flying a trained agent
+def test_trained_settings_are_the_training_lidar_and_reward_that_differ_from_the_test_map():
+    trained_on = scenario_to_dict(load_scenario("simple", detect_walls=True, k_T=30, n_rays=7, capture_radius=9))
+    run = {"scenario": "x", "scenario_dict": trained_on}
+    simple = load_scenario("simple")
+    # the episode rule (capture radius) is the test map's own; the lidar and the reward are the agent's
+    assert runs.trained_settings(run, simple) == {"n_rays": 7, "detect_walls": True, "k_T": 30.0}
+    assert runs.trained_settings(run, simple, given={"detect_walls": False}) == {"n_rays": 7, "k_T": 30.0}
+    assert runs.trained_settings(run, load_scenario(trained_on)) == {}
+    # a run that stored only its map's name and trained with --noise
+    assert runs.trained_settings({"scenario": "simple", "noise": True}, simple) == {"noise": True}
+    assert runs.trained_settings({"scenario": "no/such/map.json"}, simple) == {}  # unreadable: nothing applied
+
+
+def _blind_map(tmp_path) -> Path:
+    path = tmp_path / "my-map.json"
+    path.write_text(json.dumps({"name": "my-map", "obstacles": [{"x": 150, "y": 150, "radius": 20}],
+                                "lidar": {"detect_walls": False}}))
+    return path
+
+
+def test_evaluate_flies_the_walls_agent_with_walls_on_a_map_without_them_and_says_so(tmp_path, capsys):
+    path = _blind_map(tmp_path)
+    common = ["evaluate", "mptd3-kT30-walls-simple", "--scenario", str(path), "--episodes", "2", "--sequential"]
+    assert main([*common, "--out", str(tmp_path / "a.json")]) == 0
+    err = capsys.readouterr().err
+    line = next(ln for ln in err.splitlines() if "with the settings it trained with" in ln)
+    assert "mptd3-kT30-walls-simple" in line and "detect_walls=true" in line and "k_T=30" in line
+    assert "lidar differs" not in err  # nothing left to warn about
+    applied = json.loads((tmp_path / "a.json").read_text())
+    assert applied["meta"]["env_settings"] == {"detect_walls": True, "k_T": 30.0}
+    # the same episodes as asking for those settings by hand
+    assert main([*common, "--out", str(tmp_path / "b.json"), "--env-kwargs", "detect_walls=true", "k_T=30"]) == 0
+    assert "with the settings it trained with" not in capsys.readouterr().err
+    by_hand = json.loads((tmp_path / "b.json").read_text())
+    for key in ("outcomes", "mean_steps", "mean_return", "mean_path_length"):
+        assert applied[key] == by_hand[key], key
+
+
+def test_an_explicit_env_kwarg_wins_over_the_training_setting(tmp_path, capsys):
+    path = _blind_map(tmp_path)
+    out = tmp_path / "c.json"
+    assert main(["evaluate", "mptd3-kT30-walls-simple", "--scenario", str(path), "--episodes", "1", "--sequential",
+                 "--out", str(out), "--env-kwargs", "detect_walls=false"]) == 0
+    err = capsys.readouterr().err
+    assert "detect_walls=" not in next(ln for ln in err.splitlines() if "settings it trained with" in ln)
+    assert "detect_walls True -> False" in err  # the user's choice, and the warning that it is not the training one
+    meta = json.loads(out.read_text())["meta"]
+    assert meta["env_settings"]["detect_walls"] is False and meta["trained_settings_applied"] == {"k_T": 30.0}
+
+
+def test_an_agent_tested_with_its_own_sensor_gets_nothing_applied(tmp_path, capsys):
+    assert main(["evaluate", "mptd3-simple", "--scenario", "complex", "--episodes", "1", "--sequential",
+                 "--out", str(tmp_path / "d.json")]) == 0
+    assert "settings it trained with" not in capsys.readouterr().err
+    assert json.loads((tmp_path / "d.json").read_text())["meta"]["trained_settings_applied"] == {}

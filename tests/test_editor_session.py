@@ -110,9 +110,9 @@ def test_sigterm_mid_session_keeps_the_unsaved_edits(tmp_path, monkeypatch, caps
 
 def test_the_recommended_model_flies_with_the_walls_it_trained_with():
     settings, how = flight_settings("mptd3-kT30-walls-simple", {})
-    assert settings == {"detect_walls": True} and "as it trained" in how
-    assert flight_settings("mptd3-simple", {}) == ({}, "")  # trained without: nothing added
-    assert flight_settings("mptd3-kT30-walls-simple", {"detect_walls": False}) == ({"detect_walls": False}, "")
+    assert settings == {"detect_walls": True, "k_T": 30.0} and "settings it trained with: detect_walls=true" in how
+    assert flight_settings("mptd3-simple", {}) == ({}, "")  # trained with the defaults: nothing added
+    assert flight_settings("mptd3-kT30-walls-simple", {"detect_walls": False})[0] == {"detect_walls": False, "k_T": 30.0}
     assert flight_settings("pursuit", {}) == ({}, "")
 
 

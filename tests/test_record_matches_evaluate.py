@@ -44,3 +44,19 @@ def test_a_recorded_seed_is_the_evaluated_episode(tmp_path, capsys, seed):
     assert evaluated["outcomes"][outcome] == 1
     assert steps == evaluated["mean_steps"]
     assert ret == pytest.approx(evaluated["mean_return"], abs=0.006)  # printed to 2 decimals
+
+
+def test_record_applies_the_training_settings_evaluate_applies(tmp_path, capsys):
+    """The walls agent on a map whose lidar is blind to the walls: both commands fly it with the
+    walls it trained with (and say so), so the recorded episode is the evaluated one."""
+    out = tmp_path / "e.json"
+    assert main(["evaluate", "mptd3-kT30-walls-simple", "--scenario", "complex", "--episodes", "1", "--seed", "12345",
+                 "--out", str(out), "--no-progress"]) == 0
+    evaluated = json.loads(out.read_text())
+    assert "detect_walls=true" in capsys.readouterr().err
+    assert main(["record", "mptd3-kT30-walls-simple", "--scenario", "complex", "--seed", "12345", "--size", "100",
+                 "--out", str(tmp_path / "r.gif")]) == 0
+    captured = capsys.readouterr()
+    assert "detect_walls=true" in captured.err
+    m = re.search(r"episode 1: (\w+) after (\d+) steps", captured.out)
+    assert m and evaluated["outcomes"][m.group(1)] == 1 and int(m.group(2)) == evaluated["mean_steps"]

@@ -179,17 +179,20 @@ def record(policy: str | os.PathLike, *, scenario: Any = None, out: str | os.Pat
 
 
 def flight(policy: str | os.PathLike, scenario: Any, settings: dict[str, Any], *, render_mode: str, size: int,
-           seed: int):
-    """What ``record`` and ``watch`` fly: the env (resolved by ``uavsim.app.runs`` from the map the
-    policy trained on, ``scenario`` and ``settings``) and the policy ("random", "pursuit", a policy
-    file, a shipped model's name or a Stable-Baselines3 zip), checked against each other.
+           seed: int, announce: bool = True):
+    """What ``record`` and ``watch`` fly: the env (resolved by ``uavsim.app.runs.choose_flight_env``
+    from the map the policy trained on, ``scenario`` and ``settings``; ``announce``: print the
+    training settings it applied) and the policy ("random", "pursuit", a policy file, a shipped
+    model's name or a Stable-Baselines3 zip), checked against each other.
     Returns (env, act, name, choice); the caller closes the env."""
     from uavsim.app import models, runs
     from uavsim.app.evaluation import numpy_actor
 
     loaded = None if policy in ("random", "pursuit") else _load(policy)
     trained = (loaded.run or {}) if loaded is not None else {}
-    choice = runs.choose_env(env_id=runs.DEFAULT_ENV, scenario=scenario, trained=trained, settings=settings)
+    # on a map given: the sensor and reward it trained with, unless ``settings`` (the command line) set them
+    choice = runs.choose_flight_env(env_id=runs.DEFAULT_ENV, scenario=scenario, trained=trained, settings=settings,
+                                    name=policy, announce=announce)
     env = runs.make_env(choice, render_mode=render_mode, render_size=size)
     try:
         if loaded is not None:

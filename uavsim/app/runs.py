@@ -9,6 +9,15 @@ How the env of a command is resolved (docs/MODEL.md, "Runs"):
 2. Settings (``--noise``, ``--max-steps``, ...): a flag overrides the map's field only when it is
    given (``env_settings`` drops the ones left at None). A run older than the stored scenario
    dict is rebuilt as it trained: its recorded noise flag is applied when no map is given.
+3. A trained agent flown on a map given (``choose_flight_env``: evaluate, record, watch, demo, the
+   editor's flights, ``maps benchmark``) keeps the sensor and the reward it trained with
+   (``TRAINED_SECTIONS``): the lidar fields and reward weights of its training map that differ
+   from the test map's are applied over it, and one line on stderr names them. An observation
+   means what the agent learned only under the lidar it learned with; the reward changes returns,
+   never an outcome. Only the command line overrides them (a flag, ``--env-kwargs``): a map file's
+   lidar and reward sections describe the map's own default agent, and a bundled map states every
+   field, so they cannot tell a deliberate choice from a default. The task (arena, obstacles,
+   dynamics, episode rules) stays the test map's.
 
 A run records what it trained on (``run_record``): the map's name or path as given, the
 settings given, the full scenario dict and its hash (``uavsim.scenario.scenario_hash``). Testing
@@ -31,6 +40,10 @@ SENSOR_FIELDS = ("n_rays", "range", "fov_deg", "detect_walls")
 """Lidar settings an agent's observation depends on (noise is chosen per test, so not listed)."""
 PER_TEST_FIELDS = (("lidar", "noise"),)
 """Fields a test chooses for itself: not a difference of map content."""
+TRAINED_SECTIONS = ("lidar", "reward")
+"""The scenario sections a trained agent is flown with from its own training map (point 3 above)."""
+CHECKOUT = Path(__file__).resolve().parents[2]
+"""The checkout: the shipped models' runs name their training map relative to it."""
 
 
 @dataclass(frozen=True)
@@ -43,7 +56,10 @@ class EnvChoice:
     label: str
     """How the map is named in file names, tables and messages ("simple", a path, the env id)."""
     settings: dict[str, Any] = field(default_factory=dict)
-    """Flat overrides (``uavsim.params.OVERRIDES`` names) given for this command."""
+    """Flat overrides (``uavsim.params.OVERRIDES`` names) for this command: those given, plus
+    ``applied``."""
+    applied: dict[str, Any] = field(default_factory=dict)
+    """The trained agent's own sensor and reward settings applied over the map (``choose_flight_env``)."""
 
     @property
     def is_pursuit(self) -> bool:
@@ -89,6 +105,75 @@ def choose_env(*, env_id: str | None = None, scenario: Any = None, settings: dic
         settings.setdefault("noise", bool(trained.get("noise")))
         return EnvChoice(env_id, trained["scenario"], _label(trained["scenario"]), settings)
     return EnvChoice(env_id, DEFAULT_SCENARIO, DEFAULT_SCENARIO, settings)
+
+
+def choose_flight_env(*, env_id: str | None = None, scenario: Any = None, settings: dict[str, Any] | None = None,
+                      trained: dict[str, Any] | None = None, name: Any = None, announce: bool = True) -> EnvChoice:
+    """``choose_env`` for flying a trained agent (``trained``: its run record): on a map given, its
+    training sensor and reward are applied (``trained_settings``) unless ``settings`` (the command
+    line) sets them; ``announce``: one line on stderr naming what was applied to ``name``."""
+    from dataclasses import replace
+
+    choice = choose_env(env_id=env_id, scenario=scenario, settings=settings, trained=trained)
+    if not choice.is_pursuit or scenario is None or not trained:
+        return choice  # another env, or the map it trained on (its own sensor and reward)
+    from uavsim.scenario import load_scenario
+
+    try:
+        tested = load_scenario(choice.scenario)
+    except (ValueError, OSError):
+        return choice  # building the env reports what is wrong with the map
+    applied = trained_settings(trained, tested, given=choice.settings)
+    if not applied:
+        return choice
+    choice = replace(choice, settings={**applied, **choice.settings}, applied=applied)
+    if announce:
+        print(f"uavsim: {applied_line(name, applied)}", file=sys.stderr)
+    return choice
+
+
+def trained_settings(trained: dict[str, Any], tested: Any = None, *, given: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The flat overrides that give ``tested`` (a ``Scenario``; None: the defaults) the lidar and
+    reward of the map the run ``trained`` on: each field of ``TRAINED_SECTIONS`` that differs,
+    except those ``given`` sets. {} when the training map cannot be read from here."""
+    from uavsim import params as P
+
+    source = trained_map(trained)
+    if source is None:
+        return {}
+    tested = P.Scenario() if tested is None else tested
+    given = given or {}
+    out: dict[str, Any] = {}
+    for flat, (section, key) in P.OVERRIDES.items():
+        if section in TRAINED_SECTIONS and flat not in given:
+            mine = getattr(getattr(source, section), key)
+            if mine != getattr(getattr(tested, section), key):
+                out[flat] = mine
+    return out
+
+
+def trained_map(trained: dict[str, Any]):
+    """``trained_scenario`` with the run's recorded noise flag (runs that stored only the map's
+    name trained with noise given as a flag) and a relative map path also read from the checkout."""
+    from dataclasses import replace
+
+    sc = trained_scenario(trained)
+    where = trained.get("scenario")
+    if sc is None and isinstance(where, str) and not Path(where).is_absolute():
+        sc = trained_scenario({"scenario": str(CHECKOUT / where)})
+    if sc is not None and trained.get("noise") and not sc.lidar.noise:
+        sc = replace(sc, lidar=replace(sc.lidar, noise=True))
+    return sc
+
+
+def applied_line(name: Any, applied: dict[str, Any]) -> str:
+    """"flying NAME with the settings it trained with: detect_walls=true, k_T=30 (...)"."""
+    import json
+
+    shown = ", ".join(f"{k}={json.dumps(v)}" for k, v in applied.items())
+    who = f"{name} " if name else ""
+    return (f"flying {who}with the settings it trained with: {shown} "
+            "(a flag or --env-kwargs KEY=VALUE overrides them)")
 
 
 def _label(scenario: Any) -> str:

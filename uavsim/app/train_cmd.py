@@ -325,11 +325,13 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
     _set_threads(threads)
     from uavsim.app import models
 
+    given = checkpoint
     checkpoint = models.resolve(checkpoint)  # a shipped model's name -> its actor file
     policy = models.load_policy(checkpoint)  # agents.load_policy, or a Stable-Baselines3 zip
     run = policy.run or {}
-    choice = runs.choose_env(env_id=env_id, scenario=scenario, settings=envkw.merge(env_kwargs, noise=noise),
-                             trained=run)
+    # on a map given: the sensor and reward it trained with, unless the command line sets them
+    choice = runs.choose_flight_env(env_id=env_id, scenario=scenario, settings=envkw.merge(env_kwargs, noise=noise),
+                                    trained=run, name=given)
     env = runs.make_env(choice)
     try:
         runs.check_policy_fits(checkpoint, policy, choice, env, env_given=env_id is not None)
@@ -339,7 +341,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
         if choice.is_pursuit:
             runs.warn_training_mismatch(run, choice, env)
             meta.update(noise=bool(env.unwrapped.scenario.lidar.noise), **runs.scenario_meta(env),
-                        env_settings=dict(choice.settings),
+                        env_settings=dict(choice.settings), trained_settings_applied=dict(choice.applied),
                         trained_scenario_hash=run.get("scenario_hash"))
         else:
             meta["noise"] = False

@@ -4,9 +4,10 @@ Both go through ``uavsim.app.record_cmd`` (``flight`` builds the env from the ma
 saved and checks the policy against it; ``record`` writes the GIF), so a flight recorded with the
 same seed is the flight shown live: reset with ``seed``, the policy deterministic.
 
-A model that trained with a lidar that sees the arena walls (``lidar.detect_walls``, as the
-recommended ``mptd3-kT30-walls-simple`` did: its model card) is flown so, unless
-``--env-kwargs detect_walls=...`` says otherwise: its observations would mean something else.
+A model is flown with the sensor and reward it trained with (``uavsim.app.runs.trained_settings``:
+the lidar that sees the arena walls of the recommended ``mptd3-kT30-walls-simple``, its k_T = 30),
+as every command that flies a model does, unless ``--env-kwargs`` sets them: its observations
+would mean something else under another lidar.
 """
 from __future__ import annotations
 
@@ -14,36 +15,35 @@ from pathlib import Path
 from typing import Any
 
 from uavsim.app import env_kwargs as envkw
-from uavsim.app.models import CHECKOUT_MODELS, RECOMMENDED
+from uavsim.app.models import RECOMMENDED
 
 DEFAULT_MODEL = RECOMMENDED
 """What ``f`` flies unless ``--model`` says otherwise (``uavsim models`` lists the shipped ones)."""
 SCRIPTED = ("random", "pursuit")
 
 
-def trained_detect_walls(model: str) -> bool | None:
-    """Whether ``model``'s training map let the lidar see the walls (None: cannot tell)."""
+def flight_settings(model: str, env_kwargs: dict[str, Any], doc: Any = None) -> tuple[dict[str, Any], str]:
+    """The env settings to fly ``model`` with on the map ``doc`` (None: a map with the default
+    lidar and reward), and the line saying what was applied from its training (or "")."""
     from uavsim.app import runs
     from uavsim.app.models import load_policy
 
+    settings = envkw.merge(env_kwargs)
+    if model in SCRIPTED:
+        return settings, ""
+    tested = None
+    if doc is not None:
+        from uavsim.scenario import load_scenario
+
+        try:
+            tested = load_scenario(doc)
+        except (ValueError, OSError):
+            tested = None  # flying it reports what is wrong with the map
     run = getattr(load_policy(model), "run", None) or {}
-    scenario = runs.trained_scenario(run)
-    where = run.get("scenario")
-    if scenario is None and isinstance(where, str) and not Path(where).is_absolute():
-        scenario = runs.trained_scenario({"scenario": str(CHECKOUT_MODELS.parent / where)})  # the checkout's map
-    return None if scenario is None else bool(scenario.lidar.detect_walls)
-
-
-def flight_settings(model: str, env_kwargs: dict[str, Any]) -> tuple[dict[str, Any], str]:
-    """The env settings to fly ``model`` with, and words saying what was added (or "")."""
-    settings = dict(env_kwargs)
-    if model in SCRIPTED or "detect_walls" in settings:
-        return envkw.merge(settings), ""
-    walls = trained_detect_walls(model)
-    if walls:
-        settings["detect_walls"] = True
-        return envkw.merge(settings), "detect_walls=true, as it trained"
-    return envkw.merge(settings), ""
+    applied = runs.trained_settings(run, tested, given=settings)
+    if not applied:
+        return settings, ""
+    return {**applied, **settings}, runs.applied_line(model, applied)
 
 
 class LiveFlight:
@@ -96,14 +96,20 @@ class Pilot:
         self.gifs: list[tuple[Path, int, str | None, int]] = []
         """(GIF, seed, outcome, steps) of each recording."""
 
-    def settings(self) -> tuple[dict[str, Any], str]:
+    def settings(self, doc: Any = None) -> tuple[dict[str, Any], str]:
+        """The settings of every flight, worked out against the map at the first one (the editor
+        changes obstacles and the arena, never the lidar or the reward); printed once on stderr."""
         if self._settings is None:
-            self._settings = flight_settings(self.model, self.env_kwargs)
+            self._settings = flight_settings(self.model, self.env_kwargs, doc)
+            if self._settings[1]:
+                import sys
+
+                print(f"uavsim edit: {self._settings[1]}", file=sys.stderr)
         return self._settings
 
     def fly(self, doc: dict, size: int | None = None) -> LiveFlight:
         """Start the next flight, drawn ``size`` pixels wide (default ``self.size``)."""
-        settings, _note = self.settings()
+        settings, _note = self.settings(doc)
         live = LiveFlight(self.model, doc, settings, self.next_seed, size or self.size)
         self.next_seed += 1
         return live
@@ -120,7 +126,7 @@ class Pilot:
         """Record the flight of ``seed`` on ``doc`` as a GIF (and its final frame as a PNG)."""
         from uavsim.app.record_cmd import record
 
-        settings, _note = self.settings()
+        settings, _note = self.settings(doc)
         out = self.gif_path(map_name, seed)
         rec = record(self.model, scenario=doc, out=out, seed=seed, size=self.size, env_kwargs=settings)
         _ep, outcome, steps, _return = rec.episodes[0]
