@@ -220,6 +220,11 @@ def load_checkpoint(path: str | os.PathLike, *, load_replay: bool = True) -> tup
         raise CheckpointError(path, f"weights do not match the architecture in its config: {first[:300]}") from None
     if load_replay and data.get("replay_file"):
         replay_path = path.parent / data["replay_file"]
+        problem = file_problem(replay_path)
+        if problem == "no such file":
+            raise CheckpointError(replay_path, _missing_replay(path))
+        if problem is not None:  # a directory, a FIFO (np.load would block on it), a symlink loop
+            raise CheckpointError(replay_path, f"cannot read the replay file of {path.name}: {problem}")
         try:
             with np.load(replay_path, allow_pickle=False) as npz:
                 arrays = {k: npz[k] for k in npz.files}
@@ -232,6 +237,17 @@ def load_checkpoint(path: str | os.PathLike, *, load_replay: bool = True) -> tup
         except (KeyError, ValueError) as exc:
             raise CheckpointError(replay_path, f"does not fit the agent: {exc}") from None
     return agent, data
+
+
+def _missing_replay(path: Path) -> str:
+    """What a missing replay file means and what can be done (a folder copied without it, say)."""
+    others = sorted(p.name for p in path.parent.glob(f"{path.stem}-replay-*.npz"))
+    beside = (f" ({', '.join(others)} beside it belong{'s' if len(others) == 1 else ''} to another save and cannot "
+              "stand in)") if others else ""
+    return (f"missing: resuming training from {path.name} needs this replay file (the transitions it learned "
+            f"from), and it is not there{beside}. Copy it back from where the run folder came from to resume; "
+            f"or start the run over in a new folder. The networks in {path.name} are intact: evaluating, "
+            f"recording or exporting its policy does not need the replay (agents.load_policy, uavsim evaluate)")
 
 
 class Policy:

@@ -10,11 +10,18 @@ is the same with and without evaluation. The policy is the actor's deterministic
 
 Files in the run folder:
 
-    evaluations.csv   one row per evaluation (``EVAL_HEADER``), rewritten atomically each time
+    evaluations.csv   one row per evaluation (``EVAL_HEADER``), rewritten atomically each time:
+                      ``success_rate`` is the capture rate (episodes that ended in success),
+                      ``tracking_rate`` the share that did not fail (ended in success or at the
+                      time limit: on the pursuit env 1 - collision rate - out-of-bounds rate)
     best.pt           an actor file (``agents.load_policy``) of the best evaluation so far:
                       highest success rate, then highest mean return; its ``eval`` entry says which
-    .best-previous.pt the best.pt of the last checkpoint, kept only while a newer best.pt is not
-                      yet covered by a checkpoint, so a resume can go back to it
+    .best-previous.pt a copy of the best.pt of the last checkpoint, kept only while a newer
+                      best.pt is not yet covered by a checkpoint, so a resume can go back to it;
+                      best.pt is replaced atomically and never missing once written
+
+Files written before ``tracking_rate`` existed read with it as None (an empty cell when such a
+file is rewritten at a resume); ``read_evaluations`` reads the columns by their header names.
 
 Resume: rows after the checkpoint's episode are dropped (the resumed run evaluates there again),
 and best.pt goes back to the best of the rows kept. A checkpoint taken right after the episode
@@ -34,14 +41,16 @@ import numpy as np
 
 from agents.callbacks import Callback
 from agents.checkpoint import save_actor
-from agents.fileio import atomic_write_text
+from agents.fileio import atomic_write_bytes, atomic_write_text, fsync_directory
 from agents.rollout import run_episode
 
 EVALUATIONS_FILE = "evaluations.csv"
 BEST_FILE = "best.pt"
 PREVIOUS_BEST_FILE = ".best-previous.pt"
-EVAL_HEADER = ("episode", "total_steps", "episodes", "success_rate", "mean_return", "std_return", "mean_steps",
-               "best")
+EVAL_HEADER = ("episode", "total_steps", "episodes", "success_rate", "tracking_rate", "mean_return", "std_return",
+               "mean_steps", "best")
+OPTIONAL_COLUMNS = ("tracking_rate",)
+"""Columns an older evaluations.csv lacks; its rows read with None there."""
 DEFAULT_SEED = 1_000_000
 """Seed of the first test episode: far from ``uavsim evaluate``'s 12345 + i, so choosing best.pt
 does not look at the final test episodes."""
@@ -73,6 +82,11 @@ class EvalRow:
     total_steps: int
     episodes: int
     success_rate: float
+    """The capture rate: share of test episodes that ended in success (``info["is_success"]``)."""
+    tracking_rate: float | None
+    """Share of test episodes that did not fail: ended in success or at the time limit (not
+    terminated without success); on the pursuit env 1 - collision rate - out-of-bounds rate.
+    None for a row of a file written before this column existed."""
     mean_return: float
     std_return: float
     mean_steps: float
@@ -83,24 +97,44 @@ class EvalRow:
         return self.success_rate, self.mean_return
 
     def line(self) -> str:
-        return ",".join(str(int(v)) if isinstance(v, bool) else repr(v) if isinstance(v, float) else str(v)
-                        for v in asdict(self).values()) + "\n"
+        values = asdict(self)
+        return ",".join(_cell(values[name]) for name in EVAL_HEADER) + "\n"
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return ""
+    return str(int(v)) if isinstance(v, bool) else repr(v) if isinstance(v, float) else str(v)
 
 
 def read_evaluations(path: str | os.PathLike) -> list[EvalRow]:
-    """The well-formed rows of an evaluations.csv ([] when there is none)."""
+    """The well-formed rows of an evaluations.csv ([] when there is none), columns found by the
+    header's names: a file without ``tracking_rate`` (written before it existed) reads with None
+    there. A header lacking another column of ``EVAL_HEADER`` gives [] and a warning."""
     path = Path(path)
     if not path.is_file():
         return []
     with path.open(newline="") as f:
         rows = list(csv.reader(f))
+    if not rows:
+        return []
+    where = {name: i for i, name in enumerate(rows[0])}
+    missing = [name for name in EVAL_HEADER if name not in where and name not in OPTIONAL_COLUMNS]
+    if missing:
+        warnings.warn(f"{path}: header lacks {', '.join(missing)} (expected {','.join(EVAL_HEADER)}); "
+                      "its rows are not read", stacklevel=2)
+        return []
     out = []
     for r in rows[1:]:
-        if len(r) != len(EVAL_HEADER):
+        if len(r) != len(rows[0]):
             continue
+        cell = {name: r[i] for name, i in where.items()}
         with contextlib.suppress(ValueError):
-            out.append(EvalRow(int(r[0]), int(r[1]), int(r[2]), float(r[3]), float(r[4]), float(r[5]),
-                               float(r[6]), r[7] == "1"))
+            tracking = cell.get("tracking_rate", "")
+            out.append(EvalRow(int(cell["episode"]), int(cell["total_steps"]), int(cell["episodes"]),
+                               float(cell["success_rate"]), float(tracking) if tracking != "" else None,
+                               float(cell["mean_return"]), float(cell["std_return"]), float(cell["mean_steps"]),
+                               cell["best"] == "1"))
     return out
 
 
@@ -128,6 +162,15 @@ def evaluate_agent(agent: Any, env: Any, episodes: int, seed: int,
             return None
         out.append(ep)
     return out
+
+
+def tracking_rate(episodes: list[Any]) -> float:
+    """Share of ``episodes`` (``agents.rollout.Episode``) that did not fail: a failure is an
+    episode terminated without success (on the pursuit env: a collision or a border crossing),
+    so captures and time-limit endings count. The pursuit env's 1 - collision rate -
+    out-of-bounds rate, in terms any Gymnasium env gives."""
+    failed = sum(ep.terminated and not ep.success for ep in episodes)
+    return float(1.0 - failed / len(episodes))  # as uavsim evaluate computes it from its outcome counts
 
 
 def _saved_episode(path: Path) -> int | None:
@@ -171,6 +214,7 @@ class EvalCallback(Callback):
         best, previous = _saved_episode(self.best_path), _saved_episode(self.previous_path)
         if (best is None or best > episode) and previous is not None and previous <= episode:
             os.replace(self.previous_path, self.best_path)  # best.pt came from a dropped evaluation
+            fsync_directory(self.folder)
             best = previous
         elif best is not None and best > episode:  # no best before the checkpoint
             self.best_path.unlink()
@@ -197,7 +241,10 @@ class EvalCallback(Callback):
     def _save_best(self, row: EvalRow) -> None:
         if (self.best_episode is not None and self.best_episode <= self.committed and self.best_path.exists()
                 and not self.previous_path.exists()):
-            os.replace(self.best_path, self.previous_path)  # keep the checkpointed best until the next checkpoint
+            # keep the checkpointed best until the next checkpoint: a copy, written atomically, so
+            # best.pt itself never goes missing (a kill between here and the write below leaves
+            # both files holding the checkpointed best, which a resume reads as such)
+            atomic_write_bytes(self.previous_path, self.best_path.read_bytes())
         save_actor(self.best_path, self.agent, run=self.run, extra={"eval": {**asdict(row), "seed": self.spec.seed}})
         self.best_episode = row.episode
 
@@ -220,8 +267,9 @@ class EvalCallback(Callback):
             return None
         returns = np.array([ep.episode_return for ep in eps], dtype=float)
         success = sum(ep.success for ep in eps) / len(eps)
-        row = EvalRow(episode, total_steps, len(eps), float(success), float(returns.mean()), float(returns.std()),
-                      float(np.mean([ep.steps for ep in eps])), False)
+        tracking = tracking_rate(eps)
+        row = EvalRow(episode, total_steps, len(eps), float(success), tracking, float(returns.mean()),
+                      float(returns.std()), float(np.mean([ep.steps for ep in eps])), False)
         best = self.best_row
         if best is None or row.score > best.score:
             row = EvalRow(**{**asdict(row), "best": True})
@@ -229,8 +277,8 @@ class EvalCallback(Callback):
         self.rows.append(row)
         self._write(self.rows)
         if self.log is not None:
-            self.log({"eval/success_rate": row.success_rate, "eval/mean_return": row.mean_return,
-                      "eval/mean_steps": row.mean_steps}, episode)
+            self.log({"eval/success_rate": row.success_rate, "eval/tracking_rate": row.tracking_rate,
+                      "eval/mean_return": row.mean_return, "eval/mean_steps": row.mean_steps}, episode)
         for listener in self.listeners:
             listener(row)
         return row

@@ -135,7 +135,19 @@ def test_replay_from_another_save_or_corrupt(saved, tmp_path):
     with pytest.raises(CheckpointError, match=f"{new.name}: not a readable replay"):
         load_checkpoint(path)
     new.unlink()
-    with pytest.raises(CheckpointError, match=f"{new.name}: not a readable replay"):
+    with pytest.raises(CheckpointError) as missing:
+        load_checkpoint(path)
+    message = str(missing.value)  # missing, not "corrupt"; and what one can do next
+    assert message.startswith(f"{new}: missing: resuming training from checkpoint.pt needs this replay file")
+    assert "corrupt" not in message and "beside it" not in message
+    assert "start the run over" in message and "agents.load_policy" in message
+    assert load_policy(path)(np.zeros(3, np.float32)).shape == (2,)  # as it says: the policy still loads
+    old.write_bytes(data)  # a replay of another save lies beside it: named, and not taken for the missing one
+    with pytest.raises(CheckpointError, match=f"{new.name}: missing: .*{old.name} beside it belongs to another save"):
+        load_checkpoint(path)
+    old.unlink()
+    new.mkdir()
+    with pytest.raises(CheckpointError, match=f"{new.name}: cannot read the replay file of checkpoint.pt: is a directory"):
         load_checkpoint(path)
 
 

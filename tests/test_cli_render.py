@@ -180,8 +180,9 @@ def test_plot_adds_the_evaluations_of_a_run_that_has_them(tmp_path, capsys):
     plain = tmp_path / "plain.png"
     assert main(["plot", str(run), "--out", str(plain)]) == 0
     rows = ["10,900,20,0.25,1.5,0.5,300.0,1", "20,1900,20,0.8,9.0,2.0,150.0,1", "bad,row"]
-    (run / "evaluations.csv").write_text(",".join(EVAL_HEADER) + "\n" + "\n".join(rows) + "\n")
-    episodes, success, k = eval_series(run)
+    old = [h for h in EVAL_HEADER if h != "tracking_rate"]  # a file written before that column existed
+    (run / "evaluations.csv").write_text(",".join(old) + "\n" + "\n".join(rows) + "\n")
+    episodes, success, k, _ = eval_series(run)
     assert episodes.tolist() == [10, 20] and success.tolist() == [25.0, 80.0] and k == 20
     with_evals = tmp_path / "evals.png"
     assert main(["plot", str(run), "--out", str(with_evals)]) == 0

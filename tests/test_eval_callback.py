@@ -168,8 +168,8 @@ def test_resume_puts_back_the_best_of_the_kept_rows(tmp_path, with_previous):
     from agents.evalcb import EvalRow
 
     agent = _agent()
-    rows = [EvalRow(2, 20, 3, 0.0, -5.0, 1.0, 9.0, True), EvalRow(4, 40, 3, 1 / 3, -4.0, 1.0, 9.0, True),
-            EvalRow(6, 60, 3, 0.0, -6.0, 1.0, 9.0, False), EvalRow(8, 80, 3, 2 / 3, -1.0, 1.0, 9.0, True)]
+    rows = [EvalRow(2, 20, 3, 0.0, 1.0, -5.0, 1.0, 9.0, True), EvalRow(4, 40, 3, 1 / 3, 2 / 3, -4.0, 1.0, 9.0, True),
+            EvalRow(6, 60, 3, 0.0, 0.0, -6.0, 1.0, 9.0, False), EvalRow(8, 80, 3, 2 / 3, 1.0, -1.0, 1.0, 9.0, True)]
     _rows_file(tmp_path, rows)
     save_actor(tmp_path / BEST_FILE, agent, run={}, extra={"eval": {"episode": 8}})  # newer than the checkpoint
     if with_previous:
@@ -207,3 +207,178 @@ def test_spec_rejects_bad_numbers():
         EvalSpec(every=0, episodes=1, make_env=Factory())
     with pytest.raises(ValueError, match="episodes: must be >= 1"):
         EvalSpec(every=1, episodes=0, make_env=Factory())
+
+
+# -- best.pt is never missing -------------------------------------------------------------
+class Kill(BaseException):
+    """A SIGKILL at this point: nothing after it runs."""
+
+
+def _committed_best_then_a_better_one(tmp_path):
+    """An EvalCallback whose best.pt (episode 1) is covered by a checkpoint, and a row that makes
+    the next evaluation a new best."""
+    import dataclasses
+
+    cb = EvalCallback(EvalSpec(every=1, episodes=2, make_env=Factory()), _agent(), tmp_path, run={},
+                      first_episode=0, resumed=False)
+    first = cb.evaluate(1, 10)
+    cb.committed_at(1)
+    cb.rows[-1] = dataclasses.replace(first, success_rate=-1.0)  # so that the same policy beats it now
+    return cb
+
+
+@pytest.mark.parametrize("where", ["copying the checkpointed best", "replacing best.pt"])
+def test_a_kill_while_a_new_best_is_written_leaves_a_valid_best_pt(tmp_path, monkeypatch, where):
+    import os
+
+    import agents.evalcb
+
+    cb = _committed_best_then_a_better_one(tmp_path)
+    before = (tmp_path / BEST_FILE).read_bytes()
+    real_replace = os.replace
+
+    def killed_replace(src, dst):  # the kill lands just before the rename that commits the file
+        if os.path.basename(dst) == (PREVIOUS_BEST_FILE if where.startswith("copying") else BEST_FILE):
+            raise Kill
+        real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", killed_replace)
+    with pytest.raises(Kill):
+        cb.evaluate(2, 20)
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert (tmp_path / BEST_FILE).read_bytes() == before  # still there, still the checkpointed best
+    assert read_file(tmp_path / BEST_FILE)["eval"]["episode"] == 1 and load_policy(tmp_path / BEST_FILE)
+    if where == "replacing best.pt":  # the copy was in place: the same bytes
+        assert (tmp_path / PREVIOUS_BEST_FILE).read_bytes() == before
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]  # the writer removed its temp file
+    resumed = EvalCallback(EvalSpec(every=1, episodes=2, make_env=Factory()), _agent(), tmp_path, run={},
+                           first_episode=1, resumed=True)  # what a resume from the checkpoint makes of it
+    assert resumed.best_episode == 1 and read_file(tmp_path / BEST_FILE)["eval"]["episode"] == 1
+    assert not (tmp_path / PREVIOUS_BEST_FILE).exists()
+    assert agents.evalcb.read_evaluations(tmp_path / EVALUATIONS_FILE)[0].best
+
+
+def test_a_new_best_past_the_checkpoint_keeps_best_pt_in_place_at_every_step(tmp_path, monkeypatch):
+    """At each file operation of writing a new best, best.pt exists and loads (no rename away)."""
+    import os
+
+    cb = _committed_best_then_a_better_one(tmp_path)
+    seen = []
+    real_replace, real_rename = os.replace, os.rename
+
+    def watch(real):
+        def op(src, dst):
+            seen.append((os.path.basename(dst), (tmp_path / BEST_FILE).exists()))
+            real(src, dst)
+        return op
+
+    monkeypatch.setattr(os, "replace", watch(real_replace))
+    monkeypatch.setattr(os, "rename", watch(real_rename))
+    assert cb.evaluate(2, 20).best
+    monkeypatch.setattr(os, "replace", real_replace)
+    monkeypatch.setattr(os, "rename", real_rename)
+    assert [name for name, _ in seen] == [PREVIOUS_BEST_FILE, BEST_FILE, EVALUATIONS_FILE]
+    assert all(present for _, present in seen)
+    assert read_file(tmp_path / PREVIOUS_BEST_FILE)["eval"]["episode"] == 1
+    assert read_file(tmp_path / BEST_FILE)["eval"]["episode"] == 2
+
+
+# -- tracking rate ------------------------------------------------------------------------
+def test_tracking_rate_is_one_minus_collision_and_out_of_bounds_rates_on_the_pursuit_env(tmp_path):
+    import collections
+
+    import gymnasium as gym
+
+    import uavsim  # noqa: F401  (registers the env)
+    from agents.evalcb import deterministic_policy
+
+    def make():
+        return gym.make("uavsim/Pursuit-v0", scenario="simple", max_steps=150)
+
+    env = make()
+    # an untrained actor whose 10 test episodes end in all four ways (checked below)
+    agent = MPTD3(env.observation_space, env.action_space, make_config("mptd3", {"hidden_sizes": (16, 16)}), seed=2)
+    cb = EvalCallback(EvalSpec(every=1, episodes=10, make_env=make, seed=100), agent, tmp_path, run={},
+                      first_episode=0, resumed=False)
+    row = cb.evaluate(1, 0)
+    cb.close()
+    policy = deterministic_policy(agent)
+    outcomes = collections.Counter(run_episode(env, policy, seed=100 + i).info["outcome"] for i in range(10))
+    assert set(outcomes) == {"captured", "collision", "out_of_bounds", "timeout"}
+    assert row.success_rate == outcomes["captured"] / 10
+    assert row.tracking_rate == pytest.approx(1 - outcomes["collision"] / 10 - outcomes["out_of_bounds"] / 10)
+    (written,) = read_evaluations(tmp_path / EVALUATIONS_FILE)
+    assert written == row
+
+
+def test_tracking_rate_counts_successes_and_time_limits_of_any_env():
+    from agents.evalcb import tracking_rate
+    from agents.rollout import Episode
+
+    eps = [Episode(terminated=True, info={"is_success": True}), Episode(terminated=True, info={}),
+           Episode(truncated=True, info={"is_success": False}), Episode(terminated=True, info={"is_success": False})]
+    assert tracking_rate(eps) == 0.5  # success and time limit count, the two terminations without success do not
+
+
+OLD_HEADER = "episode,total_steps,episodes,success_rate,mean_return,std_return,mean_steps,best"
+
+
+def _old_file(folder):
+    """An evaluations.csv as written before the tracking_rate column existed."""
+    (folder / EVALUATIONS_FILE).write_text(OLD_HEADER + "\n" + "2,20,3,0.0,-5.0,1.0,9.0,1\n"
+                                           "4,40,3,0.6666666666666666,-4.0,1.0,9.0,1\n6,60,3,0.0,-6.0,1.0,9.0,0\n")
+
+
+def test_an_old_evaluations_csv_reads_with_no_tracking_rate(tmp_path):
+    from agents.evalcb import EvalRow
+
+    _old_file(tmp_path)
+    assert read_evaluations(tmp_path / EVALUATIONS_FILE) == [
+        EvalRow(2, 20, 3, 0.0, None, -5.0, 1.0, 9.0, True), EvalRow(4, 40, 3, 2 / 3, None, -4.0, 1.0, 9.0, True),
+        EvalRow(6, 60, 3, 0.0, None, -6.0, 1.0, 9.0, False)]
+    (tmp_path / EVALUATIONS_FILE).write_text("episode,total_steps,success_rate\n2,20,0.5\n")
+    with pytest.warns(UserWarning, match="header lacks episodes, mean_return, std_return, mean_steps, best"):
+        assert read_evaluations(tmp_path / EVALUATIONS_FILE) == []
+
+
+def test_resuming_a_run_with_an_old_evaluations_csv_migrates_its_header(tmp_path):
+    agent = _agent()
+    _old_file(tmp_path)
+    save_actor(tmp_path / BEST_FILE, agent, run={}, extra={"eval": {"episode": 4}})
+    cb = EvalCallback(EvalSpec(every=2, episodes=3, make_env=Factory()), agent, tmp_path, run={},
+                      first_episode=6, resumed=True)
+    lines = (tmp_path / EVALUATIONS_FILE).read_text().splitlines()
+    assert lines[0] == ",".join(EVAL_HEADER) and lines[0].split(",")[3:5] == ["success_rate", "tracking_rate"]
+    assert lines[1:] == ["2,20,3,0.0,,-5.0,1.0,9.0,1", "4,40,3,0.6666666666666666,,-4.0,1.0,9.0,1",
+                         "6,60,3,0.0,,-6.0,1.0,9.0,0"]  # the old rows, their tracking rate unknown
+    assert cb.best_row.episode == 4
+    new = cb.evaluate(8, 80)
+    rows = read_evaluations(tmp_path / EVALUATIONS_FILE)
+    assert [r.episode for r in rows] == [2, 4, 6, 8] and [r.tracking_rate for r in rows[:3]] == [None] * 3
+    assert rows[3] == new and 0.0 <= new.tracking_rate <= 1.0
+    with open(tmp_path / EVALUATIONS_FILE, newline="") as f:
+        assert {len(r) for r in csv.reader(f)} == {len(EVAL_HEADER)}  # one shape of row throughout
+    again = EvalCallback(EvalSpec(every=2, episodes=3, make_env=Factory()), agent, tmp_path, run={},
+                         first_episode=8, resumed=True)  # a second resume reads back what the first wrote
+    assert again.rows == rows
+
+
+def test_plot_reads_old_new_and_migrated_evaluations(tmp_path):
+    pytest.importorskip("matplotlib")
+    from uavsim.app.plotting import eval_series, plot_curves
+    from tests.test_cli_render import write_run
+
+    run = write_run(tmp_path / "run", "mptd3")
+    _old_file(run)
+    old = eval_series(run)
+    assert old.episodes.tolist() == [2, 4, 6] and old.capture.tolist() == pytest.approx([0.0, 200 / 3, 0.0])
+    assert old.tracking is None and old.per_evaluation == 3
+    plot_curves([run], tmp_path / "old.png")
+    cb = EvalCallback(EvalSpec(every=2, episodes=3, make_env=Factory()), _agent(), run, run={},
+                      first_episode=6, resumed=True)
+    new = cb.evaluate(8, 80)
+    mixed = eval_series(run)
+    assert mixed.episodes.tolist() == [2, 4, 6, 8]
+    assert np.isnan(mixed.tracking[:3]).all() and mixed.tracking[3] == 100.0 * new.tracking_rate
+    plot_curves([run], tmp_path / "mixed.png")
+    assert (tmp_path / "old.png").stat().st_size > 0 and (tmp_path / "mixed.png").stat().st_size > 0

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -63,15 +64,27 @@ def smooth(values: np.ndarray, window: int) -> np.ndarray:
         return np.where(n > 0, (csum[idx + 1] - csum[lo]) / np.maximum(n, 1), np.nan)
 
 
-def eval_series(run_dir: str | Path):
-    """(episodes, success % , test episodes per evaluation) of a run's evaluations.csv (written by
-    ``uavsim train --eval-every``); None when it has none."""
+class EvalSeries(NamedTuple):
+    episodes: np.ndarray
+    capture: np.ndarray
+    """Capture rate (evaluations.csv ``success_rate``), %."""
+    per_evaluation: int
+    """Test episodes per evaluation (the last row's)."""
+    tracking: np.ndarray | None
+    """Tracking rate, % (NaN for rows written before the column existed); None when no row has one."""
+
+
+def eval_series(run_dir: str | Path) -> EvalSeries | None:
+    """A run's evaluations.csv (written by ``uavsim train --eval-every``) as percentages against
+    episode; None when it has none. A file from before ``tracking_rate`` existed has no tracking series."""
     from agents.evalcb import EVALUATIONS_FILE, read_evaluations
 
     rows = read_evaluations(Path(run_dir) / EVALUATIONS_FILE)
     if not rows:
         return None
-    return (np.array([r.episode for r in rows]), np.array([100.0 * r.success_rate for r in rows]), rows[-1].episodes)
+    tracking = np.array([np.nan if r.tracking_rate is None else 100.0 * r.tracking_rate for r in rows])
+    return EvalSeries(np.array([r.episode for r in rows]), np.array([100.0 * r.success_rate for r in rows]),
+                      rows[-1].episodes, None if np.isnan(tracking).all() else tracking)
 
 
 def plot_curves(run_dirs: list[str | Path], out: str | Path, window: int = 50) -> Path:
@@ -79,7 +92,8 @@ def plot_curves(run_dirs: list[str | Path], out: str | Path, window: int = 50) -
 
     Each panel shows the raw per-episode values faintly and their ``window``-episode trailing
     mean on top (the success-rate panel's raw values are the logged last-100-episode rate); a run
-    with evaluations during training adds their success rate, dashed, to the success panel.
+    with evaluations during training adds their capture rate, dashed, and their tracking rate
+    (dotted; not in files written before that column existed) to the success panel.
     """
     if not run_dirs:
         raise RunDirError("no run directories given")
@@ -112,8 +126,11 @@ def plot_curves(run_dirs: list[str | Path], out: str | Path, window: int = 50) -
                     label=f"{label}  (n={len(ep)})" if ax is axes[0] else None)
         evals = eval_series(run_dir)
         if evals is not None:  # uavsim train --eval-every: the deterministic test curve beside the training one
-            axes[2].plot(evals[0], evals[1], color=colour, lw=1.4, ls="--", marker="s", ms=3,
-                         label=f"{label}: evaluation ({evals[2]} episodes each)")
+            axes[2].plot(evals.episodes, evals.capture, color=colour, lw=1.4, ls="--", marker="s", ms=3,
+                         label=f"{label}: evaluation, capture rate ({evals.per_evaluation} episodes each)")
+            if evals.tracking is not None:
+                axes[2].plot(evals.episodes, evals.tracking, color=colour, lw=1.2, ls=":", marker="^", ms=3,
+                             label=f"{label}: evaluation, tracking rate")
     evaluated = any(eval_series(d) is not None for d, _ in runs)
     if evaluated:
         axes[2].legend(loc="lower right", fontsize=8, framealpha=0.9)
