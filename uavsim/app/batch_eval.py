@@ -205,7 +205,7 @@ def run_episodes(policy: BatchPolicy, make_env: Callable[[], Any], seeds: Iterab
 
 def summarize(records: Sequence[EpisodeRecord], seed: int, meta: dict[str, Any] | None = None):
     """The ``EvaluationResult`` of finished episodes (sums taken in episode order)."""
-    from uavsim.app.evaluation import OUTCOME_LETTERS, EvaluationResult
+    from uavsim.app.evaluation import OUTCOME_LETTERS, EvaluationResult, tracking_rate
 
     n = len(records)
     if n < 1:
@@ -214,8 +214,10 @@ def summarize(records: Sequence[EpisodeRecord], seed: int, meta: dict[str, Any] 
     for r in records:
         outcomes[r.outcome] += 1
     has_path = all(r.path_length is not None for r in records)
+    captured = sum(r.success for r in records) / n
     return EvaluationResult(
-        episodes=n, seed=seed, success_rate=sum(r.success for r in records) / n,
+        episodes=n, seed=seed, success_rate=captured, capture_rate=captured,
+        tracking_rate=tracking_rate(outcomes, n),
         collision_rate=outcomes["collision"] / n, out_of_bounds_rate=outcomes["out_of_bounds"] / n,
         timeout_rate=outcomes["timeout"] / n, mean_steps=sum(r.steps for r in records) / n,
         mean_return=math.fsum(r.ret for r in records) / n,

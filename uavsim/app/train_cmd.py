@@ -16,7 +16,8 @@ from agents.fileio import atomic_write_json
 from uavsim.app import env_kwargs as envkw
 from uavsim.app import runs
 from uavsim.app import train_config
-from uavsim.app.evaluation import SEEDING, evaluate_policy, format_table, numpy_actor
+from uavsim.app.evaluation import (SEEDING, check_overwrite, evaluate_policy, format_table, numpy_actor,
+                                   result_settings, settings_name)
 from uavsim.app.runs import DEFAULT_ENV
 from uavsim.app.train_config import DEFAULT_EVAL_EPISODES, TRAIN_NOTES
 
@@ -71,8 +72,9 @@ def register(groups) -> None:
     e = groups.add_parser(
         "evaluate", help="evaluate a checkpoint's deterministic policy",
         description="Run the deterministic policy of CHECKPOINT (training checkpoint or exported actor) for N "
-                    "episodes; prints success/collision/out-of-bounds/timeout rates, mean steps and path length "
-                    "and writes them as JSON.")
+                    "episodes; prints the capture rate (episodes that end captured), the tracking rate (1 - collision "
+                    "- out of bounds: episodes without a failure), the collision/out-of-bounds/timeout rates, mean "
+                    "steps and path length, and writes them as JSON (docs/MODEL.md defines both rates).")
     e.add_argument("checkpoint", metavar="CHECKPOINT",
                    help="checkpoint.pt of a run, an exported actor file, a shipped model's name (uavsim models), "
                         "or a Stable-Baselines3 model zip (TD3, SAC, PPO)")
@@ -83,7 +85,12 @@ def register(groups) -> None:
                         "--scenario: the map the run trained on, noise as trained)")
     e.add_argument("--seed", type=int, default=12345, help="seed of the first test episode (default 12345)")
     e.add_argument("--out", default=None, metavar="FILE.json",
-                   help="result JSON (default results/eval-RUN-MAP-sSEED.json, RUN = the checkpoint's folder)")
+                   help="result JSON (default results/eval-RUN-MAP-sSEED-nEPISODES-HASH.json, RUN = the "
+                        "checkpoint's folder, HASH = 8 hex digits of the test settings: map content, noise, "
+                        "env kwargs, episodes, seed)")
+    e.add_argument("--overwrite", action="store_true",
+                   help="replace the result file even when it holds a result of other settings or another "
+                        "checkpoint (without it that is refused)")
     e.add_argument("--env", default=None, metavar="ID", help="Gymnasium env id (default: the training env)")
     e.add_argument("--threads", type=int, default=None, metavar="N", help=f"torch threads (default {DEFAULT_THREADS})")
     e.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
@@ -286,7 +293,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                                  env_kwargs=envkw.parse(args.env_kwargs),
                                  seed=args.seed, out=args.out, env_id=args.env, threads=args.threads,
                                  progress=sys.stderr.isatty() if args.progress is None else args.progress,
-                                 workers=args.workers, sequential=args.sequential)
+                                 workers=args.workers, sequential=args.sequential, overwrite=args.overwrite)
     except ValueError as exc:
         return _fail(str(exc))
     print(f"{ev.algo} on {ev.label}, {args.episodes} episodes, deterministic policy")
@@ -309,12 +316,18 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
                         noise: bool | None = None, seed: int = 12345, out: str | os.PathLike | None = None,
                         env_id: str | None = None, threads: int | None = None, progress: bool = False,
                         extra_meta: dict[str, Any] | None = None, workers: int = 0,
-                        sequential: bool = False, env_kwargs: dict[str, Any] | None = None) -> Evaluated:
+                        sequential: bool = False, env_kwargs: dict[str, Any] | None = None,
+                        overwrite: bool = True) -> Evaluated:
     """Evaluate the deterministic policy of ``checkpoint`` and write the result JSON.
 
     The env is resolved by ``uavsim.app.runs.choose_env``: ``scenario`` defaults to the map the
     run trained on, ``noise`` overrides the map's own setting only when given; ``out`` defaults to
-    ``results/eval-RUN-LABEL-sSEED.json`` (RUN: the checkpoint's folder name); ``extra_meta`` is added to the result's meta.
+    ``results/eval-RUN-LABEL-sSEED-nEPISODES-HASH.json`` (RUN: the checkpoint's folder name, HASH:
+    ``evaluation.settings_digest`` of the test settings, so other settings get another file);
+    ``extra_meta`` is added to the result's meta. With ``overwrite`` false, a result file that
+    holds a result of other settings or another checkpoint is refused (``ValueError``) before
+    any episode runs (``evaluation.check_overwrite``); the command passes false unless
+    ``--overwrite``.
     Episode i is reset with ``seed + i`` (``evaluation.SEEDING``); the episodes run batched
     (``uavsim.app.batch_eval``, ``workers`` processes, 0 = one per CPU), or one after another
     with ``sequential``, the reference path: the same numbers (the policy runs as a numpy actor
@@ -345,6 +358,11 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
                         trained_scenario_hash=run.get("scenario_hash"))
         else:
             meta["noise"] = False
+        label = f"{choice.stem}{'-noise' if meta['noise'] else ''}" if choice.is_pursuit else choice.stem
+        settings = result_settings({"episodes": episodes, "seed": seed, "meta": meta})
+        out = Path(out) if out else settings_name(runs.default_result_path("eval", checkpoint, label, seed), settings)
+        if not overwrite:
+            check_overwrite(out, settings, checkpoint)
         actor = numpy_actor(policy)
         if sequential:
             result = evaluate_policy(actor, env, episodes=episodes, seed=seed, progress=progress,
@@ -354,7 +372,5 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
     finally:
         env.close()
     result.meta.update(extra_meta or {})
-    label = f"{choice.stem}{'-noise' if result.meta['noise'] else ''}" if choice.is_pursuit else choice.stem
-    out = Path(out) if out else runs.default_result_path("eval", checkpoint, label, seed)
     atomic_write_json(out, result.to_dict())
     return Evaluated(result, out, policy.algo, label)
