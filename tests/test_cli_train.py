@@ -175,8 +175,8 @@ def test_train_with_evaluation_keeps_the_training_and_best_pt_evaluates_as_its_r
     assert main(["train", "--episodes", "4", "--seed", "2", "--out", str(plain), "--no-tensorboard", *tiny]) == 0
     assert [r[:-1] for r in _metrics(run)] == [r[:-1] for r in _metrics(plain)]  # all but wall_time
     rows = _evaluations(run)
-    assert rows[0] == ["episode", "total_steps", "episodes", "success_rate", "mean_return", "std_return",
-                       "mean_steps", "best"]
+    assert rows[0] == ["episode", "total_steps", "episodes", "success_rate", "tracking_rate", "mean_return",
+                       "std_return", "mean_steps", "best"]
     assert [r[0] for r in rows[1:]] == ["2", "4"] and rows[1][-1] == "1"
     config = json.loads((run / "config.json").read_text())
     assert (config["eval_every"], config["eval_episodes"], config["eval_scenario"], config["eval_seed"]) == (
@@ -187,14 +187,17 @@ def test_train_with_evaluation_keeps_the_training_and_best_pt_evaluates_as_its_r
                  "--env-kwargs", "max_steps=60", "--out", str(out), "--threads", "1"]) == 0  # the training's settings
     result = json.loads(out.read_text())
     assert (result["success_rate"], result["mean_return"], result["mean_steps"]) == (
-        float(best[3]), float(best[4]), float(best[6]))
+        float(best[3]), float(best[5]), float(best[7]))
+    assert result["tracking_rate"] == pytest.approx(float(best[4]))
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     board = EventAccumulator(str(run / "tb"))
     board.Reload()
-    assert {"eval/success_rate", "eval/mean_return", "episode/success_rate"} <= set(board.Tags()["scalars"])
+    assert {"eval/success_rate", "eval/tracking_rate", "eval/mean_return",
+            "episode/success_rate"} <= set(board.Tags()["scalars"])
     assert [e.step for e in board.Scalars("eval/mean_return")] == [2, 4]
-    assert [e.value for e in board.Scalars("eval/mean_return")] == pytest.approx([float(r[4]) for r in rows[1:]])
+    assert [e.value for e in board.Scalars("eval/mean_return")] == pytest.approx([float(r[5]) for r in rows[1:]])
+    assert [e.value for e in board.Scalars("eval/tracking_rate")] == pytest.approx([float(r[4]) for r in rows[1:]])
 
 
 def test_a_resumed_run_keeps_its_evaluations(tmp_path, capsys):
