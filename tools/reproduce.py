@@ -1,6 +1,6 @@
 """Reproduce the MPTD3 paper's experiments (Sec. 5) and write docs/RESULTS.md.
 
-    python tools/reproduce.py --help               # the parts (train, evaluate, diagnose, export, report, all, status)
+    python tools/reproduce.py --help               # the parts (train, evaluate, diagnose, export, report, all, status, verify)
 
 The logic is ``uavsim.app.reproduce``; this script only runs it from a checkout.
 """

@@ -19,6 +19,7 @@ done, so an interrupted reproduction continues where it stopped::
     python tools/reproduce.py report               # docs/RESULTS.md, curves, GIFs
     python tools/reproduce.py all                  # everything above, in order
     python tools/reproduce.py status               # what is done
+    python tools/reproduce.py verify [FILES]       # re-run committed tests: which episodes differ today
 
 Beyond the paper, two ablations test what docs/RESULTS.md found, each a change in the training
 scenario file only (``train mptd3-kT30``, ``train mptd3-kT30-walls``; not part of ``all``).
@@ -334,6 +335,8 @@ PARTS = {
     "all": "train, evaluate, diagnose, export, report the paper's experiments: on a 2-core CPU about "
            "1-2.5 h of training per experiment (three of them) plus about 1 h of tests",
     "status": "print what is trained and evaluated",
+    "verify": "re-run committed eval files (FILES, default all) with today's code and print the episodes that "
+              "differ; --episodes N: their first N; --write: store today's figures and per-episode record",
 }
 
 
@@ -344,20 +347,36 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("part", choices=tuple(PARTS), help="what to do (see the list below)")
     parser.add_argument("names", nargs="*",
                         help=f"experiments: {', '.join(EXPERIMENTS)} (default: the paper's, {', '.join(PAPER_EXPERIMENTS)}, "
-                             "for train and all; every trained one for the other parts)")
+                             "for train and all; every trained one for the other parts); for verify: eval JSON files")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
-    parser.add_argument("--episodes", type=int, default=2000, help="training episodes (default 2000, N_e)")
+    parser.add_argument("--episodes", type=int, default=None,
+                        help="training episodes (default 2000, N_e); for verify: the first N test episodes of each file")
     parser.add_argument("--eval-episodes", type=int, default=1000, help="test episodes (default 1000)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads per process (default 1)")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--no-gifs", action="store_true")
     parser.add_argument("--force", action="store_true", help="re-run evaluations that exist")
+    parser.add_argument("--write", action="store_true", help="verify: write today's figures into each file")
+    parser.add_argument("--workers", type=int, default=1, help="verify: evaluation processes (default 1)")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)  # options between the part and its names too
+    if args.part == "verify":
+        from uavsim.app.verify import verify
+
+        files = [str(Path(f).resolve()) for f in args.names]  # named from the caller's folder
+        os.chdir(ROOT)
+        try:
+            return verify([_rel(Path(f)) for f in files], ROOT, episodes=args.episodes, write=args.write,
+                          workers=args.workers, threads=args.threads)
+        except ValueError as exc:
+            print(f"reproduce.py: error: {exc}", file=sys.stderr)
+            return 2
+    if args.episodes is None:
+        args.episodes = 2000
     names = args.names or (PAPER_EXPERIMENTS if args.part in ("train", "all") else list(EXPERIMENTS))
     for n in names:
         if n not in EXPERIMENTS:

@@ -1,0 +1,120 @@
+"""``tools/reproduce.py verify``: a committed test re-run with today's code, episode by episode."""
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("torch")
+
+from uavsim.app import reproduce, verify  # noqa: E402
+from uavsim.app.train_cmd import evaluate_checkpoint  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+MODEL = "models/mptd3-simple/actor.pt"
+SWAP = {"c": "t", "t": "c", "x": "c", "o": "c"}
+
+
+@pytest.fixture(scope="module")
+def tiny_eval(tmp_path_factory):
+    """A 5-episode test of the shipped actor on complex, written the way `uavsim evaluate` writes it."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    out = tmp_path_factory.mktemp("eval") / "eval-complex.json"
+    evaluate_checkpoint(ROOT / MODEL, scenario="complex", episodes=5, seed=12345, out=out, workers=1, noise=False)
+    torch.set_num_threads(before)
+    data = json.loads(out.read_text())
+    data["meta"]["checkpoint"] = MODEL  # as committed files name it: relative to the checkout
+    return data
+
+
+def _put(tmp_path: Path, data: dict, name: str = "eval-complex.json") -> Path:
+    path = tmp_path / name
+    path.write_text(json.dumps(data, indent=2))
+    return path
+
+
+def test_an_untouched_file_reports_no_difference(tmp_path, tiny_eval, capsys):
+    path = _put(tmp_path, tiny_eval)
+    r = verify.verify_file(path, ROOT)
+    assert r.same and r.per_episode and r.differing == [] and r.episodes == 5
+    assert verify.verify([str(path)], ROOT, episodes=None, write=False) == 0
+    assert ", 0 differ" in capsys.readouterr().out
+
+
+def test_a_tampered_episode_is_named_with_its_old_and_new_outcome(tmp_path, tiny_eval, capsys):
+    data = json.loads(json.dumps(tiny_eval))
+    letters = data["per_episode"]["outcomes"]
+    was, steps = letters[3], data["per_episode"]["steps"][3]
+    data["per_episode"]["outcomes"] = letters[:3] + SWAP[was] + letters[4:]
+    path = _put(tmp_path, data)
+    r = verify.verify_file(path, ROOT)
+    assert r.differing == [{"index": 3, "seed": 12345 + 3, "old": (SWAP[was], steps), "new": (was, steps)}]
+    assert not r.same
+    assert verify.verify([str(path)], ROOT, episodes=None, write=False) == 1
+    assert f"1 differ: #3 (seed 12348) {SWAP[was]}/{steps} -> {was}/{steps}" in capsys.readouterr().out
+    # the first 3 episodes alone do not reach it
+    assert verify.verify_file(path, ROOT, episodes=3).differing == []
+
+
+def test_a_file_without_per_episode_compares_counts_and_write_stores_the_record(tmp_path, tiny_eval):
+    data = json.loads(json.dumps(tiny_eval))
+    del data["per_episode"]
+    # one timeout more and one capture fewer than flown, as an older file measured elsewhere might say
+    data["outcomes"]["timeout"] += 1
+    data["outcomes"]["captured"] -= 1
+    data["mean_steps"] += 1.0
+    path = _put(tmp_path, data)
+    r = verify.verify_file(path, ROOT)
+    assert not r.per_episode and not r.same
+    assert r.counts == {"captured": (tiny_eval["outcomes"]["captured"] - 1, tiny_eval["outcomes"]["captured"]),
+                        "timeout": (tiny_eval["outcomes"]["timeout"] + 1, tiny_eval["outcomes"]["timeout"])}
+    assert r.mean_steps == (pytest.approx(tiny_eval["mean_steps"] + 1.0), pytest.approx(tiny_eval["mean_steps"]))
+    with pytest.raises(ValueError, match="--write needs all 5 episodes"):
+        verify.verify_file(path, ROOT, episodes=2, write=True)
+    assert verify.verify_file(path, ROOT, write=True).written
+    fixed = json.loads(path.read_text())
+    assert fixed["per_episode"] == tiny_eval["per_episode"] and fixed["outcomes"] == tiny_eval["outcomes"]
+    assert fixed["meta"]["checkpoint"] == MODEL and fixed["meta"]["measured_on"] == verify.cpu_description()
+    assert verify.verify_file(path, ROOT).same  # and now it verifies
+
+
+def test_a_checkpoint_beside_the_file_is_found_there(tmp_path, tiny_eval):
+    shutil.copy(ROOT / MODEL, tmp_path / "actor.pt")
+    data = json.loads(json.dumps(tiny_eval))
+    data["meta"]["checkpoint"] = "actor.pt"  # as a sweep trial names its checkpoint.pt
+    assert verify.resolve_checkpoint(_put(tmp_path, data), "actor.pt", ROOT) == tmp_path / "actor.pt"
+    with pytest.raises(ValueError, match=r"meta.checkpoint 'gone.pt': no such file"):
+        verify.resolve_checkpoint(tmp_path / "eval.json", "gone.pt", ROOT)
+
+
+def test_bad_files_are_refused_with_the_reason(tmp_path, tiny_eval):
+    data = json.loads(json.dumps(tiny_eval))
+    data["meta"]["seeding"] = "one generator for all episodes"
+    with pytest.raises(ValueError, match="meta.seeding"):
+        verify.verify_file(_put(tmp_path, data), ROOT)
+    data = json.loads(json.dumps(tiny_eval))
+    data["per_episode"]["steps"].pop()
+    with pytest.raises(ValueError, match="per_episode: outcomes and steps must both list all 5"):
+        verify.verify_file(_put(tmp_path, data), ROOT)
+    (tmp_path / "broken.json").write_text("{")
+    with pytest.raises(ValueError, match="broken.json: cannot read it as JSON"):
+        verify.verify_file(tmp_path / "broken.json", ROOT)
+
+
+def test_the_verify_part_takes_files_and_options_in_any_order(tmp_path, tiny_eval, capsys):
+    path = _put(tmp_path, tiny_eval)
+    assert reproduce.main(["verify", str(path), "--episodes", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "2 episodes, 0 differ" in out and "1 identical" in out
+
+
+def test_default_files_are_the_committed_eval_files_study_trials_first():
+    files = verify.default_files(ROOT)
+    rel = [p.relative_to(ROOT).as_posix() for p in files]
+    assert rel and rel[0].startswith("runs/sweeps/") and any(r.startswith("docs/results/eval-") for r in rel)
+    assert all(Path(r).name.startswith("eval") and r.endswith(".json") for r in rel)
