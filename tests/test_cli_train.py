@@ -40,7 +40,8 @@ def test_train_then_evaluate_pendulum(tmp_path, capsys):
     result = json.loads(out.read_text())
     assert result["episodes"] == 2 and result["timeout_rate"] == 1.0 and result["mean_steps"] == 200
     assert result["mean_path_length"] is None
-    assert "success rate" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "capture rate" in out and "tracking rate" in out
     assert main(["train", "--resume", str(run), "--episodes", "3", "--no-progress", "--no-tensorboard"]) == 0
     assert [r[0] for r in _metrics(run)[1:]] == ["1", "2", "3"]
 
@@ -64,7 +65,7 @@ def test_train_then_evaluate_pursuit(tmp_path, capsys):
     assert "warning" not in capsys.readouterr().err  # same lidar as training: nothing to say
     walls = Path(__file__).resolve().parents[1] / "scenarios" / "complex-walls.json"
     assert main(["evaluate", str(run / "checkpoint.pt"), "--scenario", str(walls), "--episodes", "1",
-                 "--out", str(out), "--threads", "1"]) == 0
+                 "--out", str(tmp_path / "eval-walls.json"), "--threads", "1"]) == 0  # other settings: another file
     err = capsys.readouterr().err
     assert "warning" in err and "detect_walls False -> True" in err and "(simple)" in err
 
