@@ -11,7 +11,7 @@ pytest.importorskip("torch")
 from uavsim.app.evaluation import LETTER_OUTCOMES, OUTCOME_LETTERS  # noqa: E402
 from uavsim.app.train_cmd import evaluate_checkpoint  # noqa: E402
 
-MODEL = "models/mptd3-simple/actor.pt"
+MODEL = "runs/repro/td3-s0/checkpoint.pt"  # committed with the reproduction, not replaced by a shipping
 
 
 def _check(data: dict) -> None:

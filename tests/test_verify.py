@@ -13,7 +13,7 @@ from uavsim.app import reproduce, verify  # noqa: E402
 from uavsim.app.train_cmd import evaluate_checkpoint  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-MODEL = "models/mptd3-simple/actor.pt"
+MODEL = "runs/repro/td3-s0/checkpoint.pt"  # committed with the reproduction, not replaced by a shipping
 SWAP = {"c": "t", "t": "c", "x": "c", "o": "c"}
 
 
@@ -84,7 +84,7 @@ def test_a_file_without_per_episode_compares_counts_and_write_stores_the_record(
 
 
 def test_a_checkpoint_beside_the_file_is_found_there(tmp_path, tiny_eval):
-    shutil.copy(ROOT / MODEL, tmp_path / "actor.pt")
+    shutil.copy(ROOT / MODEL, tmp_path / "actor.pt")  # any policy file
     data = json.loads(json.dumps(tiny_eval))
     data["meta"]["checkpoint"] = "actor.pt"  # as a sweep trial names its checkpoint.pt
     assert verify.resolve_checkpoint(_put(tmp_path, data), "actor.pt", ROOT) == tmp_path / "actor.pt"
@@ -115,6 +115,6 @@ def test_the_verify_part_takes_files_and_options_in_any_order(tmp_path, tiny_eva
 
 def test_default_files_are_the_committed_eval_files_study_trials_first():
     files = verify.default_files(ROOT)
-    rel = [p.relative_to(ROOT).as_posix() for p in files]
+    rel = [p.as_posix() for p in files]
     assert rel and rel[0].startswith("runs/sweeps/") and any(r.startswith("docs/results/eval-") for r in rel)
     assert all(Path(r).name.startswith("eval") and r.endswith(".json") for r in rel)

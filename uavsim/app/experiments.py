@@ -28,7 +28,7 @@ class Experiment:
 WALL_MAPS = (("simple", "scenarios/simple-walls.json"), ("complex", "scenarios/complex-walls.json"))
 EXPERIMENTS: dict[str, Experiment] = {
     "td3": Experiment("td3"),
-    "mptd3": Experiment("mptd3"),
+    "mptd3": Experiment("mptd3", model="mptd3-norm-simple"),  # models/mptd3-simple is the value-clipping agent
     "mptd3-noise": Experiment("mptd3", noise=True),
     # Ablations testing RESULTS.md's findings, each a change in the scenario file only; the agent
     # config is the paper's. Not part of `all` unless named.
@@ -36,7 +36,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                              ablation="k_T = 30 (capture outweighs following)"),
     "mptd3-kT30-walls": Experiment("mptd3", scenario="scenarios/simple-kT30-walls.json", test_maps=WALL_MAPS,
                                    ablation="k_T = 30, and the lidar sees the arena walls (tested so too)"),
-    # Issue 15: the walls ablation trained on a map family instead of the simple map
+    # the walls ablation trained on a map family instead of the simple map (success against density)
     "mptd3-family-kT30-walls": Experiment("mptd3", scenario="scenarios/family-kT30-walls.json", test_maps=WALL_MAPS,
                                           ablation="as k_T = 30 + walls, trained on a map family (0-30 circles, "
                                                    "a new layout every episode)", model="mptd3-family-kT30-walls"),

@@ -51,7 +51,8 @@ RUNS = ROOT / "runs" / "repro"
 RESULTS = ROOT / "docs" / "results"
 MODELS = ROOT / "models"
 STUDY = ROOT / "runs" / "sweeps" / "study"
-"""The issue-12 study's committed sweep folder (tools/sweeps/study.json; docs/SWEEPS.md)."""
+"""The study's committed sweep folder: TD3 and MPTD3's clipping readings over seeds
+(tools/sweeps/study.json; docs/SWEEPS.md)."""
 STUDY_EXTRA = ROOT / "runs" / "sweeps" / "study-extra"
 """The study's optional arms (``tools/sweeps/study-extra.json``), reported with it."""
 STUDY_CURVES = "curves-study"
@@ -276,7 +277,7 @@ def export(names: list[str], seed: int) -> int:
 def report(seed: int, gifs: bool) -> int:
     from uavsim.app.plotting import plot_curves
     from uavsim.app.record_cmd import record
-    from uavsim.app.reproduce_report import CURVES, GIF_AGENT, results_md
+    from uavsim.app.reproduce_report import CURVES, GIF_AGENT, GIF_MODEL, results_md
 
     RESULTS.mkdir(parents=True, exist_ok=True)
     trained = [n for n in EXPERIMENTS if (run_dir(n, seed) / "metrics.csv").exists()]
@@ -295,8 +296,8 @@ def report(seed: int, gifs: bool) -> int:
         png = RESULTS / f"{STUDY_CURVES}.png"
         if study_curves(study_folders(), png):
             print(f"study curves (IQM over seeds, 95 % bands): {_rel(png)}")
-    if gifs and GIF_AGENT in trained:
-        policy = _rel(policy_file(GIF_AGENT, seed))
+    if gifs and (MODELS / GIF_MODEL).is_dir():
+        policy = GIF_MODEL
         for scenario in ("simple", "complex"):
             gif = _rel(RESULTS / f"flight-{GIF_AGENT}-{scenario}.gif")
             _log(f"uavsim record {policy} --scenario {scenario} --out {gif} --episodes {GIF_EPISODES} --seed 7 --size 400")

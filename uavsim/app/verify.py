@@ -102,10 +102,11 @@ def cpu_description() -> str:
 
 
 def default_files(root: Path) -> list[Path]:
+    """The committed eval files (``DEFAULT_GLOBS``), relative to ``root`` as the output names them."""
     seen: dict[Path, None] = {}
     for pattern in DEFAULT_GLOBS:
         for p in sorted(root.glob(pattern)):
-            seen.setdefault(p, None)
+            seen.setdefault(p.relative_to(root), None)
     return list(seen)
 
 
@@ -252,7 +253,7 @@ def flips(results: Iterable[Verified]) -> dict[str, int]:
 def verify(files: list[str], root: Path, *, episodes: int | None, write: bool, workers: int = 1,
            threads: int = 1) -> int:
     """Print one line per file (``Verified.line``) and a total; 1 if any file differs or failed."""
-    paths = [Path(f) for f in files] if files else default_files(root)
+    paths = [Path(f) for f in files] if files else [root / p for p in default_files(root)]
     if not paths:
         print("no eval files to verify")
         return 1
@@ -267,6 +268,8 @@ def verify(files: list[str], root: Path, *, episodes: int | None, write: bool, w
             failed += 1
             continue
         done.append(r)
+        if r.path.is_absolute() and r.path.is_relative_to(root):
+            r.path = r.path.relative_to(root)  # named as the checkout names it
         print(r.line(), flush=True)
     moved = [r for r in done if r.comparable and not r.same]
     apart = [r for r in done if not r.comparable]
