@@ -82,3 +82,78 @@ def test_circle_only_checks_for_drag_frames_skip_the_loader():
     quick = validate(doc, s, full=False)
     assert quick.ok and quick.marked == {1: "outside"}  # the loader's verdict (no spawn room) is not asked
     assert not validate(doc, s).ok
+
+
+# ---------------------------------------------------------------------------- one set of checks
+def cli_findings(path: Path, capsys) -> tuple[int, list[tuple[str, str]]]:
+    """``uavsim scenario check PATH``'s exit status and its findings as (severity, message)."""
+    rc = main(["scenario", "check", str(path)])
+    lines = capsys.readouterr().out.splitlines()
+    found = []
+    head = lines[0]
+    if head.startswith(f"ERROR {path}: "):
+        found.append(("error", head[len(f"ERROR {path}: "):]))
+    else:
+        assert head.startswith(f"OK  {path} ("), head
+    for line in lines[1:]:
+        word, _, message = line.strip().partition(": ")
+        found.append(({"also": "error", "warning": "warning"}[word], message))
+    return rc, found
+
+
+def editor_findings(report) -> list[tuple[str, str]]:
+    return [("error", m) for m in report.problems] + [("warning", m) for m in report.warnings]
+
+
+# thirteen circles in a 300 x 300 arena; obstacles[12] overlaps obstacles[10]: centres 15 apart,
+# radii 10 + 8 = 18, so by 3 (worked out by hand, not by the code under test)
+OVERLAPPING = [(30 + 20 * k, 250, 5) for k in range(10)] + [(100, 100, 10), (200, 200, 10), (115, 100, 8)]
+
+
+def test_an_overlap_is_the_same_warning_from_the_command_and_the_editor(tmp_path, capsys):
+    doc = {"name": "overlap", "obstacles": [{"x": x, "y": y, "radius": r} for x, y, r in OVERLAPPING]}
+    path = tmp_path / "overlap.json"
+    io.save(path, doc)
+    rc, said = cli_findings(path, capsys)
+    report = validate(doc, io.state_of(doc))
+    expected = ("warning", "obstacles[12]: circle (x=115, y=100, radius=8) overlaps obstacles[10] "
+                           "(x=100, y=100, radius=10) by 3")
+    assert rc == 0 and said == [expected]  # allowed: the map passes, with the warning
+    assert report.ok and editor_findings(report) == said
+    assert report.marked == {10: "overlap", 12: "overlap"}
+
+
+def test_errors_and_warnings_match_between_the_command_and_the_editor(tmp_path, capsys):
+    circles = OVERLAPPING + [(295, 150, 12), (5, 200, 8), (150, 297, 6)]  # 13-15 past the right/left/top walls
+    doc = {"name": "bad", "obstacles": [{"x": x, "y": y, "radius": r} for x, y, r in circles]}
+    path = tmp_path / "bad.json"
+    io.save(path, doc)
+    rc, said = cli_findings(path, capsys)
+    report = validate(doc, io.state_of(doc))
+    assert rc == 1 and not report.ok
+    assert editor_findings(report) == said
+    assert [s for s, _ in said] == ["error"] * 3 + ["warning"]
+    assert [m.split(":")[0] for _, m in said] == ["obstacles[13]", "obstacles[14]", "obstacles[15]", "obstacles[12]"]
+    assert "extends past the left wall (x - radius = -3 < 0)" in said[1][1]
+    assert report.marked == {13: "outside", 14: "outside", 15: "outside", 10: "overlap", 12: "overlap"}
+
+
+def test_a_generated_layout_overlaps_on_purpose_and_is_not_warned_about(capsys):
+    from uavsim.scenario import load_scenario
+    from uavsim.scenario.checks import check_map, circle_findings
+
+    s = load_scenario("generated-1000")  # allow_overlap true: its drawn circles overlap by design
+    assert s.generator.allow_overlap
+    drawn = [(o.x, o.y, o.radius) for o in s.obstacles]
+    assert sum(f.kind == "overlap" for f in circle_findings(drawn, s.arena)) > 100
+    assert check_map("generated-1000", episodes=0).findings == ()
+    assert main(["scenario", "check", "--episodes", "0", "generated-1000"]) == 0
+    assert capsys.readouterr().out == "OK  generated-1000 (generated-1000: 1000 obstacles)\n"
+
+
+def test_the_editor_and_the_command_sample_as_many_resets():
+    from uavsim.app import scenario_cmd
+    from uavsim.app.editor import checks as editor_checks
+    from uavsim.scenario import checks
+
+    assert scenario_cmd.CHECK_EPISODES == editor_checks.CHECK_EPISODES == checks.CHECK_EPISODES == 200

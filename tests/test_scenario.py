@@ -424,6 +424,34 @@ def test_cli_check_ok_and_error(tmp_path, capsys):
     assert out[1] == f"ERROR {bad}: reward.k_T: must be >= 0, got -1"
 
 
+def test_cli_check_warns_about_overlapping_circles_and_lists_every_bad_one(tmp_path, capsys):
+    """Overlaps are allowed (the simulator takes the circles' union) but named, as the editor
+    names them; every circle past a wall is an error, not just the first the loader meets."""
+    circle = lambda x, y, r: {"x": x, "y": y, "radius": r}  # noqa: E731
+    overlap = write(tmp_path, {"name": "two", "obstacles": [circle(100, 100, 20), circle(130, 100, 20)]}, "two.json")
+    assert cli_main(["scenario", "check", str(overlap)]) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        f"OK  {overlap} (two: 2 obstacles)",
+        "  warning: obstacles[1]: circle (x=130, y=100, radius=20) overlaps obstacles[0] (x=100, y=100, radius=20) by 10",
+    ]
+    family = write(tmp_path, {"obstacle_layouts": [{"obstacles": [circle(50, 50, 5)]},
+                                                   {"obstacles": [circle(50, 50, 5), circle(52, 50, 5)]}]}, "fam.json")
+    assert cli_main(["scenario", "check", "--episodes", "0", str(family)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[1:] == ["  warning: obstacle_layouts[1].obstacles[1]: circle (x=52, y=50, radius=5) overlaps "
+                       "obstacle_layouts[1].obstacles[0] (x=50, y=50, radius=5) by 8"]
+    bad = write(tmp_path, {"obstacles": [circle(-1, 50, 5), circle(100, 100, 20), circle(298, 50, 5),
+                                         circle(110, 100, 5)]}, "bad.json")
+    assert cli_main(["scenario", "check", str(bad)]) == 1
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == (f"ERROR {bad}: obstacles[0]: circle (x=-1, y=50, radius=5) extends past the left wall "
+                      "(x - radius = -6 < 0); obstacles must lie fully inside the 300 x 300 arena")
+    assert out[1] == ("  also: obstacles[2]: circle (x=298, y=50, radius=5) extends past the right wall "
+                      "(x + radius = 303 > width 300); obstacles must lie fully inside the 300 x 300 arena")
+    assert out[2:] == ["  warning: obstacles[3]: circle (x=110, y=100, radius=5) overlaps obstacles[1] "
+                       "(x=100, y=100, radius=20) by 15"]
+
+
 def test_cli_check_real_command(tmp_path):
     bad = write(tmp_path, "{", "broken.json")
     files = [str(SCENARIO_DIR / f"{n}.json") for n in BUNDLED]

@@ -1,17 +1,21 @@
-"""``uavsim scenario check FILE...``: validate scenario JSON files, one line per file.
+"""``uavsim scenario check FILE...``: validate scenario JSON files.
 
-Prints ``OK  path (name: N obstacles)`` or ``ERROR path: message`` and exits 1 if any file has
-an error. Besides the load-time checks it samples episodes' obstacle layouts and spawns as the
-env draws them at reset (``--episodes``, default 200; it stops early after 20 failures), and
-reports the estimated failure rate of a per-episode generator: any failure is an error, since a
-training run stops at its first failed reset. Imports only the scenario loader (numpy, jsonschema), and only when the command runs.
+Prints ``OK  path (name: N obstacles)`` or ``ERROR path: message`` for each file, then one
+indented line for each further finding: ``  also: ...`` (another error) and ``  warning: ...``
+(overlapping circles, which the simulator accepts), and exits 1 if any file has an error. The
+findings are ``uavsim.scenario.checks.check_map``'s, the ones the map editor shows too. Besides
+the load-time checks it samples episodes' obstacle layouts and spawns as the env draws them at
+reset (``--episodes``, default 200; it stops early after 20 failures), and reports the estimated
+failure rate of a per-episode generator: any failure is an error, since a training run stops at
+its first failed reset. Imports only the scenario loader (numpy, jsonschema), and only when the
+command runs.
 """
 from __future__ import annotations
 
 import argparse
 
 CHECK_EPISODES = 200
-"""Resets sampled per file by default to estimate a failure rate."""
+"""Resets sampled per file by default to estimate a failure rate (``checks.CHECK_EPISODES``)."""
 
 
 def register(groups) -> None:
@@ -37,41 +41,32 @@ def _episodes(text: str) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    from uavsim.scenario import ScenarioError, load_scenario
+    from uavsim.scenario.checks import check_map
 
     failed = False
     for file in args.files:
-        try:
-            scenario = load_scenario(file)
-            sampled = _sample(scenario, args.episodes)
-        except ScenarioError as exc:
+        result = check_map(file, args.episodes)
+        errors = result.errors
+        if errors:
             failed = True
-            detail = ": ".join(part for part in (exc.path, exc.problem) if part)
-            print(f"ERROR {file}: {detail}", flush=True)
-            continue
-        print(f"OK  {file} ({scenario.name}: {_describe_obstacles(scenario)}{sampled})", flush=True)
+            print(f"ERROR {file}: {errors[0]}", flush=True)
+        else:
+            print(f"OK  {file} ({result.scenario.name}: {_describe_obstacles(result.scenario)}"
+                  f"{_sampled_note(result)})", flush=True)
+        for finding in errors[1:]:
+            print(f"  also: {finding}", flush=True)
+        for finding in result.warnings:
+            print(f"  warning: {finding}", flush=True)
     return 1 if failed else 0
 
 
-def _sample(scenario, episodes: int) -> str:
-    """Sample resets; raise ``ScenarioError`` if any fails, else the OK line's note (per-episode only)."""
-    from uavsim.scenario import ScenarioError
-    from uavsim.scenario.sampling import trial_episodes
-
+def _sampled_note(result) -> str:
+    """The OK line's note on the sampled resets (for per-episode layouts, where it estimates a rate)."""
     from uavsim.scenario import varies_per_episode
 
-    per_episode = varies_per_episode(scenario)
-    random_spawns = scenario.pursuer.spawn is None or scenario.evader.spawn is None
-    if episodes == 0 or not (per_episode or random_spawns):
+    if result.trials is None or not varies_per_episode(result.scenario):
         return ""
-    report = trial_episodes(scenario, episodes)
-    if report.failures:
-        raise ScenarioError(
-            "", report.path,
-            f"{report.failures} of {report.episodes} sampled episodes failed (estimated failure rate "
-            f"{100 * report.rate:.3g}%; a training run stops at its first failed reset); first: {report.problem}",
-        )
-    return f"; 0 of {report.episodes} sampled episodes failed" if per_episode else ""
+    return f"; 0 of {result.trials.episodes} sampled episodes failed"
 
 
 def _describe_obstacles(scenario) -> str:

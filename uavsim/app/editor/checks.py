@@ -1,30 +1,23 @@
-"""Live validation of the map being edited, in ``uavsim scenario check``'s words.
+"""Live validation of the map being edited: ``uavsim scenario check``'s findings, word for word.
 
-``validate(doc, state)`` runs what ``uavsim scenario check`` runs (``load_scenario`` on the
-document as it would be saved, then the sampled resets) and reports its message as that command
-prints it after the file name: ``obstacles[20]: circle (x=295, y=10, radius=20) extends past the
-right wall ...``. Besides, every circle that leaves the arena or overlaps another is named with
-its JSON path and marked (``Report.marked``), not just the first one the loader stops at.
-Overlaps do not make a map invalid (the simulator accepts them): they are warnings, shown because
-a user drawing circles rarely means them.
+``validate(doc, state)`` runs ``uavsim.scenario.checks.check_map`` on the document as it would be
+saved, the function behind ``uavsim scenario check``: the loader, the sampled resets, every circle
+past a wall (errors, each with its JSON path, not just the first one the loader stops at) and every
+pair of overlapping circles (warnings: the simulator accepts overlaps, but a user drawing circles
+rarely means them). The circles of both kinds are marked (``Report.marked``).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from uavsim import params as P
-from uavsim.scenario import ScenarioError, load_scenario
-from uavsim.scenario.checks import check_obstacles_inside
-from uavsim.scenario.errors import num
+from uavsim.scenario.checks import CHECK_EPISODES, Finding, check_map, circle_findings
 
 from . import io
 from . import model as M
 
-CHECK_EPISODES = 200
-"""Resets sampled, as ``uavsim scenario check`` samples by default."""
+__all__ = ["CHECK_EPISODES", "Report", "validate"]
 
 
 @dataclass
@@ -46,45 +39,21 @@ class Report:
         return self.error is None
 
 
-def scenario_check(doc: dict[str, Any], episodes: int = CHECK_EPISODES) -> str | None:
-    """``uavsim scenario check``'s verdict on ``doc``: None, or its message without the file name."""
-    from uavsim.app.scenario_cmd import _sample  # the command's own sampling and wording
-
-    try:
-        _sample(load_scenario(doc), episodes)
-    except ScenarioError as exc:
-        return ": ".join(part for part in (exc.path, exc.problem) if part)
-    return None
-
-
-def circle_problems(state: M.MapState) -> tuple[list[str], list[str], dict[int, str]]:
-    """-> (each circle outside the arena, in the loader's words with that circle's index; each
-    overlapping pair, named by JSON path; index -> "outside" or "overlap")."""
-    outside: list[str] = []
-    overlapping: list[str] = []
+def _report(findings: list[Finding], loaded: bool) -> Report:
+    errors = [str(f) for f in findings if f.severity == "error"]
     marked: dict[int, str] = {}
-    arena = P.ArenaParams(width=float(state.width), height=float(state.height))
-    for i in M.outside(state):
-        try:
-            check_obstacles_inside(np.array([state.obstacles[i]], dtype=float), arena, "")
-        except ScenarioError as exc:
-            outside.append(f"obstacles[{i}]: {exc.problem}")
-        marked[i] = "outside"
-    for i, j, depth in M.overlaps(state):
-        (xi, yi, ri), (xj, yj, rj) = (map(float, state.obstacles[k]) for k in (i, j))
-        overlapping.append(
-            f"obstacles[{j}]: circle (x={num(xj)}, y={num(yj)}, radius={num(rj)}) overlaps obstacles[{i}] "
-            f"(x={num(xi)}, y={num(yi)}, radius={num(ri)}) by {num(depth)}"
-        )
-        marked.setdefault(i, "overlap")
-        marked.setdefault(j, "overlap")
-    return outside, overlapping, marked
+    for f in findings:
+        if f.list_path == "obstacles":
+            for i in f.circles:
+                marked.setdefault(i, f.kind)
+    return Report(error=errors[0] if errors and loaded else None, problems=errors,
+                  warnings=[str(f) for f in findings if f.severity == "warning"], marked=marked)
 
 
 def validate(doc: dict[str, Any], state: M.MapState, *, full: bool = True) -> Report:
     """The report on ``doc`` with ``state`` applied. ``full=False`` skips the loader and the
     sampled resets (tens of milliseconds) and checks the circles only: for frames of a drag."""
-    outside, overlapping, marked = circle_problems(state)
-    error = scenario_check(io.with_state(doc, state)) if full else None
-    problems = ([error] if error else []) + [m for m in outside if m != error]
-    return Report(error=error, problems=problems, warnings=overlapping, marked=marked)
+    if full:
+        return _report(list(check_map(io.with_state(doc, state), CHECK_EPISODES).findings), loaded=True)
+    arena = P.ArenaParams(width=float(state.width), height=float(state.height))
+    return _report(circle_findings(state.obstacles, arena), loaded=False)
