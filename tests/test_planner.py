@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import uavsim  # noqa: F401  (registers the env)
-from uavsim.planner import PlannerPolicy, fly_episode, free_space, segment_gap
+from uavsim.planner import PlannerPolicy, fly_episode, free_space, segment_gap, spawn_regions
 
 
 def _wall(gap: float, r: float = 10.0, x: float = 50.0, height: float = 100.0) -> np.ndarray:
@@ -90,3 +90,45 @@ def test_act_needs_reset_first():
     planner = PlannerPolicy(env.unwrapped.scenario)
     with pytest.raises(RuntimeError, match="reset"):
         planner.act(info)
+
+
+def test_a_gap_the_coarse_grid_calls_shut_is_flown_on_the_fine_grid():
+    """Gaps of 2.3: open for a disk of radius 1 (2.3 > 2), shut for the coarse grid's 0.3 to
+    spare (2.3 < 2.6); the planner must go on on the fine grid and catch through one."""
+    ys = [10.0 + k * 22.3 for k in range(5)]  # touching the bottom and the top wall: only the gaps are open
+    doc = {"name": "narrow", "arena": {"width": 100, "height": ys[-1] + 10.0},
+           "obstacles": [{"x": 50.0, "y": y, "radius": 10.0} for y in ys],
+           "pursuer": {"spawn": {"x": 15.0, "y": ys[1], "heading": 0.0}},
+           "evader": {"spawn": {"x": 85.0, "y": ys[1]}}}
+    env = gym.make("uavsim/Pursuit-v0", scenario=doc)
+    planner = PlannerPolicy(env.unwrapped.scenario)
+    result = fly_episode(env, planner, seed=0)
+    assert planner._fine and result["outcome"] == "captured"
+
+
+def test_spawn_regions_finds_a_pocket_that_only_a_small_patch_reaches():
+    """A box of four circles whose surface gaps (1.6) shut a disk of radius 1 in, around a patch
+    spawnable at clearance 5: two regions, the pocket's cells a small share."""
+    r, c = 10.0, 50.0
+    off = r + 0.8  # neighbours' surfaces 1.6 apart: 2 * off - 2 r
+    box = [[c - off, c - off, r], [c + off, c - off, r], [c - off, c + off, r], [c + off, c + off, r]]
+    # the centre of the box is sqrt(2) off - r = 5.27 from each surface: a spawnable patch
+    n, largest = spawn_regions(np.array(box), 100, 100, 1.0, 5.0)
+    assert n == 2 and 0.95 < largest < 1.0
+    open_box = [[c - off - 1.0, c - off, r], [c + off + 1.0, c - off, r], [c - off - 1.0, c + off, r],
+                [c + off + 1.0, c + off, r]]  # side gaps of 3.6: open
+    assert spawn_regions(np.array(open_box), 100, 100, 1.0, 5.0)[0] == 1
+
+
+def test_the_suite_layout_with_a_shut_pocket_is_seen_as_two_regions():
+    """The density suite's 66-circle draw of seed 10010: a pocket at the top-left corner whose
+    narrowest exit, between two circles, leaves 0.83 on each side of a disk of radius 1, and whose
+    circles come within 0.17 and 0.35 of the walls; a spawn near (26.5, 294.5) lies inside."""
+    from uavsim.app.density import SuiteSpec, draw
+
+    obs = draw(SuiteSpec(), 66, 10010)
+    n, largest = spawn_regions(obs, 300, 300, 1.0, 5.0)
+    assert n == 2 and largest > 0.99
+    space = free_space(obs, 300, 300, 1.0, resolution=0.5, wall_margin=0.0)
+    inside, outside = space.node(26.5, 294.5), space.node(150.0, 150.0)
+    assert space.labels[inside] != space.labels[outside]

@@ -14,6 +14,11 @@ pursuer's disk can fly. A gap narrower than the grid can resolve counts as shut:
 may miss a passage, never invent one. Paths come from one Dijkstra from the evader's cell
 (``scipy.sparse.csgraph``), whose predecessor tree leads every cell towards the evader.
 
+Two grids: the flight plans on 1-unit cells with ``margin`` to spare; when that grid does not
+connect the pursuer to the evader, the episode goes on, from then on, on a fine grid (half-unit
+cells, 0.05 to spare), the one ``spawn_regions`` (the map feasibility check) asks, so a gap the
+check calls open is one the planner tries.
+
 Flight: the waypoint is the farthest node along the path (``lookahead`` nodes at most) that the
 pursuer sees along a free segment, or the evader itself when the segment to it is free. The
 turn is ``clip(error / dtheta_max, -1, 1)`` (error: heading to the waypoint minus heading);
@@ -33,6 +38,10 @@ import numpy as np
 from .geometry import obstacles_array, wrap_pi
 from .params import Scenario
 
+FINE_RESOLUTION = 0.5
+"""Cell size of the fine grid: the feasibility check's and the planner's fallback."""
+FINE_MARGIN = 0.05
+"""What the fine grid keeps to spare beyond the pursuer's radius when flying."""
 _DIRECTIONS = ((0, 1), (1, 0), (1, 1), (1, -1))
 """(dj, di) of the four edge directions from a cell; their opposites come from symmetry."""
 
@@ -126,6 +135,34 @@ def free_space(obstacles: Any, width: float, height: float, clearance: float, *,
     return FreeSpace(xs, ys, free, graph, labels)
 
 
+def spawn_regions(obstacles: Any, width: float, height: float, radius: float, spawn_clearance: float, *,
+                  resolution: float = FINE_RESOLUTION) -> tuple[int, float]:
+    """(regions of the pursuer's free space that hold a possible spawn, share of the spawn cells
+    in the largest of them): the feasibility question "can every start reach every other?"
+    asked of the free space the planner flies (``free_space`` for a disk of ``radius``).
+
+    A spawn (``spawn_clearance`` from every wall and obstacle surface, as the env samples them)
+    can fall between cell centres, so a cell counts as a possible spawn when its clearance is
+    at least ``spawn_clearance - resolution / sqrt 2``: clearance changes by at most the distance
+    moved, so every spawnable point has such a cell within half a cell's diagonal, in its region.
+    A pocket that only a tiny spawnable patch reaches is therefore never missed; a region can
+    at worst be counted when its best point lies a fraction of a cell short of a spawn.
+    """
+    obs = obstacles_array(obstacles)
+    space = free_space(obs, width, height, radius, resolution=resolution, wall_margin=0.0)
+    gx, gy = np.meshgrid(space.xs, space.ys)
+    clearance = np.minimum.reduce([gx, gy, width - gx, height - gy])
+    for x, y, r in obs:
+        clearance = np.minimum(clearance, np.hypot(gx - x, gy - y) - r)
+    spawn = space.free & (clearance >= spawn_clearance - resolution / math.sqrt(2.0))
+    labels = space.labels.reshape(space.free.shape)[spawn]
+    if labels.size == 0:
+        return 0, 0.0
+    counts = np.bincount(labels)
+    counts = counts[counts > 0]
+    return len(counts), float(counts.max() / labels.size)
+
+
 def segment_gap(x0: float, y0: float, x1: float, y1: float, obstacles: np.ndarray) -> float:
     """The smallest distance from the segment (x0, y0)-(x1, y1) to an obstacle surface (inf: none)."""
     if len(obstacles) == 0:
@@ -164,14 +201,23 @@ class PlannerPolicy:
         self._obstacles = np.zeros((0, 3))
         self._predecessors: np.ndarray | None = None
         self._since_plan = 0
+        self._fine = False
 
     def reset(self, obstacles: Any) -> None:
         """Build the free space of this episode's obstacles."""
         self._obstacles = np.array(obstacles_array(obstacles))
         self.space = free_space(self._obstacles, self.width, self.height, self.radius + self.margin,
                                 resolution=self.resolution, wall_margin=max(self.radius, self.resolution))
+        self._fine = False
         self._predecessors = None
         self._since_plan = 0
+
+    def _refine(self) -> None:
+        """Go on with the fine grid (module docstring): the coarse one leaves the evader out of reach."""
+        self.space = free_space(self._obstacles, self.width, self.height, self.radius + FINE_MARGIN,
+                                resolution=FINE_RESOLUTION, wall_margin=0.5 * FINE_RESOLUTION)
+        self._fine = True
+        self._predecessors = None
 
     def reachable(self, pursuer_xy, evader_xy) -> bool:
         """Whether the grid connects the pursuer's cell to the evader's."""
@@ -196,14 +242,19 @@ class PlannerPolicy:
             self._since_plan = self.replan_every  # replan as soon as the view closes
             return ex, ey
         if self._predecessors is None or self._since_plan >= self.replan_every:
-            goal = space.node(ex, ey)
-            if goal < 0:
-                return ex, ey
+            goal, start = space.node(ex, ey), space.node(px, py)
+            if goal < 0 or start < 0 or space.labels[goal] != space.labels[start]:
+                if not self._fine:
+                    self._refine()
+                    return self.waypoint(info)
+                if goal < 0:
+                    return ex, ey
             _, self._predecessors = dijkstra(space.graph, directed=False, indices=goal, return_predecessors=True)
             self._since_plan = 0
         self._since_plan += 1
         node = space.node(px, py)
         best = space.point(node) if node >= 0 else (ex, ey)
+        sight = self.radius + (FINE_MARGIN if self._fine else self.margin / 2)
         for _ in range(self.lookahead):
             if node < 0:
                 break
@@ -212,7 +263,7 @@ class PlannerPolicy:
                 break
             node = nxt
             wx, wy = space.point(node)
-            if segment_clear(px, py, wx, wy, self._obstacles, self.radius + self.margin / 2):
+            if segment_clear(px, py, wx, wy, self._obstacles, sight):
                 best = (wx, wy)
         return best
 
