@@ -11,7 +11,8 @@ training checkpoint). A name is looked up, first place first, in:
    in a fresh interpreter that imported nothing but ``agents``.
 
 This module is the one implementation of that order; applications add folders, they do not
-search themselves. ``resolve`` turns a bare name (no directory part, not a ``.pt`` file, no file
+search themselves. A folder may also hold ``aliases.json`` (``ALIASES_FILE``): old names that keep
+working after a model was renamed, each resolved to its new name with a ``FutureWarning``. ``resolve`` turns a bare name (no directory part, not a ``.pt`` file, no file
 of that name) into its policy file; anything else is returned as given.
 """
 from __future__ import annotations
@@ -25,6 +26,8 @@ from typing import Any, Iterable
 MODEL_PATH_VAR = "UAVSIM_MODEL_PATH"
 ENTRY_POINT_GROUP = "agents.model_dirs"
 POLICY_FILES = ("actor.pt", "checkpoint.pt")
+ALIASES_FILE = "aliases.json"
+"""``{"old-name": {"now": "new-name", "why": "what the new name says"}}`` in a models folder."""
 
 _registered: list[Path] = []
 
@@ -100,13 +103,51 @@ def model_names(dirs: Iterable[Path] | None = None) -> list[str]:
 def find_model(name: str) -> Path | None:
     """The policy file of the model ``name``; None when there is none. The entry points are
     loaded only when the other folders do not have it (a name on ``UAVSIM_MODEL_PATH`` imports
-    nothing more)."""
+    nothing more). An old name (``alias``) gives its new name's file, with a ``FutureWarning``."""
     for plugins in (False, True):
         for d in model_dirs(plugins):
             path = policy_file(d / name)
             if path is not None:
                 return path
+    renamed = alias(name)
+    if renamed is not None:
+        warnings.warn(alias_message(name, *renamed), FutureWarning, stacklevel=2)
+        for d in model_dirs():
+            path = policy_file(d / renamed[0])
+            if path is not None:
+                return path
     return None
+
+
+def aliases(dirs: Iterable[Path] | None = None) -> dict[str, tuple[str, str]]:
+    """Old model names still accepted: old -> (new name, why), from each folder's ``aliases.json``
+    (first folder first). A file that cannot be read is skipped with a warning."""
+    import json
+
+    found: dict[str, tuple[str, str]] = {}
+    for d in model_dirs() if dirs is None else dirs:
+        f = Path(d) / ALIASES_FILE
+        if not f.is_file():
+            continue
+        try:
+            data = json.loads(f.read_text(encoding="utf-8"))
+            items = {str(old): (str(v["now"]), str(v.get("why", ""))) for old, v in data.items()}
+        except (OSError, ValueError, AttributeError, KeyError, TypeError) as exc:
+            warnings.warn(f"{f}: not a readable {ALIASES_FILE} ({exc}); its old names are not known", stacklevel=2)
+            continue
+        for old, new in items.items():
+            found.setdefault(old, new)
+    return found
+
+
+def alias(name: str) -> tuple[str, str] | None:
+    """(new name, why) when ``name`` is an old name of a model that exists no more under it."""
+    return aliases().get(name)
+
+
+def alias_message(name: str, new: str, why: str = "") -> str:
+    return (f"model name {name!r} is deprecated: use {new!r}" + (f" ({why})" if why else "")
+            + "; the old name will stop working in a future release")
 
 
 def looks_like_name(text: str) -> bool:

@@ -26,17 +26,62 @@ pytest.importorskip("torch")
 def test_models_lists_every_shipped_agent_with_its_card(capsys):
     assert main(["models"]) == 0
     out = capsys.readouterr().out
-    for name in ("mptd3-simple", "td3-simple", "mptd3-kT30-walls-simple"):
+    for name in ("mptd3-simple", "mptd3-norm-simple", "td3-simple", "mptd3-kT30-walls-simple"):
         line = next(ln for ln in out.splitlines() if ln.startswith(name + ":"))
-        assert "success:" in line and "%" in line and "scenarios/" in line
+        assert "capture / tracking rate:" in line and "scenarios/" in line
     walls = next(ln for ln in out.splitlines() if ln.startswith("mptd3-kT30-walls-simple:"))
-    assert re.search(r"simple-walls \d+\.\d%", walls) and "recommended for maps you draw" in walls
-    paper = next(ln for ln in out.splitlines() if ln.startswith("mptd3-value-simple:"))
+    assert re.search(r"simple-walls \d+\.\d% / \d+\.\d%", walls) and "recommended for drawn maps" in walls
+    paper = next(ln for ln in out.splitlines() if ln.startswith("mptd3-simple:"))
     assert "the paper's setting" in paper and 'grad_clip_mode="value"' in paper
-    first = next(ln for ln in out.splitlines() if ln.startswith("mptd3-simple:"))
-    assert "by total norm at 0.5" in first and "the paper's setting" not in first  # the first reading, named
-    assert "The paper's setting: mptd3-value-simple." in out
-    assert "Recommended for maps you draw: mptd3-kT30-walls-simple" in out
+    norm = next(ln for ln in out.splitlines() if ln.startswith("mptd3-norm-simple:"))
+    assert "by total norm at 0.5" in norm and "the paper's setting" not in norm
+    assert sum("[" in ln and "recommended for drawn maps" in ln for ln in out.splitlines()) == 1
+    assert sum("[" in ln and "the paper's setting" in ln for ln in out.splitlines()) == 1
+    assert "The paper's setting: mptd3-simple" in out and "Recommended for drawn maps: mptd3-kT30-walls-simple" in out
+    assert "The name mptd3-simple is the value-clipping agent" in out and "mptd3-value-simple" in out
+    assert not any(ln.startswith("mptd3-value-simple:") for ln in out.splitlines())  # an old name, not an agent
+
+
+def test_the_listed_rates_are_the_cards_eval_files():
+    """Both rates of the default agent, against its trial's eval files (tracking = 1 - collision - exits)."""
+    info = models.read_card("mptd3-simple")
+    trial = models.CHECKOUT_MODELS.parent / "runs" / "sweeps" / "study" / "mptd3-value-s0"
+    expected = []
+    for sc in ("simple", "complex"):
+        e = json.loads((trial / f"eval-{sc}-s12345.json").read_text())
+        failed = e["outcomes"]["collision"] + e["outcomes"]["out_of_bounds"]
+        expected.append((sc, f"{100 * e['outcomes']['captured'] / e['episodes']:.1f}%",
+                         f"{100 * (e['episodes'] - failed) / e['episodes']:.1f}%"))
+    assert info.rates == expected
+
+
+def test_the_default_agent_is_the_value_clipping_arms_seed_0():
+    """models/mptd3-simple is the actor of runs/sweeps/study/mptd3-value-s0's final checkpoint."""
+    trial = models.CHECKOUT_MODELS.parent / "runs" / "sweeps" / "study" / "mptd3-value-s0" / "checkpoint.pt"
+    shipped, final = agents.load_policy("mptd3-simple"), agents.load_policy(trial)
+    np.testing.assert_array_equal(shipped(OBS), final(OBS))
+    assert shipped.config["grad_clip_mode"] == "value"
+    assert agents.load_policy("mptd3-norm-simple").config["grad_clip_mode"] == "norm"
+
+
+def test_an_old_name_still_works_with_a_deprecation_message(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["evaluate", "mptd3-value-simple", "--episodes", "1", "--out", str(out), "--sequential"]) == 0
+    err = capsys.readouterr().err
+    assert "'mptd3-value-simple' is deprecated: use 'mptd3-simple'" in err
+    assert json.loads(out.read_text())["meta"]["checkpoint"].endswith("models/mptd3-simple/actor.pt")
+    with pytest.warns(FutureWarning, match="'mptd3-value-simple' is deprecated"):
+        by_old = agents.load_policy("mptd3-value-simple")  # the library warns as libraries do
+    np.testing.assert_array_equal(by_old(OBS), agents.load_policy("mptd3-simple")(OBS))
+
+
+def test_a_broken_aliases_file_hides_no_model(tmp_path, monkeypatch):
+    (tmp_path / modelpath.ALIASES_FILE).write_text("[not an object")
+    monkeypatch.setenv(models.MODEL_PATH_VAR, str(tmp_path))
+    with pytest.warns(UserWarning, match="aliases.json: not a readable"):
+        assert modelpath.alias("mptd3-value-simple") == ("mptd3-simple", modelpath.aliases([models.CHECKOUT_MODELS])
+                                                          ["mptd3-value-simple"][1])
+    assert models.find("td3-simple") is not None
 
 
 def test_evaluate_by_name(tmp_path, capsys):

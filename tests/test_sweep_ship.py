@@ -68,12 +68,18 @@ def test_ship_writes_the_final_actor_and_a_card_with_the_arm_across_seeds(study,
     # its own tests, in the sweep's order, each row from its eval file
     for scenario in ("simple", "complex"):
         e = json.loads((folder / "plain-s1" / f"eval-{scenario}-s12345.json").read_text())
-        assert f"| {scenario} | 4 | {100 * e['success_rate']:.1f} % |" in card
+        tracking = 1 - (e["outcomes"]["collision"] + e["outcomes"]["out_of_bounds"]) / e["episodes"]
+        assert f"| {scenario} | 4 | {100 * e['success_rate']:.1f} % | {100 * tracking:.1f} % |" in card
     assert card.index("| simple | 4 |") < card.index("| complex | 4 |")
     # the arm over its two finished seeds: rliable's IQM of two values is their mean
     rates = [json.loads((folder / f"plain-s{k}" / "eval-simple-s12345.json").read_text())["success_rate"]
              for k in (0, 1)]
     assert f"| simple | 2 | {100 * sum(rates) / 2:.1f} % [" in card
+    # and the arm's tracking rate beside it, with this seed's own
+    tracks = [1 - (e["outcomes"]["collision"] + e["outcomes"]["out_of_bounds"]) / e["episodes"]
+              for e in (json.loads((folder / f"plain-s{k}" / "eval-simple-s12345.json").read_text()) for k in (0, 1))]
+    row = next(ln for ln in card.splitlines() if ln.startswith("| simple | 2 |"))
+    assert f"| {100 * rates[1]:.1f} % | {100 * sum(tracks) / 2:.1f} % [" in row and row.count("%") >= 4
     assert "(`plain`: 2 of 2 seeds finished)" in card
 
 
@@ -85,7 +91,10 @@ def test_uavsim_models_reads_a_shipped_trials_card(study, tmp_path, monkeypatch)
     monkeypatch.setenv(models.MODEL_PATH_VAR, str(tmp_path / "m"))
     info = models.read_card("mptd3-x")
     e = {sc: json.loads((folder / "clipped-s0" / f"eval-{sc}-s12345.json").read_text()) for sc in ("simple", "complex")}
-    assert info.rates == [(sc, f"{100 * e[sc]['success_rate']:.1f}%") for sc in ("simple", "complex")]
+    tracking = {sc: 1 - (e[sc]["outcomes"]["collision"] + e[sc]["outcomes"]["out_of_bounds"]) / e[sc]["episodes"]
+                for sc in e}
+    assert info.rates == [(sc, f"{100 * e[sc]['success_rate']:.1f}%", f"{100 * tracking[sc]:.1f}%")
+                          for sc in ("simple", "complex")]
     assert info.scenario.startswith("scenarios/simple.json")
     assert 'grad_clip_mode="value"' in info.title and 'timeout_mode="fail"' in info.title
     # only the evaluation table gives rates, not a table above it whose third column has one too
@@ -118,3 +127,15 @@ def test_the_command_line_needs_out(study, capsys):
     folder, _ = study
     assert main(["sweep", "--ship", str(folder / "plain-s0")]) == 2
     assert "--ship: needs --out DIR" in capsys.readouterr().err
+
+
+def test_the_card_names_the_agent_and_its_old_names(study, tmp_path):
+    folder, _ = study
+    models_dir = tmp_path / "zoo"
+    models_dir.mkdir()
+    (models_dir / "aliases.json").write_text(json.dumps({"old-x": {"now": "mptd3-x", "why": "renamed for a test"}}))
+    card = (ship(folder / "clipped-s0", models_dir / "mptd3-x", reps=200) / "MODEL_CARD.md").read_text()
+    assert "Shipped as `mptd3-x`" in card
+    assert "The old name `old-x` still works, deprecated (renamed for a test)." in card
+    # both rates' verdict needs 3 seeds; with 1 finished seed of its arm the card says so
+    assert "fewer than 3 seeds" in card

@@ -8,7 +8,8 @@ point (``shipped_model_dirs``) declares, so ``agents.load_policy("mptd3-simple")
 interpreter too.
 
 A command's CHECKPOINT argument is resolved by ``resolve``: an existing file is used as given;
-otherwise a bare name (no directory part, no ``.pt``) is looked up as a model; an unknown name
+otherwise a bare name (no directory part, no ``.pt``) is looked up as a model; an old name listed
+in ``models/aliases.json`` leads to its new name with a deprecation message; an unknown name
 fails with "did you mean", the list and the folders searched. ``load_policy`` below also reads a
 Stable-Baselines3 model zip (``uavsim.app.sb3_interop``).
 """
@@ -26,13 +27,17 @@ CHECKOUT_MODELS = Path(__file__).resolve().parents[2] / "models"
 POLICY_FILES = modelpath.POLICY_FILES
 
 RECOMMENDED = "mptd3-kT30-walls-simple"
-"""The agent that flies best on maps a user draws: k_T = 30 and a lidar that sees the arena
-walls (over 99.5 % on simple-walls and complex-walls, 1000 test episodes each; its model card)."""
-PAPERS = "mptd3-value-simple"
-"""The paper's setting as the model reads it (MPTD3, k_T = 10, walls invisible to the lidar, the
-critic's gradient clipped element-wise: Sec. 4.3's words, the default). ``mptd3-simple`` is the
-same but for clipping by total norm, the first reading; the study (docs/RESULTS.md) found that
-neither reaches the paper's figures on simple, so neither name was changed (the issue's rule)."""
+"""The agent recommended for maps a user draws: k_T = 30 and a lidar that sees the arena walls
+(its model card: no collision and no arena exit on simple-walls and complex-walls, 1000 test
+episodes each). Every command flies it with those settings (``runs.trained_settings``)."""
+PAPERS = "mptd3-simple"
+"""The paper's setting: MPTD3 on the simple map, k_T = 10, walls invisible to the lidar, the
+critic's gradient clipped element-wise by value (Sec. 4.3's wording, the default config): seed 0
+of the study's value-clipping arm (its card gives the arm over its seeds). The same with clipping
+by total norm is ``mptd3-norm-simple``."""
+NAMES_NOTE = ("The name mptd3-simple is the value-clipping agent (the default config; its old name "
+              "mptd3-value-simple still works); the agent clipping by total norm is mptd3-norm-simple")
+"""What ``uavsim models`` says about the two MPTD3 names a user may have typed before."""
 
 
 def shipped_model_dirs() -> list[Path]:
@@ -54,7 +59,16 @@ def unknown_model_message(name: str) -> str:
 
 def resolve(policy: str | os.PathLike) -> str | os.PathLike:
     """``policy`` as given when it exists or looks like a path; the model's file for a model
-    name; ``ValueError`` ("did you mean", the names, the folders searched) for a name that is neither."""
+    name (an old name: its new name's, with a deprecation message on stderr); ``ValueError``
+    ("did you mean", the names, the folders searched) for a name that is neither."""
+    text = os.fspath(policy)
+    if looks_like_name(text) and not os.path.lexists(text):
+        renamed = modelpath.alias(text)
+        if renamed is not None and not any(modelpath.policy_file(d / text) for d in model_dirs()):
+            import sys
+
+            print(f"uavsim: warning: {modelpath.alias_message(text, *renamed)}", file=sys.stderr)
+            policy = renamed[0]
     return modelpath.resolve(policy, see="; see 'uavsim models'")
 
 
@@ -89,15 +103,19 @@ class ModelInfo:
     """The card's heading."""
     scenario: str
     """The training map (file) and its lidar noise, as the card says."""
-    rates: list[tuple[str, str]]
-    """(test map, success rate) from the card's evaluation table."""
+    rates: list[tuple[str, str, str]]
+    """(test map, capture rate, tracking rate) from the card's evaluation table ("?" where it has none)."""
 
     def line(self) -> str:
-        """One line: name, map and settings, success rates."""
+        """One line: name, map and settings, both rates per test map."""
         settings = self.title.split("—", 1)[1].strip() if "—" in self.title else ""
         what = self.scenario + (f"; {settings}" if settings else "")
-        rates = ", ".join(f"{m} {r}" for m, r in self.rates) or "no evaluation in its card"
-        return f"{self.name}: {what}. success: {rates}"
+        rates = "; ".join(f"{m} {c} / {t}" for m, c, t in self.rates) or "no evaluation in its card"
+        return f"{self.name}: {what}. capture / tracking rate: {rates}"
+
+
+def _column(header: list[str], *names: str) -> int | None:
+    return next((i for i, c in enumerate(header) if c.lower() in names), None)
 
 
 def read_card(name: str) -> ModelInfo:
@@ -113,10 +131,20 @@ def read_card(name: str) -> ModelInfo:
     # the evaluation table only (a card may hold other tables, e.g. a study arm's figures over seeds)
     evaluation = re.split(r"^## Evaluation.*$", text, maxsplit=1, flags=re.M)
     table = re.split(r"^## ", evaluation[1], maxsplit=1, flags=re.M)[0] if len(evaluation) > 1 else text
+    capture = tracking = None
     for ln in table.splitlines():
+        if not ln.lstrip().startswith("|"):
+            continue
         cells = [c.strip() for c in ln.strip().strip("|").split("|")]
-        if len(cells) >= 3 and cells[0] not in ("map", "") and not set(cells[0]) <= set("-") and "%" in cells[2]:
-            rates.append((cells[0], cells[2].replace(" %", "%")))
+        if cells[0] == "map":  # the header: which column holds which rate
+            capture = _column(cells, "capture rate", "capture", "success")
+            tracking = _column(cells, "tracking rate", "tracking")
+            continue
+        if capture is None or not cells[0] or set(cells[0]) <= set("-") or len(cells) <= capture:
+            continue
+        if "%" in cells[capture]:
+            shown = cells[tracking] if tracking is not None and len(cells) > tracking else "?"
+            rates.append((cells[0], cells[capture].replace(" %", "%"), shown.replace(" %", "%")))
     return ModelInfo(name, path, title, scenario, rates)
 
 
@@ -127,15 +155,19 @@ def list_models() -> list[ModelInfo]:
 def format_listing(infos: list[ModelInfo]) -> str:
     lines = []
     for info in infos:
-        tags = [t for t, n in (("recommended for maps you draw", RECOMMENDED), ("the paper's setting", PAPERS))
+        tags = [t for t, n in (("recommended for drawn maps", RECOMMENDED), ("the paper's setting", PAPERS))
                 if info.name == n]
         lines.append(info.line() + (f"  [{'; '.join(tags)}]" if tags else ""))
     names = {i.name for i in infos}
+    lines.append("")
+    lines.append("capture rate: test episodes that end captured; tracking rate: 1 - collision - out of bounds "
+                 "(captured or still tracking at the time limit, the paper's reading of success).")
     if RECOMMENDED in names:
-        lines.append("")
-        lines.append(f"Recommended for maps you draw: {RECOMMENDED} (k_T = 30, the lidar sees the arena walls; "
-                     "test it with lidar.detect_walls true). The paper's setting: "
-                     f"{PAPERS if PAPERS in names else 'not shipped'}.")
+        lines.append(f"Recommended for drawn maps: {RECOMMENDED} (k_T = 30, the lidar sees the arena walls; "
+                     "every command flies it so).")
+    if PAPERS in names:
+        lines.append(f"The paper's setting: {PAPERS} (k_T = 10, walls invisible to the lidar, gradient clipping "
+                     f"by value). {NAMES_NOTE}.")
     lines.append("Use a name wherever a CHECKPOINT is asked for, e.g. 'uavsim evaluate "
                  f"{RECOMMENDED if RECOMMENDED in names else (infos[0].name if infos else 'NAME')}'.")
     return "\n".join(lines)
@@ -145,7 +177,7 @@ def register(groups) -> None:
     p = groups.add_parser("models", help="list the shipped agents (usable by name as CHECKPOINT)",
                           description="List the trained agents found (UAVSIM_MODEL_PATH, then models/), "
                                       "one line from each model card: training map and settings, test "
-                                      "success rates. A name works wherever a CHECKPOINT is asked for.")
+                                      "capture and tracking rates. A name works wherever a CHECKPOINT is asked for.")
     p.set_defaults(func=cmd_models)
 
 

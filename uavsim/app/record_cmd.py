@@ -152,12 +152,14 @@ class Recording(NamedTuple):
 def record(policy: str | os.PathLike, *, scenario: Any = None, out: str | os.PathLike, episodes: int = 1,
            seed: int = 0, fps: float = 20.0, size: int = 600, hold: float = 1.0, noise: bool | None = None,
            max_steps: int | None = None, env_kwargs: dict[str, Any] | None = None,
-           progress: bool = False) -> Recording:
+           progress: bool = False, announce: bool = True) -> Recording:
     """Fly ``policy`` (a policy file, or "random" / "pursuit") and write ``out`` (.gif or .mp4)
     plus a PNG of each episode's final frame. The env is resolved by ``uavsim.app.runs``: the
     map defaults to the one the policy trained on (simple for "random" / "pursuit"), and
     ``noise`` / ``max_steps`` / ``env_kwargs`` (more settings, as ``--env-kwargs`` gives them)
-    override it only when given; ``progress``: a bar on stderr. Raises ``ValueError`` for bad arguments."""
+    override it only when given; a trained agent keeps the sensor and reward it trained with
+    (``announce``: say which were applied); ``progress``: a bar on stderr. Raises ``ValueError``
+    for bad arguments."""
     out = Path(out)
     if out.suffix.lower() not in VIDEO_SUFFIXES:
         raise ValueError(f"--out must end in .gif or .mp4, got {str(out)!r}")
@@ -170,7 +172,8 @@ def record(policy: str | os.PathLike, *, scenario: Any = None, out: str | os.Pat
     from uavsim.app import runs
 
     settings = envkw.merge(env_kwargs, noise=noise, max_steps=max_steps)
-    env, act, name, choice = flight(policy, scenario, settings, render_mode="rgb_array", size=size, seed=seed)
+    env, act, name, choice = flight(policy, scenario, settings, render_mode="rgb_array", size=size, seed=seed,
+                                    announce=announce)
     try:
         rec = _record_episodes(env, act, name, out, episodes, seed, fps, hold, progress)
         return rec._replace(scenario=choice.label, scenario_hash=runs.scenario_meta(env)["scenario_hash"])

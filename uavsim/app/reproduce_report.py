@@ -19,13 +19,26 @@ def _trained_on(exp) -> str:
 
 
 def _clipping(config: dict) -> str:
-    """How an MPTD3 run clipped its critic's gradient, in a card's title: by total norm, the first
-    reading of Sec. 4.3, which the shipped reproduction runs used (value, the paper's wording, is
-    the default now); "" for value clipping and for TD3, which does not clip."""
+    """How an MPTD3 run clipped its critic's gradient, in a card's title: by total norm, one reading
+    of Sec. 4.3, which the reproduction runs pin (element-wise by value, the paper's wording, is
+    the default config); "" for value clipping and for TD3, which does not clip."""
     agent = config.get("agent_config", {})
     if config.get("algo") == "mptd3" and agent.get("grad_clip_mode") == "norm":
-        return f"gradient clipping by total norm at {agent.get('grad_clip')} (our first reading of the paper)"
+        return (f"gradient clipping by total norm at {agent.get('grad_clip')} (not the default config, which clips "
+                "by value: mptd3-simple)")
     return ""
+
+
+def shipped_as_line(folder: Path) -> str:
+    """A card's line naming the agent's folder and the old names that still lead to it
+    (``agents.modelpath``'s aliases.json beside it)."""
+    from agents.modelpath import aliases
+
+    old = [(o, why) for o, (new, why) in aliases([folder.parent]).items() if new == folder.name]
+    line = f"Shipped as `{folder.name}`: `uavsim evaluate {folder.name}`, `agents.load_policy(\"{folder.name}\")`."
+    for name, why in old:
+        line += f" The old name `{name}` still works, deprecated" + (f" ({why})." if why else ".")
+    return line
 
 
 def model_card(name: str, seed: int, config: dict, summary: dict, evals: dict) -> str:
@@ -39,6 +52,8 @@ def model_card(name: str, seed: int, config: dict, summary: dict, evals: dict) -
         "",
         "Actor network only (20 -> 400 -> 300 -> 2, ReLU, tanh), as written by `agents.export_actor`;",
         "load it with `agents.load_policy(\"actor.pt\")` or pass it to `uavsim evaluate` / `uavsim record`.",
+        "",
+        shipped_as_line(R.model_dir(name)),
         "",
         "## Training",
         f"- command: `python tools/reproduce.py train {name} --seed {seed}` "
@@ -63,17 +78,27 @@ def milestone_lines(summary: dict) -> list[str]:
         for level, m in summary["milestones"].items()]
 
 
+RATES_NOTE = ("capture rate: the share of test episodes that end captured; tracking rate: 1 - collision - out of "
+              "bounds, the episodes that end captured or still tracking at the time limit (the paper's own reading "
+              "of success: its Sec. 5.1 ends a turn only by collision, border crossing or the time limit)")
+
+
 def evaluation_lines(evals: dict, eval_seed: int, empty: str) -> list[str]:
-    """A card's evaluation section: one row per test (label -> an eval file's dict), in order."""
+    """A card's evaluation section: one row per test (label -> an eval file's dict), in order,
+    with both rates (``RATES_NOTE``)."""
+    from uavsim.app.evaluation import rates_of
+
     lines = [f"## Evaluation (deterministic policy; test episode i reset with seed {eval_seed} + i)", "",
-             "| map | episodes | success | collision | out of bounds | timeout | mean steps | mean path |",
-             "|---|---|---|---|---|---|---|---|"]
+             f"{RATES_NOTE[0].upper()}{RATES_NOTE[1:]}.", "",
+             "| map | episodes | capture rate | tracking rate | collision | out of bounds | timeout | mean steps | mean path |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for label, e in evals.items():
-        lines.append(f"| {label} | {e['episodes']} | {pct(e['success_rate'])} | {pct(e['collision_rate'])} | "
+        capture, tracking = rates_of(e)
+        lines.append(f"| {label} | {e['episodes']} | {pct(capture)} | {pct(tracking)} | {pct(e['collision_rate'])} | "
                      f"{pct(e['out_of_bounds_rate'])} | {pct(e['timeout_rate'])} | {e['mean_steps']:.1f} | "
                      f"{e['mean_path_length']:.1f} |")
     if not evals:
-        lines.append(f"| {empty} | | | | | | | |")
+        lines.append(f"| {empty} | | | | | | | | |")
     return lines
 
 
@@ -83,8 +108,10 @@ CURVES = (
     ("curves-ablations", ("mptd3", "mptd3-kT30", "mptd3-kT30-walls"), "MPTD3 and the two ablations (beyond the paper; with k_T = 30 their returns are on another scale: compare steps and success)"),
 )
 GIF_AGENT = "mptd3"
-"""The agent flown in the GIFs: MPTD3 as first read, clipping by total norm (``models/mptd3-simple``,
-the demo agent)."""
+"""The GIFs' file-name part (``flight-mptd3-*.gif``)."""
+GIF_MODEL = "mptd3-simple"
+"""The agent the GIFs show: the shipped default (the default config's value clipping, the demo's
+agent), flown by name."""
 
 
 def _eval_rows(names: list[str], seed: int, paper_column: bool) -> list[str]:
@@ -208,7 +235,8 @@ def results_md(seed: int, trained: list[str]) -> str:
         gif = R.RESULTS / f"flight-{GIF_AGENT}-{scenario}.gif"
         if gif.exists():
             lines += [f"### {GIF_AGENT.upper()} in the {scenario} map", "",
-                      f"{R.GIF_EPISODES} consecutive episodes from seed 7, as they came (the HUD names each outcome; "
+                      f"The shipped `{GIF_MODEL}`: {R.GIF_EPISODES} consecutive episodes from seed 7, as they came "
+                      "(the HUD names each outcome; "
                       f"final frames with the whole path: `{gif.stem}_ep*.png`).", "",
                       f"![{gif.stem}](results/{gif.name})", ""]
     notes = R.RESULTS / "NOTES.md"

@@ -81,9 +81,32 @@ def _find_trial(trial_dir: Path):
     return folder, sweep, trial
 
 
-def _arm_lines(folder: Path, sweep, trial: Trial, reps: int) -> list[str]:
-    """The card's 'across seeds' section: the arm's IQM over its finished seeds per test map."""
+def _tracking_estimates(folder: Path, done: list, scenario: str, eval_seed: int, reps: int):
+    """(per-arm IQM estimates, P(X > Y) estimates) of the tracking rate on ``scenario`` over the
+    finished trials of the sweep, as ``aggregate`` gives them for the capture rate (rliable, one
+    task, the same bootstrap seed)."""
+    import numpy as np
+
     from uavsim.app import study_report as sr
+    from uavsim.app.aggregate_stats import interval_estimates, probability_of_improvement
+    from uavsim.app.evaluation import rates_of
+
+    by_arm: dict[str, list[float]] = {}
+    for t in done:
+        e = sr._eval(folder / t.name, scenario, eval_seed)
+        if e is not None:
+            by_arm.setdefault(t.arm or t.algo, []).append(rates_of(e)[1])
+    scores = {arm: np.asarray(v, dtype=float).reshape(-1, 1) for arm, v in by_arm.items()}
+    if not scores:
+        return {}, {}
+    return interval_estimates(scores, reps=reps, seed=0), probability_of_improvement(scores, reps=reps, seed=0)
+
+
+def _arm_lines(folder: Path, sweep, trial: Trial, reps: int) -> list[str]:
+    """The card's 'across seeds' section: the arm's IQM over its finished seeds per test map, of
+    the capture rate and of the tracking rate, and where each lies against the paper's figure."""
+    from uavsim.app import study_report as sr
+    from uavsim.app.evaluation import rates_of
 
     _, done = sr._finished(folder)
     arm = [t for t in done if (t.arm or t.algo) == (trial.arm or trial.algo)]
@@ -99,28 +122,40 @@ def _arm_lines(folder: Path, sweep, trial: Trial, reps: int) -> list[str]:
         stats, poi = result["stats"], result["poi"]
     except ImportError as exc:
         lines += [f"(rliable is not installed, so no intervals: {exc}; `pip install -e .[sweep]`.)", ""]
-    lines += [f"This agent is seed {trial.seed} of the arm. Each row is the arm's test success over its seeds: the "
-              f"IQM with its 95 % stratified-bootstrap interval (rliable, {reps} replications), beside this "
-              "seed's own rate and the paper's figure.", "",
-              "| test map | seeds | arm: IQM [95 % CI] | this seed | paper |", "|---|---|---|---|---|"]
+    lines += [f"This agent is seed {trial.seed} of the arm. Each row gives the arm's capture rate and tracking rate "
+              f"over its seeds (the IQM with its 95 % stratified-bootstrap interval, rliable, {reps} replications) "
+              "beside this seed's own rates and the paper's figure.", "",
+              "| test map | seeds | capture rate: arm IQM [95 % CI] | this seed | tracking rate: arm IQM [95 % CI] "
+              "| this seed | paper |", "|---|---|---|---|---|---|---|"]
     baseline = next((t.arm or t.algo for t in done if t.algo == "td3"), None)
     verdicts = []
     for scenario, task in sr.TASKS:
         own = sr._eval(folder / trial.name, scenario, eval_seed)
         if own is None:
             continue
+        evals = sr.arm_evals(folder, arm, scenario, eval_seed)
+        captures = [rates_of(e)[0] for e in evals]
+        trackings = [rates_of(e)[1] for e in evals]
         est = (stats or {}).get(task, {}).get(name)
-        rates = [e["success_rate"] for e in sr.arm_evals(folder, arm, scenario, eval_seed)]
-        cell = sr.arm_cell(est, rates)
+        t_stats, t_poi = _tracking_estimates(folder, done, scenario, eval_seed, reps) if stats is not None else ({}, {})
+        t_est = t_stats.get(name)
+        own_capture, own_tracking = rates_of(own)
         figure = sr._paper(trial.algo, scenario)
-        lines.append(f"| {scenario} | {len(arm)} | {cell} | {sr._pct(own['success_rate'])} | {figure} |")
+        lines.append(f"| {scenario} | {len(arm)} | {sr.arm_cell(est, captures)} | {sr._pct(own_capture)} | "
+                     f"{sr.arm_cell(t_est, trackings)} | {sr._pct(own_tracking)} | {figure} |")
         threshold = sr.paper_threshold(figure)
-        if est is not None and len(arm) >= sr.MIN_SEEDS and threshold is not None:
-            text = f"on {scenario} the arm's interval {sr._against(est['iqm'].low, est['iqm'].high, threshold)} ({figure})"
-            e = (poi or {}).get(task, {}).get((name, baseline)) if baseline and baseline != name else None
-            if e is not None:
-                text += f", and against {baseline} it is {sr._order(e.low, e.high)} (P = {e.point:.2f} [{e.low:.2f}, {e.high:.2f}])"
-            verdicts.append(text)
+        if len(arm) >= sr.MIN_SEEDS and threshold is not None:
+            said = []
+            for rate, e, pairs in (("capture rate", est, poi and poi.get(task)), ("tracking rate", t_est, t_poi)):
+                if e is None:
+                    continue
+                text = f"its {rate}'s interval {sr._against(e['iqm'].low, e['iqm'].high, threshold)}"
+                p = (pairs or {}).get((name, baseline)) if baseline and baseline != name else None
+                if p is not None:
+                    text += f" and against {baseline} it is {sr._order(p.low, p.high)} (P = {p.point:.2f} [{p.low:.2f}, {p.high:.2f}])"
+                said.append(text)
+            if said:
+                verdicts.append(f"on {scenario} ({figure}) " + "; ".join(said))
     if verdicts:
         lines += ["", "Against the paper: " + "; ".join(verdicts) + "."]
     elif len(arm) < sr.MIN_SEEDS:
@@ -129,10 +164,11 @@ def _arm_lines(folder: Path, sweep, trial: Trial, reps: int) -> list[str]:
     return lines
 
 
-def model_card(trial_dir: str | os.PathLike, *, reps: int = 2000) -> str:
-    """The MODEL_CARD.md text of a finished sweep trial (see the module's docstring)."""
+def model_card(trial_dir: str | os.PathLike, *, reps: int = 2000, shipped_as: str | os.PathLike | None = None) -> str:
+    """The MODEL_CARD.md text of a finished sweep trial (see the module's docstring);
+    ``shipped_as``: the agent's folder, named on the card with its old names (aliases.json)."""
     from uavsim.app.reproduce import _training_summary
-    from uavsim.app.reproduce_report import evaluation_lines, milestone_lines, pct
+    from uavsim.app.reproduce_report import evaluation_lines, milestone_lines, pct, shipped_as_line
     from uavsim.app.study_report import _differs
 
     trial_dir = Path(trial_dir)
@@ -149,6 +185,7 @@ def model_card(trial_dir: str | os.PathLike, *, reps: int = 2000) -> str:
         "Actor network only, as written by `agents.export_actor` from the trial's final checkpoint (no checkpoint "
         "picking); load it with `agents.load_policy(\"actor.pt\")` or pass it to `uavsim evaluate` / `uavsim record`.",
         "",
+        *([shipped_as_line(Path(shipped_as)), ""] if shipped_as is not None else []),
         "## Training",
         f"- sweep trial: `{trial.name}` of sweep `{sweep.name}` (`{_shown_path(str(trial_dir.resolve()))}`: config.json, metrics.csv, "
         "checkpoint.pt and its test files)",
@@ -181,7 +218,7 @@ def ship(trial_dir: str | os.PathLike, out: str | os.PathLike, *, reps: int = 20
     from agents.fileio import atomic_write_text
 
     trial_dir, out = Path(trial_dir), Path(out)
-    card = model_card(trial_dir, reps=reps)  # checks the trial before anything is written
+    card = model_card(trial_dir, reps=reps, shipped_as=out)  # checks the trial before anything is written
     held = [p.name for p in (out / "actor.pt", out / "checkpoint.pt", out / CARD) if p.exists()]
     if held:
         raise SweepError(f"{out}: already holds {', '.join(held)}; move that agent to its own name first "
