@@ -118,3 +118,29 @@ def test_default_files_are_the_committed_eval_files_study_trials_first():
     rel = [p.as_posix() for p in files]
     assert rel and rel[0].startswith("runs/sweeps/") and any(r.startswith("docs/results/eval-") for r in rel)
     assert all(Path(r).name.startswith("eval") and r.endswith(".json") for r in rel)
+
+
+def test_the_summary_names_each_file_and_results_quote_it(tmp_path, tiny_eval):
+    from uavsim.app.reproduce_report import VERIFY_FILE, cpu_paragraph
+
+    data = json.loads(json.dumps(tiny_eval))
+    letters = data["per_episode"]["outcomes"]
+    data["per_episode"]["outcomes"] = SWAP[letters[0]] + letters[1:]
+    data["outcomes"] = {o: sum(verify.LETTER_OUTCOMES[c] == o for c in data["per_episode"]["outcomes"])
+                        for o in data["outcomes"]}
+    same, tampered = _put(tmp_path, tiny_eval, "eval-a.json"), _put(tmp_path, data, "eval-b.json")
+    summary = tmp_path / VERIFY_FILE
+    assert verify.verify([str(same), str(tampered)], ROOT, episodes=None, write=False, summary=summary) == 1
+    record = json.loads(summary.read_text())
+    assert record["kind"] == verify.SUMMARY_KIND and [f["file"] for f in record["files"]] == [str(same), str(tampered)]
+    assert [verify.moved_episodes(f) for f in record["files"]] == [0, 1]
+    assert record["files"][1]["differing"][0]["index"] == 0
+    text = " ".join(cpu_paragraph(tmp_path))
+    assert "gave 1 of them exactly as recorded; 1 moved, by at most 1 episode in 5" in text
+    assert str(tampered) in text and str(same) not in text
+    assert "a few episodes in 1000" in " ".join(cpu_paragraph(tmp_path / "nowhere"))  # no record: the reason alone
+
+
+def test_moved_episodes_of_a_file_without_per_episode_is_half_the_count_changes():
+    entry = {"per_episode": False, "differing": [], "counts": {"captured": [1000, 998], "timeout": [0, 2]}}
+    assert verify.moved_episodes(entry) == 2

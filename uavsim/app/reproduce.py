@@ -359,6 +359,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--force", action="store_true", help="re-run evaluations that exist")
     parser.add_argument("--write", action="store_true", help="verify: write today's figures into each file")
     parser.add_argument("--workers", type=int, default=1, help="verify: evaluation processes (default 1)")
+    parser.add_argument("--summary", default=None, metavar="FILE",
+                        help="verify: also write what it found as JSON (docs/results/verify.json, which RESULTS.md quotes)")
     return parser
 
 
@@ -372,7 +374,8 @@ def main(argv: list[str] | None = None) -> int:
         os.chdir(ROOT)
         try:
             return verify([_rel(Path(f)) for f in files], ROOT, episodes=args.episodes, write=args.write,
-                          workers=args.workers, threads=args.threads)
+                          workers=args.workers, threads=args.threads,
+                          summary=Path(args.summary) if args.summary else None)
         except ValueError as exc:
             print(f"reproduce.py: error: {exc}", file=sys.stderr)
             return 2

@@ -250,9 +250,34 @@ def flips(results: Iterable[Verified]) -> dict[str, int]:
     return kinds
 
 
+SUMMARY_KIND = "uavsim verify"
+
+
+def summary_record(results: Iterable[Verified], cpu: str, command: str) -> dict[str, Any]:
+    """What a verify run found, as ``docs/results/verify.json`` keeps it (RESULTS.md quotes it):
+    per file the episodes that differ, or the outcome counts and mean steps that moved."""
+    files = []
+    for r in results:
+        files.append({"file": Path(r.path).as_posix(), "episodes": r.episodes, "per_episode": r.per_episode,
+                      "compared": r.comparable, "differing": [{**d, "old": list(d["old"]), "new": list(d["new"])}
+                                                              for d in r.differing],
+                      "counts": {o: list(v) for o, v in r.counts.items()},
+                      "mean_steps": list(r.mean_steps) if r.mean_steps else None})
+    return {"kind": SUMMARY_KIND, "measured_on": cpu, "command": command, "files": files}
+
+
+def moved_episodes(entry: dict[str, Any]) -> int:
+    """Episodes of one ``summary_record`` file entry that ended otherwise: those listed, or for a
+    file without per-episode record the least that explains its counts (half the summed changes)."""
+    if entry["per_episode"]:
+        return len(entry["differing"])
+    return sum(abs(b - a) for a, b in entry["counts"].values()) // 2
+
+
 def verify(files: list[str], root: Path, *, episodes: int | None, write: bool, workers: int = 1,
-           threads: int = 1) -> int:
-    """Print one line per file (``Verified.line``) and a total; 1 if any file differs or failed."""
+           threads: int = 1, summary: Path | None = None) -> int:
+    """Print one line per file (``Verified.line``) and a total; 1 if any file differs or failed.
+    ``summary``: also write ``summary_record`` there."""
     paths = [Path(f) for f in files] if files else [root / p for p in default_files(root)]
     if not paths:
         print("no eval files to verify")
@@ -279,6 +304,12 @@ def verify(files: list[str], root: Path, *, episodes: int | None, write: bool, w
           f"(at most {most} episodes in one file{'; ' if flips(done) else ''}"
           f"{', '.join(f'{k}: {v}' for k, v in flips(done).items())}){f'; {failed} failed' if failed else ''}",
           flush=True)
+    if summary is not None:
+        from agents.fileio import atomic_write_json
+
+        command = "python tools/reproduce.py verify" + (f" --episodes {episodes}" if episodes else "") + \
+            (" --write" if write else "") + "".join(f" {p.as_posix()}" for p in map(Path, files))
+        atomic_write_json(summary, summary_record(done, cpu_description(), command))
     return 1 if moved or apart or failed else 0
 
 
