@@ -182,6 +182,45 @@ def _study_lines() -> list[str]:
                     figure=f"results/{figure.name}" if figure.exists() else None) if R.STUDY.exists() else []
 
 
+VERIFY_FILE = "verify.json"
+"""``tools/reproduce.py verify --summary``'s record in docs/results/: what re-running every
+committed test found (``uavsim.app.verify.summary_record``)."""
+
+
+def cpu_paragraph(results: Path) -> list[str]:
+    """What to expect on another CPU: why figures can move, and by how much they moved when every
+    committed eval file was re-run (``VERIFY_FILE``; without it, the reason alone)."""
+    from uavsim.app.verify import moved_episodes
+
+    lines = ["**On another CPU.** The env's seeded episodes are the same on every machine, but the actor's",
+             "matrix products round differently on CPUs with other vector units (AVX2, AVX-512) or another",
+             "BLAS, so an action can differ in its last bits, and an episode that ends close to a threshold",
+             "(a capture near the time limit, a turn at the border) can end otherwise."]
+    path = results / VERIFY_FILE
+    try:
+        record = json.loads(path.read_text())
+        files = [f for f in record["files"] if f["compared"]]
+    except (OSError, ValueError, KeyError, TypeError):
+        return lines + ["Expect a figure measured elsewhere to move by a few episodes in 1000.", ""]
+    moved = [f for f in files if moved_episodes(f) or f["counts"]]
+    most = max((moved_episodes(f) for f in files), default=0)
+    total = max((f["episodes"] for f in files), default=0)
+    said = (f"Re-running all {len(files)} committed eval files with today's code on {record['measured_on']} "
+            f"(`python tools/reproduce.py verify`, which compares them episode by episode; its record: "
+            f"`docs/results/{VERIFY_FILE}`) gave {len(files) - len(moved)} of them exactly as recorded")
+    if moved:
+        changes = []
+        for f in moved:
+            what = ", ".join(f"{o.replace('_', ' ')} {a} → {b}" for o, (a, b) in f["counts"].items())
+            changes.append(f"`{f['file']}` ({what})")
+        said += (f"; {len(moved)} moved, by at most {most} episode{'s' if most != 1 else ''} in {total}: "
+                 + "; ".join(changes) + ". The files now hold the figures measured here")
+    lines += [said + ". Expect figures measured on another CPU to move by a few episodes in 1000; each eval "
+              "file names the CPU that measured it (`meta.measured_on`) and records every episode "
+              "(`per_episode`), so `verify` names the episodes that differ.", ""]
+    return lines
+
+
 def results_md(seed: int, trained: list[str]) -> str:
     head = "| agent (trained on simple) | test map | noise | ours |"
     ablation_head = "| agent (trained on the map named above) | test map | noise | ours |"
@@ -191,6 +230,7 @@ def results_md(seed: int, trained: list[str]) -> str:
              "files in `docs/results/`. Every number below is measured; nothing is copied from the paper",
              "except the column labelled *paper*. Each agent is the last checkpoint of its run (no checkpoint",
              f"picking), tested once for 1000 episodes with the deterministic policy, test episode i reset with seed {R.EVAL_SEED} + i.", "",
+             *cpu_paragraph(R.RESULTS),
              *_study_lines(),
              "## Test success rates (the paper's experiments, one seed per row)", "",
              head + " paper |" + tail, "|---" * 10 + "|"]
