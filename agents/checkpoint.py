@@ -137,6 +137,24 @@ def _write_torch(path: Path | str | os.PathLike, payload: dict[str, Any]) -> Non
     atomic_write(path, lambda f: f.write(buffer.getbuffer()))
 
 
+MAX_FILE_BYTES = 1 << 30
+"""A checkpoint or actor file larger than this (1 GiB), or whose zip records claim more, is
+refused unread: a 256-256 MPTD3 checkpoint is about 2 MB, its replay lives in its own npz."""
+
+
+def _torch_zip_problem(raw: bytes) -> str | None:
+    """Why ``raw`` is no torch zip (``torch.save``'s format since torch 1.6) that ``torch.load``
+    may read, or None: torch allocates what a record claims, so the claims are checked first."""
+    try:
+        with zipfile.ZipFile(io.BytesIO(raw)) as z:
+            claimed = sum(info.file_size for info in z.infolist())
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        return f"not a torch zip file ({exc})"
+    if claimed > MAX_FILE_BYTES:
+        return f"its records claim {claimed:,} bytes, over the {MAX_FILE_BYTES:,} accepted"
+    return None
+
+
 def _is_sb3_zip(raw: bytes) -> bool:
     if not raw.startswith(b"PK"):
         return False
@@ -170,13 +188,21 @@ def read_file(path: str | os.PathLike) -> dict[str, Any]:
     if problem is not None:
         raise CheckpointError(path, f"cannot read: {problem}")
     try:
-        raw = path.read_bytes()
+        size = path.stat().st_size
+        with path.open("rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1) if size <= MAX_FILE_BYTES else b""  # a sparse 5 GB file: unread
     except OSError as exc:
         raise CheckpointError(path, f"cannot read: {exc.strerror or exc}") from None
+    if size > MAX_FILE_BYTES or len(raw) > MAX_FILE_BYTES:
+        raise CheckpointError(path, f"larger than {MAX_FILE_BYTES:,} bytes: not a checkpoint or actor file of "
+                                    "this package")
     if _is_sb3_zip(raw):
         raise CheckpointError(path, "is a Stable-Baselines3 model zip, not a checkpoint or actor file of this "
                                     "package: load it with stable_baselines3 (TD3.load, SAC.load, PPO.load), "
                                     "or give it to uavsim evaluate / record / watch, which read such zips")
+    problem = _torch_zip_problem(raw)
+    if problem is not None:
+        raise CheckpointError(path, f"not a readable checkpoint (truncated or corrupt?): {problem}")
     try:
         data = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as exc:  # truncated zip, random bytes, pickled code: all unreadable

@@ -101,13 +101,56 @@ def atomic_write_json(path: str | os.PathLike, data: Any, indent: int = 2) -> No
     atomic_write_text(path, json.dumps(data, indent=indent) + "\n")
 
 
+MAX_JSON_BYTES = 64 << 20
+"""The largest JSON file a user may hand us (64 MiB: configs and sweeps are a few kB)."""
+
+
+class UserFileError(ValueError):
+    """A file a user handed us that is not read: ``"<path>: <what is wrong>"``."""
+
+    def __init__(self, path: str | os.PathLike, problem: str) -> None:
+        super().__init__(f"{path}: {problem}")
+        self.path, self.problem = str(path), problem
+
+
+def read_user_text(path: str | os.PathLike, *, max_bytes: int = MAX_JSON_BYTES) -> str:
+    """The UTF-8 text of a file a user handed us, or ``UserFileError``: not a regular file (a FIFO
+    would block the read), larger than ``max_bytes`` (never more than that is read), not UTF-8."""
+    problem = file_problem(path)
+    if problem is not None:
+        raise UserFileError(path, f"cannot read: {problem}")
+    try:
+        size = os.stat(path).st_size
+        with open(path, "rb") as f:
+            raw = f.read(max_bytes + 1) if size <= max_bytes else b""
+    except OSError as exc:
+        raise UserFileError(path, f"cannot read: {exc.strerror or exc}") from None
+    if size > max_bytes or len(raw) > max_bytes:
+        raise UserFileError(path, f"larger than {max_bytes:,} bytes: not a file of this kind")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UserFileError(path, f"not UTF-8 text (byte {exc.start}): a binary file?") from None
+
+
+def parse_user_json(text: str, path: str | os.PathLike) -> Any:
+    """``json.loads`` with its failures as ``UserFileError``, nesting too deep to parse included
+    (the parser recurses: a file nested 100,000 deep raises RecursionError, not a JSON error)."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise UserFileError(path, f"not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})") from None
+    except RecursionError:
+        raise UserFileError(path, "JSON nested too deep to read (thousands of levels)") from None
+
+
 def read_json_object(path: str | os.PathLike, must_be: str) -> dict[str, Any]:
     """The JSON object in ``path``; ``ValueError`` naming the file when it cannot be read, is not
     JSON, or is not an object (``must_be`` says what it should be: "a JSON object of ...")."""
     try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read config JSON: {exc}") from None
+        data = parse_user_json(read_user_text(path), path)
+    except UserFileError as exc:
+        raise ValueError(f"{path}: cannot read config JSON: {exc.problem}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: {must_be}")
     return data

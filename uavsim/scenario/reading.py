@@ -23,6 +23,8 @@ SCENARIO_DIR = _PACKAGED if _PACKAGED.is_dir() else Path(__file__).resolve().par
 (``scenarios/`` beside the package in a source checkout, ``uavsim/scenarios/`` in a wheel)."""
 MAX_DEPTH = 32
 """Deepest nesting of objects and lists accepted (a valid scenario needs 4: ``evader.spawn.vx``)."""
+MAX_BYTES = 64 << 20
+"""Largest scenario file read (64 MiB; ``generated-1000`` with its 1000 circles is under 100 kB)."""
 MAX_INTEGER = 2 ** 64
 """Integers must be smaller than this in magnitude (the schema's own bounds are far tighter)."""
 
@@ -79,7 +81,12 @@ def _not_a_file(path: Path) -> str:
 
 def _parse_file(path: Path, label: str) -> Any:
     try:
-        text = path.read_text(encoding="utf-8")
+        size = path.stat().st_size
+        with path.open("rb") as f:  # never more than MAX_BYTES read: a sparse 5 GB file is refused unread
+            raw = f.read(MAX_BYTES + 1) if size <= MAX_BYTES else b""
+        if size > MAX_BYTES or len(raw) > MAX_BYTES:
+            raise ScenarioError(label, "", f"larger than {MAX_BYTES:,} bytes: not a scenario file")
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ScenarioError(label, "", f"not UTF-8 text (byte {exc.start})") from None
     except OSError as exc:

@@ -86,12 +86,18 @@ def _read_spec(source: str | os.PathLike | dict[str, Any], label: str | None) ->
     else:
         path = Path(source)
         label = label or str(path)
+        from agents.fileio import UserFileError, read_user_text
+
+        try:  # a regular file of at most 64 MiB (a FIFO would block, a huge file fill memory)
+            text = read_user_text(path)
+        except UserFileError as exc:
+            raise SweepError(f"{label}: {exc.problem}") from None
         try:
-            spec = json.loads(path.read_text())
-        except OSError as exc:
-            raise SweepError(f"{label}: cannot read: {exc.strerror or exc}") from None
+            spec = json.loads(text)
         except json.JSONDecodeError as exc:
             raise SweepError(f"{label}:{exc.lineno}:{exc.colno}: not valid JSON: {exc.msg}") from None
+        except RecursionError:
+            raise SweepError(f"{label}: JSON nested too deep to read (thousands of levels)") from None
         base_dir, default_name = path.resolve().parent, path.stem
     return spec, label, base_dir, default_name
 
