@@ -314,3 +314,123 @@ def test_an_sb3_zip_is_named(tmp_path):
         z.writestr("policy.pth", b"\0" * 10)
     with pytest.raises(CheckpointError, match="is a Stable-Baselines3 model zip"):
         load_policy(path)
+
+
+# -- the kill campaign's checker (tools/fault_inject.py campaign): what it calls corrupt or lost --------
+def _fault_inject():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("fault_inject", ROOT / "tools" / "fault_inject.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _evaluated_run(out, episodes, seed=5, agent=None, data=None):
+    from agents.config import make_config
+    from agents.evalcb import EvalSpec
+    from agents.mptd3 import MPTD3
+    from tests.test_agents_training import CONFIG, TinyEnv
+
+    env = TinyEnv()
+    agent = agent or MPTD3(env.observation_space, env.action_space, make_config("mptd3", CONFIG), seed=seed)
+    train(env, agent, out, episodes=episodes, seed=seed, show_progress=False, tensorboard=False, checkpoint_every=1,
+          run={"env_id": "Tiny"}, evaluation=EvalSpec(every=2, episodes=2, make_env=TinyEnv), resume_data=data)
+    return out
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    return _evaluated_run(tmp_path_factory.mktemp("fi") / "run", 6)
+
+
+def _copy(run, tmp_path):
+    import shutil
+
+    return Path(shutil.copytree(run, tmp_path / "copy"))
+
+
+def test_campaign_checker_passes_a_finished_run_and_names_each_kind_of_damage(finished_run, tmp_path):
+    fi = _fault_inject()
+    state = fi.check_run_files(finished_run, eval_every=2, final=True)
+    assert state["corrupt"] == [] and state["lost"] == 0 and state["rows"] == 6 and state["checkpoint_episode"] == 6
+
+    def damaged(edit, final=False):
+        run = _copy(finished_run, tmp_path)
+        edit(run)
+        found = fi.check_run_files(run, eval_every=2, final=final)
+        import shutil
+
+        shutil.rmtree(run)
+        return " | ".join(found["corrupt"]), found
+
+    def lines(run, name):
+        return (run / name).read_text().splitlines(keepends=True)
+
+    assert "checkpoint.pt: " in damaged(lambda r: (r / "checkpoint.pt").write_bytes(
+        (r / "checkpoint.pt").read_bytes()[:5000]))[0]
+    assert "missing" in damaged(lambda r: next(r.glob("checkpoint-replay-*.npz")).unlink())[0]
+    assert "not contiguous" in damaged(lambda r: (r / "metrics.csv").write_text(
+        "".join(lines(r, "metrics.csv")[:4] + lines(r, "metrics.csv")[3:])))[0]  # a row twice
+    assert "total_steps" in damaged(lambda r: (r / "metrics.csv").write_text(
+        "".join(lines(r, "metrics.csv")).replace(lines(r, "metrics.csv")[3].split(",")[2] + ",", "99999,", 1)))[0]
+    assert "fields, expected 10" in damaged(lambda r: (r / "metrics.csv").write_text(
+        "".join(lines(r, "metrics.csv"))[:-20]))[0]  # a torn last row
+    assert "rows do not parse" in damaged(lambda r: (r / "evaluations.csv").write_text(
+        "".join(lines(r, "evaluations.csv"))[:-9]))[0]
+    assert "header is" in damaged(lambda r: (r / "evaluations.csv").write_text("episode,success_rate\n"))[0]
+    assert "config.json: does not parse" in damaged(lambda r: (r / "config.json").write_text('{"algo": '))[0]
+    assert "best.pt: " in damaged(lambda r: (r / "best.pt").write_bytes(b"PK\x03\x04 not a torch file"))[0]
+    text, found = damaged(lambda r: (r / ".checkpoint.pt.abc123.tmp").write_bytes(b"half"))
+    assert text == "" and found["notes"] == ["temp file left by the kill: checkpoint"]  # after a kill: a note
+    assert "temp files left after the last resume" in damaged(
+        lambda r: (r / ".checkpoint.pt.abc123.tmp").write_bytes(b"half"), final=True)[0]
+
+
+def test_campaign_checker_counts_the_episodes_a_resume_redoes(finished_run, tmp_path):
+    """Metrics rows past the checkpoint: within the window after a kill, a problem beyond it."""
+    import shutil
+
+    fi = _fault_inject()
+    early = _evaluated_run(tmp_path / "early", 3)
+    run = _copy(finished_run, tmp_path)
+    for p in run.glob("checkpoint*"):
+        p.unlink()
+    for p in early.glob("checkpoint*"):  # the checkpoint of episode 3 beside metrics of 6: a kill that lost 3
+        shutil.copy(p, run / p.name)
+    assert fi.check_run_files(run, eval_every=2, window=3)["lost_problem"] is None
+    state = fi.check_run_files(run, eval_every=2, window=1)
+    assert state["corrupt"] == [] and state["lost"] == 3 and state["checkpoint_episode"] == 3
+    assert state["lost_problem"] == "3 finished episodes past the checkpoint (episode 3), window 1"
+
+
+def test_campaign_comparison_finds_identical_runs_and_the_first_difference(finished_run, tmp_path):
+    fi = _fault_inject()
+    twin = _evaluated_run(tmp_path / "twin", 6)
+    assert fi.compare_runs(twin, finished_run) is None  # same seed, same everything (wall time aside)
+    other = _evaluated_run(tmp_path / "other", 6, seed=6)
+    assert fi.compare_runs(other, finished_run).startswith("metrics.csv differs from episode 1")
+    assert fi.same_state({"a": torch.ones(2), "b": [1, {"c": np.zeros(3)}]},
+                         {"a": torch.ones(2), "b": [1, {"c": np.zeros(3)}]}) is None
+    assert fi.same_state({"a": torch.ones(2), "b": [1, {"c": np.zeros(3)}]},
+                         {"a": torch.ones(2), "b": [1, {"c": np.ones(3)}]}) == "/b[1]/c"
+
+
+def test_campaign_hook_pauses_only_the_chosen_files_replace_and_marks_it(tmp_path):
+    """The sitecustomize the campaign puts on a child's PYTHONPATH: markers before and after the
+    rename of a matching file, none for others, and the files written as without it."""
+    fi = _fault_inject()
+    (tmp_path / "hook").mkdir()
+    (tmp_path / "hook" / "sitecustomize.py").write_text(fi.HOOK)
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    code = ("from agents.fileio import atomic_write_text; import sys; "
+            "atomic_write_text(sys.argv[1] + '/best.pt', 'new'); atomic_write_text(sys.argv[1] + '/other.csv', 'x')")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path / "hook"), str(ROOT)]), FI_PAUSE_PATTERN="best.pt",
+               FI_PAUSE_S="0.05", FI_MARKER_DIR=str(markers))
+    proc = subprocess.run([sys.executable, "-c", code, str(tmp_path)], env=env, capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(m.split("-", 1)[1] for m in os.listdir(markers)) == ["1-post", "1-pre"]
+    assert (tmp_path / "best.pt").read_text() == "new" and (tmp_path / "other.csv").read_text() == "x"
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
