@@ -178,3 +178,16 @@ def test_record_keeps_trials_in_flight_and_retrace_finds_the_first_row_that_diff
     assert "DIFFERS from episode 1 on (return)" in out and "now return=123.5" in out
     assert sync.record(committed, live, out=tmp_path / "elsewhere") == 0
     assert (tmp_path / "elsewhere" / partial / "metrics.csv").exists()
+
+
+def test_collect_names_a_trials_checkpoint_relative_to_its_folder(tmp_path):
+    # an eval file written by a sweep of older code names the checkpoint by the machine's path
+    trial = tmp_path / "live" / "td3-s0"
+    trial.mkdir(parents=True)
+    data = {"episodes": 2, "meta": {"checkpoint": str(trial / "checkpoint.pt"), "algo": "td3"}}
+    (trial / "eval-simple-s12345.json").write_text(json.dumps(data, indent=2) + "\n")
+    fixed = json.loads(sync.portable_eval(trial / "eval-simple-s12345.json"))
+    assert fixed == {"episodes": 2, "meta": {"checkpoint": "checkpoint.pt", "algo": "td3"}}
+    data["meta"]["checkpoint"] = "checkpoint.pt"  # already portable: the bytes as they are
+    (trial / "eval-simple-s12345.json").write_text(json.dumps(data))
+    assert sync.portable_eval(trial / "eval-simple-s12345.json") == json.dumps(data).encode()

@@ -154,8 +154,11 @@ def collect(committed: Path, live: Path) -> int:
         dst.mkdir(exist_ok=True)
         files = [src / f for f in TRIAL_FILES] + sorted(src.glob("eval-*.json"))
         for f in files:
-            if not (dst / f.name).exists() or (dst / f.name).read_bytes() != f.read_bytes():
+            content = portable_eval(f) if f.name.startswith("eval-") else f.read_bytes()
+            if not (dst / f.name).exists() or (dst / f.name).read_bytes() != content:
                 shutil.copy2(f, dst / f.name)
+                if content != f.read_bytes():
+                    (dst / f.name).write_bytes(content)
                 added.append(dst / f.name)
     write_summary(committed, load_sweep(committed / SPEC_FILE))
     rel = [os.path.relpath(p, ROOT) for p in added]
@@ -163,6 +166,22 @@ def collect(committed: Path, live: Path) -> int:
     print((committed / "summary.md").read_text())
     print("commit with:\n  git add " + os.path.relpath(committed, ROOT))
     return 0
+
+
+def portable_eval(path: Path) -> bytes:
+    """A trial's eval file as the checkout keeps it: a checkpoint named by an absolute path in the
+    trial's own folder (as a sweep run by older code wrote it) becomes "checkpoint.pt", the name
+    relative to the folder the file lies in, so no committed file names the machine's folders."""
+    raw = path.read_bytes()
+    try:
+        data = json.loads(raw)
+        ckpt = Path(str(data["meta"]["checkpoint"]))
+    except (ValueError, KeyError, TypeError):
+        return raw
+    if not ckpt.is_absolute() or ckpt.parent.name != path.parent.name:
+        return raw
+    data["meta"]["checkpoint"] = ckpt.name
+    return (json.dumps(data, indent=2) + "\n").encode()
 
 
 WINDOW_S = 600.0
