@@ -89,33 +89,58 @@ def policy_file(folder: Path) -> Path | None:
     return None
 
 
+class ModelPathError(ValueError):
+    """A model folder whose policy file lies outside the folder it was found in (a symbolic link)."""
+
+
+def escape_problem(folder: Path, path: Path) -> str | None:
+    """Why the policy file ``path`` of a model in ``folder`` (a models folder) is refused: after
+    following symbolic links it lies outside ``folder``; None when it lies inside."""
+    root, real = os.path.realpath(folder), os.path.realpath(path)
+    if os.path.commonpath([root, real]) == root:
+        return None
+    return (f"{path} leads to {real}, outside the models folder {folder} (a symbolic link): a name only loads "
+            f"the files inside its folder; copy the model into {folder} instead of linking it, or put the "
+            f"folder that holds it on {MODEL_PATH_VAR} (and remove the link)")
+
+
+def _checked(folder: Path, path: Path, name: str) -> Path:
+    problem = escape_problem(folder, path)
+    if problem is not None:
+        raise ModelPathError(f"model {name!r}: {problem}")
+    return path
+
+
 def model_names(dirs: Iterable[Path] | None = None) -> list[str]:
-    """Every model found, first place first (a name found twice: the first one counts)."""
+    """Every model found, first place first (a name found twice: the first one counts; a folder
+    whose policy file leads outside its models folder is not a model)."""
     names: list[str] = []
     for d in model_dirs() if dirs is None else dirs:
         if d.is_dir():
             for sub in sorted(d.iterdir()):
-                if sub.is_dir() and policy_file(sub) is not None and sub.name not in names:
+                path = policy_file(sub) if sub.is_dir() else None
+                if path is not None and escape_problem(d, path) is None and sub.name not in names:
                     names.append(sub.name)
     return names
 
 
 def find_model(name: str) -> Path | None:
-    """The policy file of the model ``name``; None when there is none. The entry points are
+    """The policy file of the model ``name``; None when there is none; ``ModelPathError`` when it
+    leads outside the models folder it is in (``escape_problem``). The entry points are
     loaded only when the other folders do not have it (a name on ``UAVSIM_MODEL_PATH`` imports
     nothing more). An old name (``alias``) gives its new name's file, with a ``FutureWarning``."""
     for plugins in (False, True):
         for d in model_dirs(plugins):
             path = policy_file(d / name)
             if path is not None:
-                return path
+                return _checked(d, path, name)
     renamed = alias(name)
     if renamed is not None:
         warnings.warn(alias_message(name, *renamed), FutureWarning, stacklevel=2)
         for d in model_dirs():
             path = policy_file(d / renamed[0])
             if path is not None:
-                return path
+                return _checked(d, path, renamed[0])
     return None
 
 
@@ -152,7 +177,8 @@ def alias_message(name: str, new: str, why: str = "") -> str:
 
 def looks_like_name(text: str) -> bool:
     """A bare model name: no directory part and not a ``.pt`` file."""
-    return bool(text) and os.sep not in text and "/" not in text and not text.endswith(".pt")
+    return (bool(text) and text not in (".", "..") and os.sep not in text and "/" not in text
+            and not text.endswith(".pt"))
 
 
 def unknown_model_message(name: str, see: str = "") -> str:

@@ -123,7 +123,10 @@ def read_card(name: str) -> ModelInfo:
     if path is None:
         raise ValueError(unknown_model_message(name))
     card = path.parent / "MODEL_CARD.md"
-    text = card.read_text(encoding="utf-8") if card.is_file() else ""
+    text = ""
+    # a card is data too: a regular file inside the model's folder, at most 1 MiB, else none is shown
+    if card.is_file() and modelpath.escape_problem(path.parent, card) is None and card.stat().st_size <= 1 << 20:
+        text = card.read_text(encoding="utf-8", errors="replace")
     title = next((ln[2:].strip() for ln in text.splitlines() if ln.startswith("# ")), name)
     m = re.search(r"^- scenario: (.+)$", text, flags=re.M)
     scenario = m.group(1).replace("`", "").strip() if m else "map not stated"
