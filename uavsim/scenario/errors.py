@@ -19,6 +19,11 @@ class ScenarioError(ValueError):
         self.source, self.path, self.problem = source, path, problem
         super().__init__(": ".join(part for part in (source, path, problem) if part))
 
+    def __reduce__(self):
+        # Copied and pickled with its three parts: Ray Tune and multiprocessing copy an exception
+        # to report it, and the default reduction would call __init__ with the message alone.
+        return type(self), (self.source, self.path, self.problem)
+
 
 def fmt_path(path: JsonPath) -> str:
     """``("obstacles", 3, "radius")`` -> ``"obstacles[3].radius"``."""
