@@ -147,7 +147,7 @@ def find_model(name: str) -> Path | None:
 def aliases(dirs: Iterable[Path] | None = None) -> dict[str, tuple[str, str]]:
     """Old model names still accepted: old -> (new name, why), from each folder's ``aliases.json``
     (first folder first). A file that cannot be read is skipped with a warning."""
-    import json
+    from agents.fileio import parse_user_json, read_user_text
 
     found: dict[str, tuple[str, str]] = {}
     for d in model_dirs() if dirs is None else dirs:
@@ -155,10 +155,13 @@ def aliases(dirs: Iterable[Path] | None = None) -> dict[str, tuple[str, str]]:
         if not f.is_file():
             continue
         try:
-            data = json.loads(f.read_text(encoding="utf-8"))
+            data = parse_user_json(read_user_text(f, max_bytes=1 << 20), f)  # a regular file, <= 1 MiB, parseable
             items = {str(old): (str(v["now"]), str(v.get("why", ""))) for old, v in data.items()}
+            bad = next((new for new, _ in items.values() if not looks_like_name(new)), None)
+            if bad is not None:
+                raise ValueError(f"{bad!r} is not a model name")
         except (OSError, ValueError, AttributeError, KeyError, TypeError) as exc:
-            warnings.warn(f"{f}: not a readable {ALIASES_FILE} ({exc}); its old names are not known", stacklevel=2)
+            warnings.warn(f"{f}: not a readable {ALIASES_FILE} ({getattr(exc, 'problem', exc)}); its old names are not known", stacklevel=2)
             continue
         for old, new in items.items():
             found.setdefault(old, new)
