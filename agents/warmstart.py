@@ -1,0 +1,77 @@
+"""Start a new training run from a trained agent's networks (``uavsim train --init-from``).
+
+Fine-tuning an actor alone fails fast: a fresh critic's first gradients undo what the actor
+knew. So the source must hold the critics too: a training checkpoint (``checkpoint.pt`` of a run,
+or the one a shipped model carries for fine-tuning), never an exported actor file.
+
+What carries over: the actor, the twin critic and both targets (the networks the source was
+trained with), so the first updates on the new task start from the source's value estimates.
+What starts fresh: the replay (the new task's experience only), the optimizers' moments, the
+exploration and sampling RNGs (seeded from the new run's seed), the update count. The new
+agent's config must build the same networks (``hidden_sizes``) and its spaces must match the
+source's; anything else in the config (learning rate, learning_starts, pools) is the new run's.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.checkpoint import CheckpointError, read_file
+from agents.protocols import Agent
+
+NETWORKS = ("actor", "critic", "actor_target", "critic_target")
+"""The parts of ``state_dict()`` a warm start copies."""
+
+
+def source_networks(path: str | os.PathLike) -> dict[str, Any]:
+    """The file's dict, checked to hold every network a warm start needs (``CheckpointError``)."""
+    path = Path(path)
+    data = read_file(path)
+    if data["kind"] != "checkpoint":
+        raise CheckpointError(path, f"is an {data['kind']} file: it holds the actor only, and fine-tuning needs the "
+                                    "critics too; give the run's checkpoint.pt (or a shipped model that carries one)")
+    state = data.get("agent")
+    missing = [k for k in NETWORKS if not isinstance(state, dict) or not isinstance(state.get(k), dict)]
+    if missing:
+        raise CheckpointError(path, f"holds no {', '.join(missing)} to start from")
+    return data
+
+
+def init_from(agent: Agent, path: str | os.PathLike) -> dict[str, Any]:
+    """Copy the networks of the checkpoint at ``path`` into the fresh ``agent`` (module docstring).
+
+    Returns what a run records about its start: ``{"init_from": path, "algo", "episodes",
+    "total_steps"}`` of the source. Raises ``CheckpointError`` naming the file when the source is
+    not a checkpoint, was trained by another algorithm, or its networks or spaces do not fit.
+    """
+    path = Path(path)
+    data = source_networks(path)
+    if data["algo"] != agent.algo:
+        raise CheckpointError(path, f"was trained by {data['algo']}, the new run is {agent.algo}: "
+                                    f"use --algo {data['algo']}")
+    spaces = data["spaces"]
+    obs_dim = int(spaces.get("obs_dim", -1))
+    if obs_dim != agent.obs_dim:
+        raise CheckpointError(path, f"observes {obs_dim} entries, the new run's env {agent.obs_dim} (another n_rays?)")
+    for key, mine in (("action_low", agent.action_low), ("action_high", agent.action_high)):
+        theirs = np.asarray(spaces.get(key, []), dtype=np.float32)
+        if theirs.shape != mine.shape or not np.allclose(theirs, mine):
+            raise CheckpointError(path, f"{key} {theirs.tolist()} differs from the new run's {mine.tolist()}")
+    state = data["agent"]
+    for name in NETWORKS:
+        bad = [k for k, v in state[name].items() if hasattr(v, "isfinite") and not bool(v.isfinite().all())]
+        if bad:
+            raise CheckpointError(path, f"{name}.{bad[0]} holds NaN or infinite weights: nothing to start from")
+    for name in NETWORKS:
+        try:
+            getattr(agent, name).load_state_dict(state[name], strict=True)
+        except RuntimeError as exc:
+            first = str(exc).strip().splitlines()[0]
+            raise CheckpointError(path, f"{name} does not fit the new run's networks (hidden_sizes "
+                                        f"{data['config'].get('hidden_sizes')} in the source): {first[:200]}") from None
+    progress = data.get("progress") or {}
+    return {"init_from": str(path), "algo": data["algo"], "episodes": progress.get("episode"),
+            "total_steps": progress.get("total_steps")}
