@@ -98,8 +98,9 @@ def is_sb3_zip(path: str | os.PathLike) -> bool:
 
 
 def _read_member(path, z: zipfile.ZipFile, name: str, limit: int) -> bytes:
-    """Entry ``name``, refusing it when its header claims, or its inflated bytes reach, over ``limit``
-    (a header can lie: the bytes are counted while inflating, never more than ``limit`` + 1 read)."""
+    """Entry ``name``, refusing it when its header claims over ``limit`` bytes. A header that lies
+    (claims little, inflates to gigabytes) is stopped by zipfile itself at the claimed size, where
+    the CRC fails; the bytes read are capped at ``limit`` + 1 besides."""
     try:
         info = z.getinfo(name)
     except KeyError:
@@ -200,15 +201,22 @@ def pickled_class(entry: Any) -> tuple[str, str] | None:
     try:
         raw = base64.b64decode(text, validate=True)
         strings: list[str] = []
+        found: tuple[str, str] | None = None
         for op, arg, _ in pickletools.genops(raw):
+            if op.name in ("PROTO", "FRAME", "MEMOIZE", "PUT", "BINPUT", "LONG_BINPUT"):
+                continue
+            if op.name == "STOP":
+                return found
+            if found is not None:  # anything after the reference (a call: REDUCE): not a plain class
+                return None
             if op.name in ("SHORT_BINUNICODE", "BINUNICODE", "UNICODE", "BINUNICODE8"):
                 strings.append(arg)
-            elif op.name == "STACK_GLOBAL":
-                return (strings[-2], strings[-1]) if len(strings) >= 2 else None
-            elif op.name == "GLOBAL":
+            elif op.name == "STACK_GLOBAL" and len(strings) == 2:
+                found = (strings[0], strings[1])
+            elif op.name == "GLOBAL" and not strings:
                 module, _, name = str(arg).partition(" ")
-                return module, name
-            elif op.name not in ("PROTO", "FRAME", "MEMOIZE", "PUT", "BINPUT", "LONG_BINPUT"):
+                found = (module, name)
+            else:
                 return None
     except (binascii.Error, ValueError, TypeError):
         return None

@@ -417,6 +417,8 @@ def check_map(source, episodes: int = CHECK_EPISODES) -> MapCheck:
         doc = read_source(source)[0]
     except ScenarioError:  # unreadable: the loader's error says so
         doc = {}
+    if not isinstance(doc, dict):  # a list or a number: the loader's error says "must be an object"
+        doc = {}
     arena = scenario.arena if scenario is not None else _arena_of(doc)
     for listed, circles in _listed_circles(doc):
         for found in circle_findings(circles, arena, listed):
