@@ -76,7 +76,7 @@ def test_every_field_reaches_every_entry_point(every_field, built, tmp_path, cap
     assert scenario_hash(env.unwrapped.scenario) == want
     env.close()
 
-    run = tmp_path / "run"  # train: no --noise, and the map's noise stays on (issue 13)
+    run = tmp_path / "run"  # train: no --noise, and the map's noise stays on
     assert main(["train", "--algo", "td3", "--scenario", str(every_field), "--episodes", "2", "--out", str(run),
                  *TINY]) == 0
     assert built[-1] == want

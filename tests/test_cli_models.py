@@ -1,4 +1,4 @@
-"""Shipped agents by name (issue 13): ``uavsim models``, ``uavsim evaluate NAME``,
+"""Shipped agents by name: ``uavsim models``, ``uavsim evaluate NAME``,
 ``uavsim record NAME``, ``uavsim.app.models.load_policy(NAME)``, "did you mean"; and
 ``agents.load_policy(NAME)`` (``agents.modelpath``: UAVSIM_MODEL_PATH, registered folders, the
 ``agents.model_dirs`` entry point), without agents importing uavsim."""

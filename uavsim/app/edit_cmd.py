@@ -42,7 +42,8 @@ def register(groups) -> None:
     p.add_argument("map", metavar="MAP.json", type=Path, help="the map to edit; a new file when it does not exist")
     p.add_argument("--model", default=None, metavar="NAME",
                    help="what f flies: a shipped model's name (uavsim models), a policy file, or random|pursuit "
-                        "(default: the recommended mptd3-kT30-walls-simple, flown with detect_walls as it trained)")
+                        "(default: the recommended mptd3-kT30-walls-simple); a model flies with the lidar and reward it "
+                        "trained with unless --env-kwargs sets them")
     p.add_argument("--width", type=float, default=300.0, help="a new map's arena width (default 300)")
     p.add_argument("--height", type=float, default=300.0, help="a new map's arena height (default 300)")
     p.add_argument("--radius", type=float, default=10.0, help="radius of the first circle added (default 10)")
@@ -110,7 +111,7 @@ def edit(args: argparse.Namespace):
     out = args.out or path
     recovery = io.recovery_path(out)
     if recovery.exists():
-        print(f"uavsim edit: note: {recovery} holds unsaved edits of an earlier session "
+        print(f"uavsim edit: note: {recovery} holds unsaved edits of an editing session that was stopped "
               f"(open it with: uavsim edit {recovery} --out {out})", file=sys.stderr)
     events = script.read(args.events) if args.events is not None else None
     editor = Editor(io.state_of(doc), snap=args.snap, new_radius=args.radius)
