@@ -38,9 +38,9 @@ CHECK = textwrap.dedent(
     import pygame
     human = gym.make("uavsim/Pursuit-v0", scenario="simple", render_mode="human")
     human.reset(seed=0)
-    shown = human.unwrapped.renderer.frames_shown
+    shown, display_init = human.unwrapped.renderer.frames_shown, pygame.display.get_init()
     human.close()
-    print(json.dumps({"warnings": [str(w.message) for w in caught], "display_init": pygame.display.get_init(),
+    print(json.dumps({"warnings": [str(w.message) for w in caught], "display_init": display_init,
                       "frames_shown": shown}))
     """
 )
@@ -63,3 +63,15 @@ def test_check_env_with_its_render_check_passes_without_a_display(kwargs):
     others = [w for w in report["warnings"] if w not in human]
     assert all("We recommend using the raw environment" in w for w in others), others
     assert report["display_init"] is False and report["frames_shown"] == 0  # no window, nothing drawn
+
+
+def test_with_a_display_human_mode_still_opens_its_window(xvfb):
+    """The same check under a virtual X display: the "human" env shows its frames, silently."""
+    if importlib.util.find_spec("pygame") is None:
+        pytest.skip("pygame is not installed (the render extra)")
+    res = subprocess.run([sys.executable, "-c", CHECK, json.dumps({"scenario": "simple"})], env=xvfb, cwd=ROOT,
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-3000:]
+    report = json.loads(res.stdout.strip().splitlines()[-1])
+    assert not [w for w in report["warnings"] if 'render_mode="human"' in w], report["warnings"]
+    assert report["display_init"] is True and report["frames_shown"] == 1  # the reset's frame, in a window

@@ -122,7 +122,8 @@ class PursuitEnv(gym.Env):
     ``scenario`` is a bundled name, a JSON path, a dict or a ``Scenario``; ``overrides`` are
     the flat names of ``uavsim.params.OVERRIDES`` (e.g. ``noise=True, capture_radius=3``) plus
     ``obstacles``, ``generator``, ``pursuer_spawn``, ``evader_spawn``. ``render_mode`` is
-    ``"rgb_array"`` or ``"human"``; ``render_size`` is the arena's width in pixels (a positive
+    ``"rgb_array"`` or ``"human"`` (a window; on a machine without a display it warns once and
+    shows nothing, as Gymnasium's own envs do); ``render_size`` is the arena's width in pixels (a positive
     whole number); frames add a side panel (HUD, legend) on the right, see
     ``env.renderer.frame_shape``. ``reset(seed=None, options=None)`` accepts no options yet: any key in
     ``options`` raises ``ValueError`` naming it.
