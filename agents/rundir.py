@@ -21,7 +21,8 @@ import socket
 from pathlib import Path
 from typing import Any, Iterator
 
-from agents.fileio import atomic_write_json, atomic_write_text, remove_stale_temp_files
+from agents.fileio import (UserFileError, atomic_write_json, atomic_write_text, parse_user_json, read_user_text,
+                           remove_stale_temp_files)
 from agents.metrics import METRICS_FILE, header_line, kept_rows
 
 try:
@@ -89,10 +90,14 @@ class RunDir:
 
     def reopen(self, record: dict[str, Any], last_episode: int) -> None:
         """Resume at ``last_episode``: drop metrics rows written after it, update config.json."""
+        # read first: a config.json that cannot be read (a FIFO, nested 100k deep) stops the resume
+        # before anything in the folder is changed
+        saved = parse_user_json(read_user_text(self.config), self.config) if self.config.exists() else {}
+        if not isinstance(saved, dict):
+            raise UserFileError(self.config, "a run's config.json must be a JSON object")
         self.truncate_metrics(last_episode)
         if not self.metrics.exists():
             atomic_write_text(self.metrics, header_line())
-        saved = json.loads(self.config.read_text()) if self.config.exists() else {}
         atomic_write_json(self.config, {**saved, **record})
 
     def truncate_metrics(self, last_episode: int) -> None:

@@ -538,3 +538,41 @@ def test_a_hostile_aliases_file_is_skipped_with_a_warning(model_path, tmp_path):
     (models / ALIASES_FILE).write_text(json.dumps({"old": {"now": "stolen"}}))
     with pytest.warns(FutureWarning), pytest.raises(ModelPathError, match="outside the models folder"):
         find_model("old")
+
+
+# ----------------------------------------------------------------------------- run folders
+@pytest.fixture
+def pendulum_run(tmp_path, capsys, one_torch_thread):
+    run = tmp_path / "run"
+    rc, _, err = _cli(["train", "--env", "Pendulum-v1", "--episodes", "1", "--out", run, "--no-progress",
+                       "--no-tensorboard", "--set", "hidden_sizes=[8,8]"], capsys)
+    assert rc == 0, err
+    return run
+
+
+def test_a_run_folder_with_a_hostile_config_is_not_resumed_nor_changed(pendulum_run, capsys, marker):
+    config = pendulum_run / "config.json"
+    config.write_text(DEEP)
+    before = {p.name: p.read_bytes() for p in pendulum_run.iterdir() if p.is_file() and p.name != ".train.lock"}
+    with _watching(marker):
+        _refused(["train", "--resume", pendulum_run, "--episodes", "2", "--no-progress", "--no-tensorboard"], capsys,
+                 f"{config}: JSON nested too deep to read")
+        rc, out, err = _cli(["plot", pendulum_run, "--out", pendulum_run.parent / "p.png"], capsys)
+    assert rc == 0, err  # a plot only labels the curve from config.json: the folder's name instead
+    after = {p.name: p.read_bytes() for p in pendulum_run.iterdir() if p.is_file() and p.name != ".train.lock"}
+    assert after == before
+
+
+def test_a_replay_file_holding_pickles_is_refused(pendulum_run, marker):
+    import numpy as np
+
+    from agents.checkpoint import CheckpointError, load_checkpoint
+
+    [replay] = pendulum_run.glob("checkpoint-replay-*.npz")
+    with np.load(replay) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    arrays["obs"] = np.array([_Payload(marker)], dtype=object)  # np.savez pickles object arrays
+    np.savez(replay, **arrays)
+    with _watching(marker), pytest.raises(CheckpointError, match=rf"{replay}: not a readable replay file .*"
+                                                                 "Object arrays cannot be loaded"):
+        load_checkpoint(pendulum_run / "checkpoint.pt")

@@ -5,7 +5,6 @@ the Agg canvas) is used: no pyplot, no global backend switch, no display needed.
 """
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import NamedTuple
@@ -26,8 +25,10 @@ def run_label(run_dir: str | Path) -> str:
     """``MPTD3 · simple · noise`` from config.json (algo, scenario, noise), else the dir name."""
     run_dir = Path(run_dir)
     try:
-        config = json.loads((run_dir / "config.json").read_text())
-    except (OSError, ValueError):
+        from agents.fileio import parse_user_json, read_user_text
+
+        config = parse_user_json(read_user_text(run_dir / "config.json"), run_dir / "config.json")
+    except (OSError, ValueError):  # missing, a FIFO, not JSON, nested too deep: no label from it
         return run_dir.resolve().name
     if not isinstance(config, dict) or not config.get("algo"):
         return run_dir.resolve().name
