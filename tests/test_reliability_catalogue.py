@@ -54,8 +54,9 @@ CLI_CASES = [
                                      "--no-tensorboard"], "another process is training in this run folder (pid "),
     ("3", "train-on-a-map-that-hung", ["train", "--scenario", "{n_rays_map}", "--out", "{new_run}", *TINY],
      "{n_rays_map}: lidar.n_rays: must be <= 360, got 10000000"),
+    # the map's 5 rays asked for explicitly: without it the agent is flown with the 9 it trained with
     ("4", "observation-size-differs", ["evaluate", str(ACTOR), "--scenario", "{r5}", "--episodes", "2",
-                                       "--out", "{result}"],
+                                       "--out", "{result}", "--env-kwargs", "n_rays=5"],
      f"{ACTOR}: the policy takes observations of 20 values, uavsim/Pursuit-v0 ({{r5}}) gives 16: the policy was "
      "trained with 9 lidar rays, the map has lidar.n_rays 5"),
     ("4", "record-a-pendulum-policy", ["record", "{pendulum}", "--out", "{gif}"],
@@ -401,7 +402,7 @@ def test_a_bad_input_through_a_real_subprocess(prepared):
     map check and a torch command); the whole table runs as subprocesses with -m slow."""
     files = prepared["files"]
     results = _run_all({"obs": (["evaluate", str(ACTOR), "--scenario", str(files["r5"]), "--episodes", "2",
-                                 "--out", str(files["result"])], None),
+                                 "--out", str(files["result"]), "--env-kwargs", "n_rays=5"], None),
                         "fifo": (["scenario", "check", str(files["fifo_map"])], None)}, prepared["dir"])
     rc, out, err, _ = results["obs"]
     _no_traceback(out, err)
