@@ -132,23 +132,27 @@ def test_a_map_edited_after_training_warns_and_the_default_is_what_it_trained_on
     trained = scenario_hash(load_scenario(path))
     run = tmp_path / "run"
     assert main(["train", "--algo", "td3", "--scenario", str(path), "--episodes", "1", "--out", str(run), *TINY]) == 0
-    path.write_text(json.dumps({"name": "my-map", "reward": {"k_T": 30}, "episode": {"max_steps": 30}}))
+    path.write_text(json.dumps({"name": "my-map", "reward": {"k_T": 30}, "episode": {"max_steps": 40}}))
     capsys.readouterr()
 
     out = tmp_path / "e.json"
     assert main(["evaluate", str(run / "checkpoint.pt"), "--scenario", str(path), "--episodes", "1",
                  "--out", str(out)]) == 0
     err = capsys.readouterr().err
-    assert "not the one the agent was trained on" in err and "reward.k_T 10.0 -> 30.0" in err
-    assert "noise" not in err.split("warning:")[1]  # noise is the test's choice, not map content
-    assert json.loads(out.read_text())["meta"]["noise"] is False  # the edited file says no noise
+    # the agent keeps the lidar (noise) and reward (k_T) it trained with, and says so ...
+    assert "with the settings it trained with: noise=true, k_T=10.0" in err
+    assert json.loads(out.read_text())["meta"]["noise"] is True
+    # ... so only the task's change is one the map's content warns about
+    warning = err.split("warning:")[1]
+    assert "not the one the agent was trained on" in warning and "episode.max_steps 30 -> 40" in warning
+    assert "k_T" not in warning and "noise" not in warning
 
-    assert main(["evaluate", str(run / "checkpoint.pt"), "--episodes", "1", "--out", str(out)]) == 0
+    assert main(["evaluate", str(run / "checkpoint.pt"), "--episodes", "1", "--out", str(tmp_path / "e2.json")]) == 0
     assert "warning" not in capsys.readouterr().err and built[-1] == trained  # the stored content
 
     assert main(["evaluate", str(run / "checkpoint.pt"), "--scenario", "complex", "--episodes", "1",
-                 "--out", str(out)]) == 0
-    assert "warning" not in capsys.readouterr().err  # another map on purpose, same sensor
+                 "--out", str(tmp_path / "e3.json")]) == 0
+    assert "warning" not in capsys.readouterr().err  # another map on purpose, flown with its own sensor
 
 
 def test_runs_from_before_the_stored_scenario_are_rebuilt_as_they_trained():

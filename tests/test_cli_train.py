@@ -66,7 +66,11 @@ def test_train_then_evaluate_pursuit(tmp_path, capsys):
     walls = Path(__file__).resolve().parents[1] / "scenarios" / "complex-walls.json"
     assert main(["evaluate", str(run / "checkpoint.pt"), "--scenario", str(walls), "--episodes", "1",
                  "--out", str(tmp_path / "eval-walls.json"), "--threads", "1"]) == 0  # other settings: another file
-    err = capsys.readouterr().err
+    err = capsys.readouterr().err  # flown with the lidar it trained with: blind to the walls
+    assert "warning" not in err and "with the settings it trained with: detect_walls=false" in err
+    assert main(["evaluate", str(run / "checkpoint.pt"), "--scenario", str(walls), "--episodes", "1",
+                 "--out", str(tmp_path / "eval-walls-on.json"), "--threads", "1", "--env-kwargs", "detect_walls=true"]) == 0
+    err = capsys.readouterr().err  # asked for: flown so, with the warning
     assert "warning" in err and "detect_walls False -> True" in err and "(simple)" in err
 
 
