@@ -158,3 +158,36 @@ def test_no_runs_is_a_clear_error(tmp_path):
         ag.find_run_dirs([tmp_path])
     with pytest.raises(ag.AggregateError, match="no such file or folder"):
         ag.find_run_dirs([tmp_path / "missing"])
+
+
+def test_tracking_rate_is_a_task_of_its_own_from_each_files_outcome_counts(tmp_path):
+    """Three seeds per arm, eval files as older code wrote them (outcome counts, no tracking_rate):
+    the tracking task's IQM is the mean over the seeds' 1 - (collision + out of bounds) / 1000, and
+    P(X > Y) is rliable's on the same scores, checked by hand (Mann-Whitney, ties counted half)."""
+    from rliable import metrics
+
+    counts = {  # per seed: (captured, collision, out_of_bounds, timeout) out of 1000
+        "a": [(939, 0, 7, 54), (988, 0, 6, 6), (978, 0, 8, 14)],   # tracking 0.993, 0.994, 0.992
+        "b": [(892, 0, 16, 92), (863, 0, 17, 120), (907, 0, 8, 85)]}  # tracking 0.984, 0.983, 0.992
+    for arm, seeds in counts.items():
+        for seed, (c, x, o, t) in enumerate(seeds):
+            run = tmp_path / f"{arm}-s{seed}"
+            _write_run(run, algo="mptd3", seed=seed, success=[1, 0], sweep_arm=arm)
+            (run / "eval-simple-s12345.json").write_text(json.dumps({
+                "episodes": 1000, "seed": 12345, "success_rate": c / 1000, "collision_rate": x / 1000,
+                "out_of_bounds_rate": o / 1000, "timeout_rate": t / 1000,
+                "outcomes": {"captured": c, "collision": x, "out_of_bounds": o, "timeout": t},
+                "meta": {"scenario": "simple", "noise": False}}))
+    result = ag.aggregate([tmp_path], reps=REPS, tasks=["test:simple-s12345", "tracking:simple-s12345"])
+    assert ag.tracking_task("test:simple-s12345") == "tracking:simple-s12345"
+    track = result["stats"]["tracking:simple-s12345"]
+    assert track["a"]["iqm"].point == pytest.approx((0.993 + 0.994 + 0.992) / 3)
+    assert track["b"]["iqm"].point == pytest.approx((0.984 + 0.983 + 0.992) / 3)
+    assert result["stats"]["test:simple-s12345"]["a"]["iqm"].point == pytest.approx((0.939 + 0.988 + 0.978) / 3)
+    # P(a > b) by hand: a's 0.993, 0.994 beat all three of b's; 0.992 beats 0.984, 0.983, ties 0.992
+    p = result["poi"]["tracking:simple-s12345"][("a", "b")].point
+    assert p == pytest.approx((3 + 3 + 2.5) / 9)
+    a = np.array([[0.993], [0.994], [0.992]])
+    b = np.array([[0.984], [0.983], [0.992]])
+    assert p == pytest.approx(float(metrics.probability_of_improvement(a, b)))
+    assert result["poi"]["test:simple-s12345"][("a", "b")].point == pytest.approx(1.0)

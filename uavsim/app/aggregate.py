@@ -4,16 +4,17 @@ Input: training run folders (``metrics.csv``, ``config.json``, and the ``eval-*.
 ``uavsim evaluate``), grouped into *arms*: runs whose config is the same but for the seed. For
 every arm and task it gives
 
-- the interquartile mean (IQM, the 25 % trimmed mean over runs) and the mean of the success
-  rate, each with a stratified-bootstrap 95 % confidence interval;
+- the interquartile mean (IQM, the 25 % trimmed mean over runs) and the mean of each rate,
+  each with a stratified-bootstrap 95 % confidence interval;
 - the probability of improvement P(X > Y) of every arm over every other (the Mann-Whitney
   statistic, with its bootstrap interval);
 - learning curves: the IQM over runs of the trailing training success rate, with a 95 % band.
 
 A *task* is one kind of score per run: ``test:MAP[-noise]-sSEED`` for each result file of
-``uavsim evaluate`` beside the run's checkpoint or given separately (the test success rate, e.g.
-``test:simple-s12345``) and ``train:last100`` (the
-training success over the run's last 100 episodes). With 3 runs an IQM trims nothing (it is the
+``uavsim evaluate`` beside the run's checkpoint or given separately (its capture rate, e.g.
+``test:simple-s12345``), ``tracking:MAP[-noise]-sSEED`` (the same file's tracking rate, 1 -
+collision - out of bounds, computed from its outcome counts so that older files have it too)
+and ``train:last100`` (the training success over the run's last 100 episodes). With 3 runs an IQM trims nothing (it is the
 mean) and the intervals are wide: that is the honest answer for 3 seeds.
 
 rliable (the ``sweep`` extra) and matplotlib are imported inside the functions only.
@@ -30,6 +31,9 @@ from uavsim.app.aggregate_runs import (  # noqa: F401  (re-exported: uavsim.app.
     DEFAULT_REPS,
     CONFIDENCE,
     TRAIN_TASK,
+    TEST_PREFIX,
+    TRACKING_PREFIX,
+    tracking_task,
     LAST_EPISODES,
     NOT_ARM_KEYS,
     AggregateError,
@@ -119,10 +123,12 @@ def format_report(result: dict[str, Any], figures: list[Path], paths: list) -> s
     reps = result["reps"]
     lines = ["# Results across seeds", "",
              f"Runs from {', '.join(str(p) for p in paths)}, grouped into arms by their config (all but the seed). "
-             f"Success rates in %; [low, high] is the 95 % stratified-bootstrap interval ({reps} replications, "
+             f"Rates in %; [low, high] is the 95 % stratified-bootstrap interval ({reps} replications, "
              "rliable). IQM: interquartile mean over runs (with 3 runs it equals the mean). "
              f"`{TRAIN_TASK}`: training success over each run's last {LAST_EPISODES} episodes; "
-             "`test:*`: the eval files of `uavsim evaluate` (deterministic policy).", ""]
+             f"`{TEST_PREFIX}*`: the capture rate of the eval files of `uavsim evaluate` (deterministic policy: "
+             f"episodes that end captured); `{TRACKING_PREFIX}*`: their tracking rate (1 - collision - out of "
+             "bounds: episodes that end without a failure, a timeout included).", ""]
     lines += ["## Arms", "", "| arm | runs (seed: episodes) |", "|---|---|"]
     for arm, runs in result["arms"].items():
         lines.append(f"| {arm} | " + ", ".join(f"{r.seed}: {r.success.size}" for r in runs) + " |")

@@ -14,6 +14,9 @@ DEFAULT_REPS = 2000
 """Bootstrap replications: at least 2000 for anything reported."""
 CONFIDENCE = 0.95
 TRAIN_TASK = "train:last100"
+TEST_PREFIX, TRACKING_PREFIX = "test:", "tracking:"
+"""A test task names its rate: ``test:LABEL`` the capture rate of eval-LABEL.json (its
+``success_rate``), ``tracking:LABEL`` its tracking rate (1 - collision - out of bounds)."""
 LAST_EPISODES = 100
 NOT_ARM_KEYS = ("seed", "episodes", "checkpoint_every", "sweep")
 """config.json keys that differ between the seeds of one arm (or say nothing about the arm)."""
@@ -34,7 +37,7 @@ class RunScores:
     success: np.ndarray
     """Per training episode, 0/1, in episode order."""
     tests: dict[str, float] = field(default_factory=dict)
-    """Task ``test:LABEL`` -> success rate of eval-LABEL.json."""
+    """Task ``test:LABEL`` -> capture rate of eval-LABEL.json, ``tracking:LABEL`` -> its tracking rate."""
 
     def score(self, task: str) -> float | None:
         if task == TRAIN_TASK:
@@ -76,14 +79,27 @@ def find_eval_files(paths: Iterable[str | os.PathLike]) -> list[Path]:
     return out
 
 
-def _test_score(path: Path) -> tuple[str, float, Path | None] | None:
-    """(task, success rate, the run folder it tested or None) of a result file; None if unreadable.
-    The task names the test map, noise and first seed as ``uavsim evaluate`` names the file."""
+def tracking_task(task: str) -> str:
+    """The tracking-rate task of a capture-rate task: ``test:simple-s12345`` -> ``tracking:simple-s12345``."""
+    return TRACKING_PREFIX + task.removeprefix(TEST_PREFIX)
+
+
+def _test_score(path: Path) -> tuple[str, float, float | None, Path | None] | None:
+    """(task, capture rate, tracking rate or None, the run folder it tested or None) of a result
+    file; None if unreadable. The task names the test map, noise and first seed as ``uavsim
+    evaluate`` names the file. The tracking rate comes from the file's outcome counts (files
+    written before it was recorded have them), else its failure rates; None without either."""
+    from uavsim.app.evaluation import rates_of
+
     try:
         result = json.loads(path.read_text())
         rate = float(result["success_rate"])
     except (OSError, ValueError, KeyError, TypeError):
         return None
+    try:
+        tracking = rates_of(result)[1]
+    except (KeyError, TypeError, ValueError):
+        tracking = None
     meta = result.get("meta") if isinstance(result.get("meta"), dict) else {}
     if meta.get("scenario") and result.get("seed") is not None:
         task = f"test:{Path(str(meta['scenario'])).stem}{'-noise' if meta.get('noise') else ''}-s{result['seed']}"
@@ -94,7 +110,7 @@ def _test_score(path: Path) -> tuple[str, float, Path | None] | None:
         ckpt = Path(str(meta["checkpoint"]))
         ckpt = path.parent / ckpt if not ckpt.is_absolute() and (path.parent / ckpt).is_file() else ckpt
         run = ckpt.resolve().parent
-    return task, rate, run
+    return task, rate, tracking, run
 
 
 def _sweep_order(folder: Path):
@@ -133,14 +149,21 @@ def load_run(run_dir: str | os.PathLike, eval_files: Iterable[Path] = ()) -> Run
     order = np.argsort(metrics["episode"], kind="stable")
     tests: dict[str, float] = {}
     here = run_dir.resolve()
+
+    def add(score) -> None:
+        task, capture, tracking, _ = score
+        tests[task] = capture
+        if tracking is not None:
+            tests[tracking_task(task)] = tracking
+
     for path in sorted(run_dir.glob("eval-*.json")):
         score = _test_score(path)
         if score is not None:
-            tests[score[0]] = score[1]
+            add(score)
     for path in eval_files:
         score = _test_score(path)
-        if score is not None and score[2] == here:
-            tests[score[0]] = score[1]
+        if score is not None and score[3] == here:
+            add(score)
     seed = config.get("seed")
     return RunScores(path=run_dir, arm=arm_key(config), seed=int(seed) if isinstance(seed, int) else None,
                      config=config, success=np.nan_to_num(metrics["success"][order]).astype(float), tests=tests)
@@ -208,7 +231,8 @@ def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 
 def tasks_of(arms: dict[str, list[RunScores]]) -> list[str]:
-    """The test tasks any run has, then the training task."""
+    """The test tasks any run has (capture rates ``test:*``, then tracking rates ``tracking:*``),
+    then the training task."""
     tests = sorted({t for runs in arms.values() for r in runs for t in r.tests})
     return tests + [TRAIN_TASK]
 

@@ -1,8 +1,13 @@
 """The multi-seed study's section of docs/RESULTS.md (``tools/reproduce.py report``), from the
-committed sweep folder ``runs/sweeps/study``: per arm the IQM over seeds of the test success
-rates with rliable's stratified-bootstrap 95 % intervals, the probability of improvement between
-arms that have two seeds or more, and every finished trial's own figures. Unfinished trials are
-listed as such; an arm's figures carry their seed count, so a partial study is read as one.
+committed sweep folder ``runs/sweeps/study`` (and its optional arms): per arm and test map the
+IQM over seeds of two rates, each with rliable's stratified-bootstrap 95 % interval: the
+**capture rate** (test episodes that end captured) and the **tracking rate** (1 - collision -
+out of bounds: the episodes that end without a failure, the paper's own reading of success;
+docs/MODEL.md). Then the probability of improvement between arms with two seeds or more for
+both, a verdict against the paper's figures for each reading, and every finished trial's own
+figures. The tracking rate is computed from each eval file's outcome counts, so files written
+before it was recorded read the same. Unfinished trials are listed as such; an arm's figures
+carry their seed count, so a partial study is read as one.
 
 rliable (the ``sweep`` extra) is imported inside ``study_md`` only; without it the section gives
 the per-trial table and says what is missing.
@@ -14,11 +19,21 @@ import re
 from pathlib import Path
 from typing import Any, Sequence
 
+from uavsim.app.aggregate_runs import tracking_task
+from uavsim.app.evaluation import rates_of
 from uavsim.app.experiments import PAPER
 
 TASKS = (("simple", "test:simple-s12345"), ("complex", "test:complex-s12345"))
+"""(map, task) of the capture rates."""
+TRACKING_TASKS = tuple((scenario, tracking_task(task)) for scenario, task in TASKS)
+"""(map, task) of the tracking rates."""
+READINGS = (("capture", TASKS), ("tracking", TRACKING_TASKS))
+"""The two readings of the paper's success rate, each with its tasks."""
 MIN_SEEDS = 3
-"""Seeds per arm the issue asks for before an arm's figures count as a result."""
+"""Seeds per arm before an arm's figures count as a result (fewer: provisional)."""
+LOITER = 0.05
+"""A mean share of simple tests timing out at or above which the tracking verdict names an arm
+apart: its tracking rate is then largely following without a capture."""
 
 
 def _pct(x: float | None) -> str:
@@ -30,8 +45,18 @@ def arm_evals(folder: Path, trials: list, scenario: str, seed: int) -> list[dict
     return [e for t in trials if (e := _eval(folder / t.name, scenario, seed))]
 
 
+def capture(e: dict[str, Any]) -> float:
+    """An eval file's capture rate."""
+    return rates_of(e)[0]
+
+
+def tracking(e: dict[str, Any]) -> float:
+    """An eval file's tracking rate, from its outcome counts (older files too)."""
+    return rates_of(e)[1]
+
+
 def arm_cell(est: dict | None, rates: list[float], *, bold: bool = False) -> str:
-    """One arm's test success on one map, for a table cell: the IQM over its seeds with the 95 %
+    """One arm's test rate on one map, for a table cell: the IQM over its seeds with the 95 %
     interval; with one seed the rate alone (no interval); without rliable (``est`` None) the plain
     mean of ``rates``, the seeds' own rates. Shared by RESULTS' study table and a shipped card."""
     if est is None:
@@ -71,24 +96,35 @@ def _order(low: float, high: float) -> str:
     return "not separated"
 
 
-def verdict_lines(by_arm: dict[str, list], stats: dict, poi: dict, baseline: str) -> list[str]:
-    """Issue 12's question, read off the intervals and nothing else: per arm with ``MIN_SEEDS``
-    seeds, does its IQM interval lie above the paper's figure on each map, and is it better than
-    ``baseline`` (P(arm > baseline) with its interval above 0.5)? An arm reproduces the paper when
-    both hold on the simple map (the paper's ordering MPTD3 > TD3 and its >= 99 %)."""
+def _names(arms: Sequence[str]) -> str:
+    return ", ".join(f"`{a}`" for a in arms)
+
+
+def verdict_lines(by_arm: dict[str, list], stats: dict, poi: dict, baseline: str, *,
+                  tasks: Sequence[tuple[str, str]] = TASKS, reading: str = "capture",
+                  timeouts: dict[str, float | None] | None = None) -> list[str]:
+    """The paper's claims read off the intervals and nothing else, for one reading of its success
+    rate (``tasks``: that rate's (map, task) pairs): per arm with ``MIN_SEEDS`` seeds, does its IQM
+    interval lie above the paper's figure on each map, and is it better than ``baseline``
+    (P(arm > baseline) with its interval above 0.5)? An arm reproduces the paper when both hold on
+    the simple map (the paper's ordering MPTD3 > TD3 and its >= 99 %).
+
+    ``timeouts`` (arm -> mean share of its simple tests that time out), given for the tracking
+    reading: an arm that meets both with ``LOITER`` or more of its tests timing out is named apart,
+    since the tracking rate counts following without a capture as success."""
     ready = [a for a, trials in by_arm.items() if len(trials) >= MIN_SEEDS]
     if not ready:
         return []
-    lines = ["", f"Against the paper (arms with {MIN_SEEDS} seeds or more; the 95 % intervals decide, a point "
-             "estimate alone does not): the IQM interval against the paper's figure, and P(arm > "
-             f"{baseline}) against 0.5.", "",
+    lines = ["", f"Against the paper, read as **{reading} rates** (arms with {MIN_SEEDS} seeds or more; the 95 % "
+             "intervals decide, a point estimate alone does not): the IQM interval against the paper's figure, "
+             f"and P(arm > {baseline}) against 0.5.", "",
              f"| arm | simple vs paper | complex vs paper | vs {baseline} on simple | vs {baseline} on complex |",
              "|---|---|---|---|---|"]
-    reproduces, ordering = [], []
+    reproduces, ordering, level, level_complex = [], [], [], []
     for arm in ready:
         algo = by_arm[arm][0].algo
         cells, order = [], []
-        for scenario, task in TASKS:
+        for scenario, task in tasks:
             est, figure = (stats.get(task) or {}).get(arm), _paper(algo, scenario)
             threshold = paper_threshold(figure)
             if est is None or threshold is None:
@@ -100,21 +136,45 @@ def verdict_lines(by_arm: dict[str, list], stats: dict, poi: dict, baseline: str
             ok = baseline in ready and e is not None and arm != baseline
             order.append(f"{_order(e.low, e.high)} (P = {e.point:.2f} [{e.low:.2f}, {e.high:.2f}])" if ok else "–")
         lines.append(f"| {arm} | {cells[0]} | {cells[1]} | {order[0]} | {order[1]} |")
-        if algo != "td3" and order[0].startswith("better"):
+        if algo == "td3":
+            continue
+        if cells[0].startswith("lies above"):
+            level.append(arm)
+        if cells[1].startswith("lies above"):
+            level_complex.append(arm)
+        if order[0].startswith("better"):
             ordering.append(arm)
             if cells[0].startswith("lies above"):
                 reproduces.append(arm)
     mptd3 = [a for a in ready if by_arm[a][0].algo != "td3"]
+    by = f"By the {reading} rate"
+    loiter = {a: t for a in reproduces if (t := (timeouts or {}).get(a)) is not None and t >= LOITER}
+    reproduces = [a for a in reproduces if a not in loiter]
     if reproduces:
-        lines += ["", f"Reproduces the paper on simple (above its figure and better than {baseline}): "
-                  + ", ".join(f"`{a}`" for a in reproduces) + "."]
+        lines += ["", f"{by}, the paper is reproduced on simple (above its figure and better than {baseline}): "
+                  + _names(reproduces) + "."]
     elif mptd3:
-        lines += ["", f"No MPTD3 arm with {MIN_SEEDS} seeds reproduces the paper on simple (above its figure "
-                  f"and better than {baseline}, both by their intervals). "
-                  + (f"The paper's ordering on simple (better than {baseline}) holds for "
-                     + ", ".join(f"`{a}`" for a in ordering) + ", none above the paper's figure by its interval."
-                     if ordering else f"None is better than {baseline} on simple, the paper's ordering.")
-                  + " What the evidence says instead: \"What the study says\" in \"What we found\", below."]
+        text = (f"{by}, no MPTD3 arm with {MIN_SEEDS} seeds reproduces the paper on simple (above its figure "
+                f"and better than {baseline}, both by their intervals). ")
+        if ordering:
+            text += (f"The paper's ordering on simple (better than {baseline}) holds for {_names(ordering)}, "
+                     "none above the paper's figure by its interval.")
+        else:
+            text += f"None is better than {baseline} on simple, the paper's ordering."
+        if level:
+            text += (f" Above the paper's figure on simple but not better than {baseline} by its interval: "
+                     f"{_names(level)}.")
+        lines += ["", text]
+    if loiter:
+        one = len(loiter) == 1
+        lines += ["", ", ".join(f"`{a}` ({_pct(t)} of its simple tests end in a timeout)" for a, t in loiter.items())
+                  + f" meet{'s' if one else ''} both too, but follow{'s' if one else ''} the evader without "
+                  "capturing it, which the tracking rate counts as success (the capture rate is the one to read "
+                  "there)."]
+    if mptd3:
+        lines.append("")
+        lines.append(f"{by}, MPTD3 arms above the paper's figure on complex by their interval: "
+                     f"{_names(level_complex) or 'none'}.")
     return lines
 
 
@@ -129,11 +189,12 @@ FAILURES = (("timeout_rate", "timeout"), ("out_of_bounds_rate", "out of bounds")
 
 
 def _failure_lines(dirs: dict[str, Path], by_arm: dict[str, list], eval_seed: int) -> list[str]:
-    """How each arm's failed test episodes end: the mean over its finished seeds of each failure's
-    share of the test episodes (the reasons behind a success rate: loitering to the time limit,
-    leaving the arena, hitting an obstacle)."""
-    lines = ["", "How the failed tests end, per arm: the mean over its seeds of each outcome's share of the "
-             f"test episodes ({' / '.join(label for _, label in FAILURES)}).", "",
+    """How each arm's uncaptured test episodes end: the mean over its finished seeds of each
+    outcome's share of the test episodes (what lies between the two rates: a timeout is no capture
+    but no failure; leaving the arena and hitting an obstacle are failures)."""
+    lines = ["", "How the tests without a capture end, per arm: the mean over its seeds of each outcome's share "
+             f"of the test episodes ({' / '.join(label for _, label in FAILURES)}). The capture rate counts "
+             "all three against the arm, the tracking rate only the last two.", "",
              "| arm (seeds) | simple | complex |", "|---|---|---|"]
     for name, trials in by_arm.items():
         cells = []
@@ -190,6 +251,11 @@ def study_curves(folders: Path | Sequence[Path], out: Path, *, reps: int = 2000)
     return plot_learning_curves(_done_dirs(folders), out, reps=reps)
 
 
+def _mean_timeouts(dirs: dict[str, Path], trials: list, scenario: str, seed: int) -> float | None:
+    evals = _evals(dirs, trials, scenario, seed)
+    return sum(e["timeout_rate"] for e in evals) / len(evals) if evals else None
+
+
 def study_md(folders: Path | Sequence[Path], *, reps: int = 2000, shown: str | Sequence[str] = "runs/sweeps/study",
              figure: str | None = None) -> list[str]:
     """The section's markdown lines ([] when the main folder has no finished trial); ``figure``, the
@@ -198,7 +264,8 @@ def study_md(folders: Path | Sequence[Path], *, reps: int = 2000, shown: str | S
     ``folders``: the study's sweep folder, or the main one followed by sweeps of optional arms
     (``shown``: how each is named on the page). Their finished trials are read as one study, main
     arms first, so the main arms' figures are those the main folder gives alone (the bootstrap
-    draws for the arms and pairs that follow come after theirs)."""
+    draws for the arms and pairs that follow come after theirs; each task draws from its own
+    seeded generator, so adding the tracking rate moved no capture figure)."""
     from uavsim.app.sweep.summary import _metric_rows
 
     folders = _folders(folders)
@@ -221,13 +288,16 @@ def study_md(folders: Path | Sequence[Path], *, reps: int = 2000, shown: str | S
     optional = [(name, sw_, d) for name, (sw_, d) in zip(shown[1:], sweeps[1:]) if sw_ is not None]
     count = f"{len(main_done)} of {len(sweep.trials)} trials done" + "".join(
         f"; optional arms: {len(d)} of {len(sw_.trials)}" for _, sw_, d in optional)
-    lines = [f"## The multi-seed study: why our MPTD3 trailed TD3 ({count})", "",
+    lines = [f"## The multi-seed study: MPTD3 against TD3 over seeds ({count})", "",
              f"`{shown[0]}` (`tools/sweeps/{sweep.name}.json`)"
              + "".join(f", and the optional arms in `{name}` (`tools/sweeps/{sw_.name}.json`)" for name, sw_, _ in optional)
              + f": {sweep.episodes} training episodes on the simple map per "
              f"trial, as in the paper; then 1000 test episodes on simple and on complex (deterministic policy, "
-             f"last checkpoint, no picking; test episode i reset with seed {eval_seed} + i). Each cell is the "
-             "IQM over the arm's seeds of the test success rate, with its 95 % stratified-bootstrap interval "
+             f"last checkpoint, no picking; test episode i reset with seed {eval_seed} + i). Two rates per test "
+             "([MODEL.md](MODEL.md) defines them): the **capture rate**, the share of test episodes that end "
+             "captured, and the **tracking rate**, 1 - collision rate - out-of-bounds rate, the share that end "
+             "without a failure (a capture or the time limit), which is how the paper's Sec. 5.1 ends a turn. "
+             "Each cell is the IQM over the arm's seeds of one rate, with its 95 % stratified-bootstrap interval "
              f"(rliable, {reps} replications); *n* is the number of seeds. With 3 seeds the IQM is the mean. "
              f"An arm with fewer than {MIN_SEEDS} seeds is **provisional**: its interval (none with one seed) "
              "does not yet say how much seeds vary.", ""]
@@ -235,54 +305,63 @@ def study_md(folders: Path | Sequence[Path], *, reps: int = 2000, shown: str | S
     try:
         from uavsim.app.aggregate import aggregate
 
-        result = aggregate([dirs[t.name] for t in done], reps=reps, seed=0, tasks=[task for _, task in TASKS])
+        result = aggregate([dirs[t.name] for t in done], reps=reps, seed=0,
+                           tasks=[task for _, tasks in READINGS for _, task in tasks])
         stats, poi = result["stats"], result["poi"]
     except ImportError as exc:
         lines += [f"(rliable is not installed here, so there are no intervals: {exc}; "
                   "`pip install -e .[sweep]`.)", ""]
-    lines += ["| arm | what it sets | n | simple: IQM [95 % CI] | complex: IQM [95 % CI] | paper (simple / complex) |",
-              "|---|---|---|---|---|---|"]
+    lines += ["| arm | what it sets | n | simple: capture | simple: tracking | complex: capture | complex: tracking "
+              "| paper (simple / complex) |", "|---|---|---|---|---|---|---|---|"]
     for name, trials in by_arm.items():
         cells = []
-        for scenario, task in TASKS:
-            rates = [e["success_rate"] for e in _evals(dirs, trials, scenario, eval_seed)]
-            cells.append(arm_cell((stats or {}).get(task, {}).get(name), rates, bold=True))
+        for (scenario, task), (_, ttask) in zip(TASKS, TRACKING_TASKS):
+            evals = _evals(dirs, trials, scenario, eval_seed)
+            cells.append(arm_cell((stats or {}).get(task, {}).get(name), [capture(e) for e in evals], bold=True))
+            cells.append(arm_cell((stats or {}).get(ttask, {}).get(name), [tracking(e) for e in evals], bold=True))
         algo = trials[0].algo
         n = f"{len(trials)}" + ("" if len(trials) >= MIN_SEEDS else f" of {seeds_asked[name]} (provisional)")
-        lines.append(f"| {name} | {_differs(trials[0])} | {n} | {cells[0]} | {cells[1]} | "
+        lines.append(f"| {name} | {_differs(trials[0])} | {n} | " + " | ".join(cells) + " | "
                      f"{_paper(algo, 'simple')} / {_paper(algo, 'complex')} |")
     lines += _failure_lines(dirs, by_arm, eval_seed)
     if figure:
         lines += ["", f"![Training success of the study's arms: IQM over seeds with 95 % bands]({figure})", "",
-                  "Training success (last 100 episodes) against episode; the band is the 95 % stratified-bootstrap "
-                  "interval over the arm's seeds (none with one seed)."]
+                  "Training success (last 100 episodes, captures) against episode; the band is the 95 % "
+                  "stratified-bootstrap interval over the arm's seeds (none with one seed)."]
     pairs = []
     order = list(by_arm)  # the sweep's arm order: each arm against those before it (the baseline first)
-    for scenario, task in TASKS:
-        for (x, y), e in ((poi or {}).get(task) or {}).items():
-            if x not in order or y not in order or order.index(x) < order.index(y) \
-                    or len(by_arm[x]) < 2 or len(by_arm[y]) < 2:
-                continue
-            pairs.append(f"| {scenario} | P({x} > {y}) | {e.point:.2f} | [{e.low:.2f}, {e.high:.2f}] |")
+    for reading, tasks in READINGS:
+        for scenario, task in tasks:
+            for (x, y), e in ((poi or {}).get(task) or {}).items():
+                if x not in order or y not in order or order.index(x) < order.index(y) \
+                        or len(by_arm[x]) < 2 or len(by_arm[y]) < 2:
+                    continue
+                pairs.append(f"| {scenario} | {reading} | P({x} > {y}) | {e.point:.2f} | [{e.low:.2f}, {e.high:.2f}] |")
     if pairs:
         lines += ["", "Probability of improvement (arms with two seeds or more): the chance that a seed of the "
-                  "first arm beats a seed of the second on that map's test.", "",
-                  "| map | P(X > Y) | P | 95 % CI |", "|---|---|---|---|"] + pairs
+                  "first arm beats a seed of the second on that map's test, by each rate.", "",
+                  "| map | rate | P(X > Y) | P | 95 % CI |", "|---|---|---|---|---|"] + pairs
     if stats is not None:
-        lines += verdict_lines(by_arm, stats, poi,
-                               baseline=next((a for a in order if by_arm[a][0].algo == "td3"), order[0]))
-    lines += ["", "Every finished trial:", "",
-              "| trial | seed | test simple | test complex | timeouts simple / complex | out of bounds simple / complex "
-              "| env steps | training hours |", "|---|---|---|---|---|---|---|---|"]
+        baseline = next((a for a in order if by_arm[a][0].algo == "td3"), order[0])
+        timeouts = {a: _mean_timeouts(dirs, trials, "simple", eval_seed) for a, trials in by_arm.items()}
+        for reading, tasks in READINGS:
+            lines += verdict_lines(by_arm, stats, poi, baseline=baseline, tasks=tasks, reading=reading,
+                                   timeouts=timeouts if reading == "tracking" else None)
+    lines += ["", "Every finished trial (capture rate, tracking rate):", "",
+              "| trial | seed | capture simple / complex | tracking simple / complex | timeouts simple / complex "
+              "| out of bounds simple / complex | env steps | training hours |", "|---|---|---|---|---|---|---|---|"]
     for t in done:
         run_dir = dirs[t.name]
         s, c = _eval(run_dir, "simple", eval_seed), _eval(run_dir, "complex", eval_seed)
         last = _metric_rows(run_dir / "metrics.csv")[-1]
 
         def rate(e, key):
-            return _pct(e[key]) if e else "–"
+            if not e:
+                return "–"
+            return _pct(capture(e) if key == "capture" else tracking(e) if key == "tracking" else e[key])
 
-        lines.append(f"| `{t.name}` | {t.seed} | {rate(s, 'success_rate')} | {rate(c, 'success_rate')} | "
+        lines.append(f"| `{t.name}` | {t.seed} | {rate(s, 'capture')} / {rate(c, 'capture')} | "
+                     f"{rate(s, 'tracking')} / {rate(c, 'tracking')} | "
                      f"{rate(s, 'timeout_rate')} / {rate(c, 'timeout_rate')} | "
                      f"{rate(s, 'out_of_bounds_rate')} / {rate(c, 'out_of_bounds_rate')} | "
                      f"{int(last['total_steps']):,} | {float(last['wall_time']) / 3600:.2f} |")
