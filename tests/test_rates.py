@@ -119,3 +119,16 @@ def test_evaluate_command_names_results_by_their_settings(tmp_path, monkeypatch,
     assert json.loads(first.read_text())["meta"]["noise"] is False
     assert main([*common, "--scenario", str(my_map), "--noise", "--out", str(first), "--overwrite"]) == 0
     assert json.loads(first.read_text())["meta"]["noise"] is True
+
+
+def test_sweep_summary_gives_both_rates_of_the_committed_study_files():
+    """The committed eval files predate tracking_rate: the summary derives it from their counts
+    (td3-s0 on simple: 892 captured, 0 collisions, 16 out of bounds, 92 timeouts of 1000)."""
+    from pathlib import Path
+
+    from uavsim.app.sweep.summary import summary_rows
+
+    study = Path(__file__).resolve().parents[1] / "runs" / "sweeps" / "study"
+    row = next(r for r in summary_rows(study) if r["trial"] == "td3-s0")
+    assert row["test_simple-s12345"] == pytest.approx(0.892)
+    assert row["tracking_simple-s12345"] == pytest.approx(1 - 16 / 1000)

@@ -13,6 +13,7 @@ from agents.fileio import atomic_write_text
 
 from uavsim.app.sweep.model import SPEC_FILE, SUMMARY_CSV, SUMMARY_MD, SUCCESS_WINDOW, Sweep, trial_settings
 from uavsim.app.sweep.spec import load_sweep
+from uavsim.app.evaluation import rates_of
 from uavsim.app.sweep.trials import eval_files
 
 
@@ -50,7 +51,9 @@ SUMMARY_COLUMNS = ("trial", "arm", "algo", "seed", "scenario", "settings", "stat
 
 
 def summary_rows(sweep_dir: str | os.PathLike, sweep: Sweep | None = None) -> list[dict[str, Any]]:
-    """One row per trial: settings, how far it got, its final training success and its test success rates."""
+    """One row per trial: settings, how far it got, its final training success and, per test file,
+    its capture rate (``test_LABEL``) and tracking rate (``tracking_LABEL``, 1 - collision - out of
+    bounds, from the file's outcome counts)."""
     sweep_dir = Path(sweep_dir)
     sweep = sweep or load_sweep(sweep_dir / SPEC_FILE)
     rows = []
@@ -72,9 +75,11 @@ def summary_rows(sweep_dir: str | os.PathLike, sweep: Sweep | None = None) -> li
         }
         for ev in sorted(run_dir.glob("eval-*.json")):
             try:
-                row[f"test_{ev.stem[len('eval-'):]}"] = float(json.loads(ev.read_text())["success_rate"])
-            except (ValueError, KeyError, OSError):
+                capture, tracking = rates_of(json.loads(ev.read_text()))
+            except (ValueError, KeyError, TypeError, OSError):
                 continue
+            row[f"test_{ev.stem[len('eval-'):]}"] = capture
+            row[f"tracking_{ev.stem[len('eval-'):]}"] = tracking
         rows.append(row)
     return rows
 
@@ -94,7 +99,9 @@ def write_summary(sweep_dir: str | os.PathLike, sweep: Sweep | None = None) -> l
     lines = [f"# Sweep {sweep_dir.name}", "",
              f"{len(rows) - len(unfinished)} of {len(rows)} trials done. "
              "success_last100: training success over the trial's last 100 episodes; "
-             "test_*: success rate of `uavsim evaluate` files (deterministic policy, final checkpoint).", ""]
+             "test_*: capture rate of `uavsim evaluate` files (deterministic policy, final checkpoint: episodes "
+             "that end captured); tracking_*: their tracking rate (1 - collision - out of bounds: episodes that "
+             "end without a failure).", ""]
     if unfinished:
         lines += [f"Unfinished: {', '.join(unfinished)}. Resume with:", "",
                   f"    uavsim sweep --resume {_shown_path(sweep_dir)}", ""]
