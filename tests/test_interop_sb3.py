@@ -355,3 +355,13 @@ def test_an_exported_zip_flies_with_the_actors_own_actions(tmp_path):
     models.check_spaces(out, flown, env)
     np.testing.assert_allclose(flown(obs), models.load_policy("mptd3-simple")(obs), rtol=0, atol=1e-5)
     env.close()
+
+
+def test_sac_with_gsde_is_refused_with_what_to_do(tmp_path):
+    env = gym.make(uavsim.ENV_ID)
+    path = tmp_path / "sac-sde.zip"
+    sb3.SAC("MlpPolicy", env, use_sde=True, **tiny(buffer_size=10)).save(path)
+    env.close()
+    with pytest.raises(sb3_interop.Sb3ZipError, match=r"sac-sde.zip: a SAC model trained with gSDE \(use_sde\): not "
+                                                      r"rebuilt here; to fly it anyway, run it with stable_baselines3"):
+        sb3_interop.load(path)

@@ -12,6 +12,9 @@ damaged: every file given (checkpoints, run folders, result files) has the same 
 The last tests are the run-folder faults that need a second process: a lock held by another
 trainer (item 2), SIGTERM (item 7) and what both leave behind (items 1 and 8).
 
+Hostile files (pickle payloads, escaping links, zip bombs, 100k-deep JSON) for every kind of file a
+user hands uavsim: tests/test_untrusted_files.py.
+
 Deeper tests of each item live beside its code: tests/test_scenario_limits.py and
 test_scenario_properties.py (items 3, 5, 6, scenario side), tests/test_env.py (items 6 and 8,
 env side), tests/test_agents_reliability.py (items 1, 2, 4, 7, 8, training side).
