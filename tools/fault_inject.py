@@ -54,6 +54,7 @@ import csv
 import json
 import os
 import random
+import re
 import shutil
 import signal
 import subprocess
@@ -558,11 +559,25 @@ def alive(pid: int) -> bool:
         return False
 
 
-class Child:
-    """A ``python -m uavsim`` subprocess of the campaign, with the in-save hook when asked."""
+def _default_signals() -> None:
+    """In the child before exec: SIGINT and SIGTERM at their defaults, as from a terminal, even
+    when the campaign itself runs in the background (a non-interactive shell's ``cmd &`` ignores
+    SIGINT, a child inherits that, and a SIGINT before the trainer's handler would be lost)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
-    def __init__(self, argv: list[str], log, work: Path, pause_pattern: str | None = None) -> None:
+
+class Child:
+    """A ``python -m uavsim`` subprocess of the campaign, with the in-save hook when asked; its
+    output in ``WORK/logs/NNNN.log``."""
+
+    count = 0
+
+    def __init__(self, argv: list[str], work: Path, pause_pattern: str | None = None) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
+        Child.count += 1
+        (work / "logs").mkdir(exist_ok=True)
+        self.log_path = work / "logs" / f"{Child.count:04d}.log"
         self.markers = None
         if pause_pattern:
             hook = work / "hook"
@@ -572,8 +587,15 @@ class Child:
             env.update(PYTHONPATH=os.pathsep.join(filter(None, [str(hook), env.get("PYTHONPATH")])),
                        FI_PAUSE_PATTERN=pause_pattern, FI_PAUSE_S=str(PAUSE_S), FI_MARKER_DIR=str(self.markers))
         self.started = time.monotonic()
-        self.proc = subprocess.Popen([sys.executable, "-m", "uavsim", *argv], cwd=ROOT, stdout=log, stderr=log,
-                                     stdin=subprocess.DEVNULL, env=env, start_new_session=True)
+        with open(self.log_path, "w") as log:
+            log.write(f"$ uavsim {' '.join(argv)}{'  (pausing ' + pause_pattern + ')' if pause_pattern else ''}\n")
+            log.flush()
+            self.proc = subprocess.Popen([sys.executable, "-m", "uavsim", *argv], cwd=ROOT, stdout=log, stderr=log,
+                                         stdin=subprocess.DEVNULL, env=env, start_new_session=True,
+                                         preexec_fn=_default_signals)
+
+    def output(self) -> str:
+        return self.log_path.read_text(errors="replace")
 
     def wait_for(self, ready: Callable[[], bool], timeout: float, poll: float = 0.02) -> bool:
         end = time.monotonic() + timeout
@@ -679,6 +701,8 @@ def choose_kill(rng: random.Random, signals: Sequence[str], modes: Sequence[tupl
         kill["delay"] = rng.uniform(0.1, 3.0)
     elif mode == "startup":
         kill["delay"] = rng.uniform(0.3, 4.0)
+    else:  # temp-file: the n-th temp file seen (the first of a resume is metrics.csv's rewrite)
+        kill["n"] = rng.randint(1, 4)
     return kill
 
 
@@ -703,14 +727,17 @@ def kill_round(child: Child, kill: dict[str, Any], lock: Path, watch: Path, rng:
         time.sleep(rng.uniform(0.0, PAUSE_S * 0.6))
         when = (f"in save #{kill['n']} of {kill['target']}, "
                 f"{'before its rename' if kill['phase'] == 'pre' else 'after its rename'}")
-    else:  # "temp-file": the instant the atomic writer's temp file shows
+    else:  # "temp-file": the instant the n-th temp file of the atomic writer shows
+        seen: set[str] = set()
+        stale = {e.name for e in os.scandir(watch) if is_temp(e.name)} if watch.is_dir() else set()
+
         def temp() -> bool:
             with contextlib.suppress(OSError):
-                return any(is_temp(e.name) for e in os.scandir(watch))
-            return False
+                seen.update(e.name for e in os.scandir(watch) if is_temp(e.name) and e.name not in stale)
+            return len(seen) >= kill["n"]
         if not child.wait_for(temp, 300, poll=0.001):
-            return False, "no temp file seen before the run ended", []
-        when = "as a temp file appeared"
+            return False, f"fewer than {kill['n']} temp files seen before the run ended", []
+        when = f"as temp file #{kill['n']} appeared ({sorted(seen)[-1].split('.')[1]})"
     if child.proc.poll() is not None:
         return False, f"ended by itself before the kill ({when})", []
     return True, when, send(child, kill["signal"], rng, group)
@@ -731,7 +758,7 @@ def expected_rc(sig: str, handled: bool) -> set[int]:
 
 
 def campaign_train_run(name: str, work: Path, seed: int, episodes: int, kills: int, signals: Sequence[str],
-                       rng: random.Random, tally: Tally, log, modes: Sequence[tuple[str, float]]) -> dict[str, Any]:
+                       rng: random.Random, tally: Tally, modes: Sequence[tuple[str, float]]) -> dict[str, Any]:
     """Kill one ``uavsim train`` run ``kills`` times (or until it finishes), then resume it to its budget."""
     run = work / name
     row: dict[str, Any] = {"name": name, "seed": seed, "signals": {}, "modes": {}, "problems": [], "kills": 0,
@@ -741,7 +768,7 @@ def campaign_train_run(name: str, work: Path, seed: int, episodes: int, kills: i
     for k in range(1, kills + 1):
         kill = choose_kill(rng, signals, modes)
         argv = resume if (run / "checkpoint.pt").exists() else first
-        child = Child(argv, log, work, kill.get("target") if kill["mode"] == "in-save" else None)
+        child = Child(argv, work, kill.get("target") if kill["mode"] == "in-save" else None)
         sent, when, tree = kill_round(child, kill, run / ".train.lock", run, rng)
         if not sent:
             rc = finish(child, 600)
@@ -749,10 +776,12 @@ def campaign_train_run(name: str, work: Path, seed: int, episodes: int, kills: i
             if rc == 0:
                 break
             row["problems"].append(f"{name} round {k}{' (stuck)' if rc == 'timeout' else ''}: ended {rc} "
-                                   "without a kill (see train.log)")
+                                   f"without a kill (see {child.log_path})")
             continue
         rc, stuck, notes = reap(child, tree, 120)
-        handled = rc in (130, 143) and kill["signal"] != "SIGINT2"
+        # handled by the trainer: it saved and said so; a second SIGINT may cut that save short
+        handled = re.search(r"^interrupted: \d+ episodes", child.output(), re.M) is not None \
+            and kill["signal"] != "SIGINT2"
         row["kills"] += 1
         row["signals"][kill["signal"]] = row["signals"].get(kill["signal"], 0) + 1
         row["modes"][kill["mode"]] = row["modes"].get(kill["mode"], 0) + 1
@@ -769,15 +798,18 @@ def campaign_train_run(name: str, work: Path, seed: int, episodes: int, kills: i
             row["problems"].append(f"{name} round {k} (lost): {state['lost_problem']}")
         row["max_lost"] = max(row["max_lost"], state["lost"] or 0)
         row["temp_left"] += any("temp file" in n for n in state["notes"])
-        if rc in (130, 143) and state["checkpoint_episode"] is not None:  # a partial episode's learning kept
-            row["handled_saves"].append(state["checkpoint_episode"])
+        if (handled or (rc == 130 and kill["signal"] == "SIGINT2")) and state["checkpoint_episode"] is not None:
+            row["handled_saves"].append(state["checkpoint_episode"])  # a partial episode's learning may be kept
         tally.kills.append({"run": name, **kill, "sent": True, "when": when, "rc": rc, "rows": state["rows"],
                             "checkpoint": state["checkpoint_episode"], "lost": state["lost"],
                             "notes": state["notes"] + notes})
         print_kill(name, k, kill, when, rc, state)
-    rc = finish(Child(resume if (run / "checkpoint.pt").exists() else first, log, work), 600)
+        if state["rows"] == episodes and state["checkpoint_episode"] == episodes:
+            break  # finished: further kills would only hit a resume that has nothing to do
+    child = Child(resume if (run / "checkpoint.pt").exists() else first, work)
+    rc = finish(child, 600)
     if rc != 0:
-        row["problems"].append(f"{name} (stuck): the last resume to the budget ended {rc} (see train.log)")
+        row["problems"].append(f"{name} (stuck): the last resume to the budget ended {rc} (see {child.log_path})")
     state = check_run_files(run, final=True)
     row["problems"] += [f"{name} final (corrupt): {m}" for m in state["corrupt"]]
     if state["rows"] != episodes:
@@ -786,9 +818,9 @@ def campaign_train_run(name: str, work: Path, seed: int, episodes: int, kills: i
     return row
 
 
-def run_reference(name: str, work: Path, seed: int, episodes: int, log) -> Path:
+def run_reference(name: str, work: Path, seed: int, episodes: int) -> Path:
     ref = work / name
-    child = Child(["train", "--out", str(ref), "--episodes", str(episodes), "--seed", str(seed), *TINY_RUN], log, work)
+    child = Child(["train", "--out", str(ref), "--episodes", str(episodes), "--seed", str(seed), *TINY_RUN], work)
     rc = child.proc.wait(timeout=900)
     if rc != 0:
         raise RuntimeError(f"the reference run {ref} exited {rc}")
@@ -807,7 +839,7 @@ def sweep_spec(seed: int) -> dict[str, Any]:
             "resources": {"cpus_per_trial": 1, "max_concurrent": 1}, "tensorboard": False}
 
 
-def campaign_sweep(work: Path, seed: int, kills: int, rng: random.Random, tally: Tally, log) -> dict[str, Any]:
+def campaign_sweep(work: Path, seed: int, kills: int, rng: random.Random, tally: Tally) -> dict[str, Any]:
     """Kill a one-trial ``uavsim sweep`` (the driver; SIGINT to its process group, as Ctrl-C)
     ``kills`` times, resume it with ``--resume``, check the trial's run folder each time."""
     root = work / "sweeps"
@@ -829,7 +861,7 @@ def campaign_sweep(work: Path, seed: int, kills: int, rng: random.Random, tally:
             kill.update(target="checkpoint.pt", n=rng.randint(1, 3))  # a trial has no evaluations during training
         argv = resume if (folder / "sweep.json").exists() else first
         stale = lock_text(trial / ".train.lock")
-        child = Child(argv, log, work, kill.get("target") if kill["mode"] == "in-save" else None)
+        child = Child(argv, work, kill.get("target") if kill["mode"] == "in-save" else None)
         trial.mkdir(parents=True, exist_ok=True)
         sent, when, tree = kill_round(child, kill, trial / ".train.lock", trial, rng,
                                       group=kill["signal"] == "SIGINT", stale_lock=stale)
@@ -838,7 +870,7 @@ def campaign_sweep(work: Path, seed: int, kills: int, rng: random.Random, tally:
             tally.kills.append({"run": "sweep", **kill, "sent": False, "when": when, "rc": rc})
             if rc != 0:
                 row["problems"].append(f"sweep round {k}{' (stuck)' if rc == 'timeout' else ''}: ended {rc} "
-                                       "without a kill (see train.log)")
+                                       f"without a kill (see {child.log_path})")
             break
         rc, stuck, notes = reap(child, tree, 120)
         row["kills"] += 1
@@ -866,7 +898,7 @@ def campaign_sweep(work: Path, seed: int, kills: int, rng: random.Random, tally:
                             "checkpoint": state["checkpoint_episode"], "lost": state["lost"],
                             "notes": state["notes"] + notes})
         print_kill("sweep", k, kill, when, rc, state)
-    rc = finish(Child(resume if (folder / "sweep.json").exists() else first, log, work), 900)
+    rc = finish(Child(resume if (folder / "sweep.json").exists() else first, work), 900)
     if rc != 0:
         row["problems"].append(f"sweep (stuck): the last resume ended {rc}")
     state = check_run_files(trial, eval_every=None, final=True)
@@ -901,13 +933,12 @@ def campaign_main(argv: list[str]) -> int:
     rng = random.Random(args.seed)
     work = Path(args.out).resolve() if args.out else Path(tempfile.mkdtemp(prefix="fault-campaign-"))
     work.mkdir(parents=True, exist_ok=True)
-    log = open(work / "train.log", "a")
     started, cpu0 = time.monotonic(), os.times()
     print(f"kill campaign: >= {args.kills} kills, seed {args.seed}, work folder {work}; {os.cpu_count()} CPUs, "
           f"load average {os.getloadavg()[0]:.2f}", flush=True)
     tally = Tally()
     if args.sweep_kills:
-        tally.rows.append(campaign_sweep(work, 0, args.sweep_kills, rng, tally, log))
+        tally.rows.append(campaign_sweep(work, 0, args.sweep_kills, rng, tally))
         print(f"  sweep: {tally.rows[-1]['kills']} kills", flush=True)
     # SIGKILL-only runs (seed 10, one reference) and mixed-signal runs (seed 11), alternately
     kinds = [("kill", 10, ("SIGKILL",)), ("mixed", 11, ("SIGKILL", "SIGTERM", "SIGINT", "SIGINT2"))]
@@ -919,10 +950,10 @@ def campaign_main(argv: list[str]) -> int:
         left = args.kills - sum(r["kills"] for r in tally.rows)
         name = f"{kind}-{n}"
         row = campaign_train_run(name, work, seed, args.episodes, min(args.per_run, max(left, 1)), signals, rng,
-                                 tally, log, TRAIN_MODES)
+                                 tally, TRAIN_MODES)
         row["kind"] = kind
         if seed not in refs:
-            refs[seed] = run_reference(f"reference-s{seed}", work, seed, args.episodes, log)
+            refs[seed] = run_reference(f"reference-s{seed}", work, seed, args.episodes)
         if kind == "kill":
             diff = compare_runs(work / name, refs[seed])
             row["reference"] = "bit-identical" if diff is None else diff
@@ -941,7 +972,6 @@ def campaign_main(argv: list[str]) -> int:
                                        f"signal: {diff}")
         tally.rows.append(row)
         print(f"  {name}: {row['kills']} kills, {len(row['problems'])} problems", flush=True)
-    log.close()
     cpu = os.times()
     print_table(tally, time.monotonic() - started,
                 (cpu.user + cpu.system + cpu.children_user + cpu.children_system)
