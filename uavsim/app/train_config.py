@@ -45,13 +45,14 @@ evaluation during training (like Stable-Baselines3's EvalCallback; off unless --
   every 50 episodes, 20 deterministic test episodes on the complex map (with the training's env
   settings). Test episode i is reset with seed 1000000 + i, so every evaluation flies the same
   episodes, and the training episodes are the same as without evaluation. RUN/evaluations.csv gets
-  one row per evaluation (episode, total_steps, episodes, success_rate, mean_return, std_return,
-  mean_steps, best); RUN/best.pt is the actor of the best one (success rate, then mean return),
+  one row per evaluation (episode, total_steps, episodes, success_rate = the capture rate,
+  tracking_rate = 1 - collision - out of bounds, mean_return, std_return, mean_steps, best);
+  RUN/best.pt is the actor of the best one (capture rate, then mean return),
   beside the last one in checkpoint.pt, and goes wherever a checkpoint does (uavsim evaluate,
   record, watch): uavsim evaluate RUN/best.pt --scenario complex --episodes 20 --seed 1000000
-  (+ the training's --env-kwargs) repeats its row. TensorBoard: eval/success_rate, eval/mean_return,
-  eval/mean_steps beside the training's episode/success_rate. A resumed run keeps its evaluations
-  and its best.pt.
+  (+ the training's --env-kwargs) repeats its row. TensorBoard: eval/success_rate,
+  eval/tracking_rate, eval/mean_return, eval/mean_steps beside the training's
+  episode/success_rate. A resumed run keeps its evaluations and its best.pt.
 
 reusing a run's settings (its config.json: agent config, algo, map, env settings, seed, episodes):
   uavsim train --config runs/A/config.json --out runs/B            the same run again: the same episodes
