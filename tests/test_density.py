@@ -179,3 +179,14 @@ def test_aggregate_is_over_layouts():
 def test_episode_seeds_differ_per_slot():
     assert list(E.episode_seeds(0, 3)) == [12345, 12346, 12347]
     assert list(E.episode_seeds(2, 2, first=7)) == [200_007, 200_008]
+
+
+def test_a_layouts_tracking_rate_by_hand():
+    new = {"episodes": 50, "success": 0.5, "tracking": 0.9, "collision": 0.04, "out_of_bounds": 0.06,
+           "outcomes": {"captured": 25, "collision": 2, "out_of_bounds": 3, "timeout": 20}}
+    assert E.layout_rate(new, "tracking") == 0.9
+    old = {k: v for k, v in new.items() if k != "tracking"}
+    assert E.layout_rate(old, "tracking") == pytest.approx(1 - 5 / 50)  # from the counts
+    no_counts = {k: v for k, v in old.items() if k != "outcomes"}
+    assert E.layout_rate(no_counts, "tracking") == pytest.approx(0.9)
+    assert E.RATES[:2] == ("success", "tracking")

@@ -44,6 +44,7 @@ def test_writes_json_png_and_table(tiny_run, capsys):
     for r in data["results"]:
         assert r["episodes"] == 2 and sum(r["outcomes"].values()) == 2
         assert r["success"] == r["outcomes"]["captured"] / 2
+        assert r["tracking"] == 1 - (r["outcomes"]["collision"] + r["outcomes"]["out_of_bounds"]) / 2
         assert r["first_episode_seed"] == 12345 + 100_000 * r["slot"]
         assert len(r["failures"]) == 2 - r["outcomes"]["captured"]
     assert data["models"] == [{"label": "pursuit", "source": "scripted", "trained_on": "(scripted, no training)",
@@ -53,7 +54,12 @@ def test_writes_json_png_and_table(tiny_run, capsys):
     with Image.open(tiny_run / "benchmark.png") as im:
         assert im.format == "PNG" and im.size[0] > 800 and im.size[1] > 600
     table = (tiny_run / "benchmark.md").read_text()
-    assert "| density | circles | median gap | pursuit |" in table and table.count("| 6 |") == 2
+    assert "| density | circles | median gap | pursuit |" in table and table.count("| 6 |") == 3  # capture, tracking, failures
+    assert table.startswith("Capture rate (%") and "\nTracking rate (%, 1 - collision - out of bounds" in table
+    for row in data["summary"]:  # the mean over the level's two layouts of each rate
+        layouts = [r for r in data["results"] if r["level"] == row["level"]]
+        for rate in ("success", "tracking"):
+            assert row[rate]["mean"] == pytest.approx(sum(r[rate] for r in layouts) / 2)
     gap = data["suite"]["levels"][1]["median_gap"]
     assert gap > 0 and f"| 6 | {gap:.1f} |" in table and "| 0 | - |" in table
     assert len(list((tiny_run / "maps").glob("density-n*.json"))) == 4
@@ -181,3 +187,46 @@ def test_reference_names_the_paired_tables_model(tiny_run, tmp_path, capsys):
     assert main(["maps", "benchmark", "pursuit", *TINY, "--reference", "nobody", "--out", str(tmp_path / "x"),
                  "--no-progress"]) == 2
     assert "--reference nobody: not among the models of this benchmark (pursuit)" in capsys.readouterr().err
+
+
+def test_merge_alone_rerenders_an_older_benchmark_with_its_tracking_rate(tiny_run, tmp_path, capsys):
+    """A benchmark written before the tracking rate was recorded: re-rendered (no MODEL, no flying),
+    each layout's tracking rate comes from its outcome counts."""
+    old = json.loads((tiny_run / "benchmark.json").read_text())
+    for r in old["results"]:
+        r.pop("tracking")
+        r["outcomes"] = {"captured": 0, "collision": 1, "out_of_bounds": 0, "timeout": 1}  # counts set by hand
+    for row in old["summary"]:
+        row.pop("tracking")
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "benchmark.json").write_text(json.dumps(old))
+    out = tmp_path / "again"
+    assert main(["maps", "benchmark", *TINY, "--merge", str(tmp_path / "old" / "benchmark.json"), "--out", str(out),
+                 "--no-progress"]) == 0
+    data = json.loads((out / "benchmark.json").read_text())
+    assert [r["tracking"] for r in data["results"]] == [0.5] * 4  # 1 - (1 + 0) / 2
+    assert all(row["tracking"] == {"mean": 0.5, "lo": 0.5, "hi": 0.5} for row in data["summary"])
+    assert [m["label"] for m in data["models"]] == ["pursuit"]
+    assert "Tracking rate (%" in capsys.readouterr().out
+
+
+def test_default_folders_differ_by_settings_and_a_foreign_out_is_refused(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["maps", "benchmark", "pursuit", *TINY, "--no-progress"]) == 0
+    assert main(["maps", "benchmark", "pursuit", *TINY, "--episodes", "3", "--no-progress"]) == 0
+    folders = sorted((tmp_path / "results").glob("maps-benchmark-*"))
+    assert len(folders) == 2 and all(len(f.name) == len("maps-benchmark-") + 8 for f in folders)
+    episodes = {json.loads((f / "benchmark.json").read_text())["episodes"] for f in folders}
+    assert episodes == {2, 3}
+    two = next(f for f in folders if json.loads((f / "benchmark.json").read_text())["episodes"] == 2)
+    capsys.readouterr()
+    # other settings into a folder that holds a benchmark: refused before anything flies
+    assert main(["maps", "benchmark", "pursuit", *TINY, "--episodes", "3", "--out", str(two)]) == 2
+    assert "holds a benchmark of other settings (its episodes is not this run's)" in capsys.readouterr().err
+    # another model alone would drop pursuit's results: refused; merged, it keeps them
+    assert main(["maps", "benchmark", "mptd3-kT30-walls-simple", *TINY, "--out", str(two)]) == 2
+    assert "it holds pursuit, which this run would drop" in capsys.readouterr().err
+    assert json.loads((two / "benchmark.json").read_text())["episodes"] == 2
+    assert main(["maps", "benchmark", "pursuit", *TINY, "--episodes", "3", "--out", str(two), "--overwrite",
+                 "--no-progress"]) == 0
+    assert json.loads((two / "benchmark.json").read_text())["episodes"] == 3

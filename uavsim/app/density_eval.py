@@ -24,10 +24,12 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from uavsim import params as P
+from uavsim.app.evaluation import tracking_rate
 from uavsim.params import OUTCOMES
 
-RATES = ("success", "collision", "out_of_bounds", "timeout")
-"""The four rates plotted, in panel order (success = captured)."""
+RATES = ("success", "tracking", "collision", "out_of_bounds", "timeout")
+"""The rates plotted, in panel order: success is the capture rate (episodes that end captured),
+tracking the tracking rate (1 - collision - out of bounds: episodes that end without a failure)."""
 EPISODE_SEED = 12345
 """Episode i of layout slot j is reset with EPISODE_SEED + j * SLOT_STRIDE + i."""
 SLOT_STRIDE = 100_000
@@ -237,6 +239,7 @@ def _layout_result(label: str, suite, layout, records) -> dict[str, Any]:
         "first_episode_seed": records[0].seed if records else None,
         "outcomes": counts,
         "success": sum(r.success for r in records) / n,
+        "tracking": tracking_rate(counts, n),
         "collision": counts["collision"] / n, "out_of_bounds": counts["out_of_bounds"] / n,
         "timeout": counts["timeout"] / n,
         "mean_steps": sum(r.steps for r in records) / n,
@@ -245,6 +248,16 @@ def _layout_result(label: str, suite, layout, records) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------- aggregation
+def layout_rate(result: dict[str, Any], rate: str) -> float:
+    """One layout's ``rate``; the tracking rate of a result written before it was recorded comes
+    from its outcome counts."""
+    if rate == "tracking" and rate not in result:
+        if isinstance(result.get("outcomes"), dict):
+            return tracking_rate(result["outcomes"], int(result["episodes"]))
+        return 1.0 - float(result["collision"]) - float(result["out_of_bounds"])
+    return float(result[rate])
+
+
 def aggregate(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per (model, level), in the order first seen: the level's mean density and, for each rate,
     the mean over its layouts with the 95 % t-interval (``t_interval``)."""
@@ -257,7 +270,7 @@ def aggregate(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                                "episodes": sum(r["episodes"] for r in rs),
                                "density": float(np.mean([r["density"] for r in rs]))}
         for rate in RATES:
-            mean, lo, hi = t_interval([r[rate] for r in rs])
+            mean, lo, hi = t_interval([layout_rate(r, rate) for r in rs])
             row[rate] = {"mean": mean, "lo": lo, "hi": hi}
         rows.append(row)
     return rows

@@ -1,15 +1,18 @@
-"""Pictures and tables of ``uavsim maps benchmark``: the four rates against density, one line per
-model with its 95 % interval over layouts, and markdown tables for docs/RESULTS.md."""
+"""Pictures and tables of ``uavsim maps benchmark``: the capture rate, the tracking rate and the
+three outcomes behind them against density, one line per model with its 95 % interval over
+layouts, and markdown tables for docs/RESULTS.md."""
 from __future__ import annotations
 
 import os
 from pathlib import Path
 from typing import Any, Sequence
 
-from uavsim.app.density_eval import RATES
+from uavsim.app.density_eval import RATES, layout_rate
 
-TITLES = {"success": "success (captured)", "collision": "collision", "out_of_bounds": "out of bounds",
-          "timeout": "timeout"}
+TITLES = {"success": "capture rate (success: captured)", "tracking": "tracking rate (1 - collision - out of bounds)",
+          "collision": "collision", "out_of_bounds": "out of bounds", "timeout": "timeout"}
+NAMES = {"success": "capture rate", "tracking": "tracking rate"}
+"""How the tables name the two rates."""
 REFERENCE_MAPS = ("simple", "complex")
 """Bundled maps marked on the density axis."""
 
@@ -37,14 +40,17 @@ def _by_model(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]
 
 def plot_density(rows: Sequence[dict[str, Any]], out: str | os.PathLike, *, title: str = "",
                  references: dict[str, float] | None = None) -> Path:
-    """A 2 x 2 PNG: success, collision, out of bounds, timeout (%) against density (%), one line
-    per model, its 95 % interval over layouts shaded; written atomically (0644)."""
+    """A 3 x 2 PNG: the capture rate beside the tracking rate, then collision, out of bounds and
+    timeout (%) against density (%), one line per model, its 95 % interval over layouts shaded;
+    written atomically (0644)."""
     from matplotlib.figure import Figure
 
     from agents.fileio import atomic_write
 
-    fig = Figure(figsize=(10, 8), dpi=110, layout="constrained")
-    axes = fig.subplots(2, 2, sharex=True).ravel()
+    fig = Figure(figsize=(10, 11), dpi=110, layout="constrained")
+    grid = fig.subplots(3, 2, sharex=True)
+    axes = grid.ravel()[:len(RATES)]
+    grid.ravel()[-1].set_axis_off()  # five panels: the sixth place holds the legend
     models = _by_model(rows)
     for ax, rate in zip(axes, RATES):
         for i, (model, rs) in enumerate(models.items()):
@@ -63,10 +69,11 @@ def plot_density(rows: Sequence[dict[str, Any]], out: str | os.PathLike, *, titl
         ax.set_title(TITLES[rate], fontsize=10)
         ax.set_ylabel("% of episodes")
         ax.grid(True, alpha=0.3)
-    for ax in axes[2:]:
+    for ax in axes[-2:]:
         ax.set_xlabel("obstacle density (% of the arena covered)")
+        ax.xaxis.set_tick_params(labelbottom=True)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 6) or 1, fontsize=8)
+    grid.ravel()[-1].legend(handles, labels, loc="center", fontsize=9, frameon=False)  # in the empty sixth place
     if title:
         fig.suptitle(title, fontsize=10)
     out = Path(out)
@@ -79,8 +86,9 @@ def _pct(v: float) -> str:
 
 
 def markdown_tables(rows: Sequence[dict[str, Any]], flyers: Sequence[dict[str, Any]], meta: dict[str, Any]) -> str:
-    """Success with its interval per density (one column per model), then collision / out of
-    bounds / timeout, then who flew with which settings and how the suite was built."""
+    """The capture rate and the tracking rate with their intervals per density (one column per
+    model), then collision / out of bounds / timeout, then who flew with which settings and how
+    the suite was built."""
     models = _by_model(rows)
     names = list(models)
     levels = models[names[0]] if names else []
@@ -88,24 +96,32 @@ def markdown_tables(rows: Sequence[dict[str, Any]], flyers: Sequence[dict[str, A
     head = ("| density | circles | median gap | " + " | ".join(names) + " |\n|---|---|---|"
             + "---|" * len(names))
     success = [head]
+    tracked = [head]
     modes = [head]
     for k, level in enumerate(levels):
-        cells_s, cells_m = [], []
+        cells_s, cells_t, cells_m = [], [], []
         for name in names:
             r = models[name][k]
-            s = r["success"]
-            cells_s.append(f"{_pct(s['mean'])} ({_pct(s['lo'])}-{_pct(s['hi'])})")
+            for cells, rate in ((cells_s, "success"), (cells_t, "tracking")):
+                s = r[rate]
+                cells.append(f"{_pct(s['mean'])} ({_pct(s['lo'])}-{_pct(s['hi'])})")
             cells_m.append(" / ".join(_pct(r[m]["mean"]) for m in ("collision", "out_of_bounds", "timeout")))
         gap = "-" if gaps[k] is None else f"{gaps[k]:.1f}"
         lead = f"| {100 * level['density']:.1f} % | {level['count']} | {gap} | "
         success.append(lead + " | ".join(cells_s) + " |")
+        tracked.append(lead + " | ".join(cells_t) + " |")
         modes.append(lead + " | ".join(cells_m) + " |")
     layouts, episodes = meta.get("layouts"), meta.get("episodes")
     lines = [
-        f"Success (%) against obstacle density: mean over {layouts} layouts per density "
-        f"({episodes} episodes each) and its 95 % t-interval over layouts.",
+        f"Capture rate (%, episodes that end captured) against obstacle density: mean over {layouts} layouts "
+        f"per density ({episodes} episodes each) and its 95 % t-interval over layouts.",
         "",
         *success,
+        "",
+        "Tracking rate (%, 1 - collision - out of bounds: episodes that end without a failure, a timeout "
+        "included) against obstacle density, the same way.",
+        "",
+        *tracked,
         "",
         "Median gap: the median over a level's circles of the gap to the nearest circle, surface to surface "
         "(world units; the pursuer's radius is 1, its lidar range 15).",
@@ -121,7 +137,8 @@ def markdown_tables(rows: Sequence[dict[str, Any]], flyers: Sequence[dict[str, A
     for f in flyers:
         lines += [f"Note on {f['label']}: {n}" for n in f["notes"]]
     if meta.get("reference") and len(names) > 1:
-        lines += ["", *paired_lines(meta["results"], meta["reference"])]
+        for rate in ("success", "tracking"):
+            lines += ["", *paired_lines(meta["results"], meta["reference"], rate=rate)]
     if meta.get("suite_line"):
         lines += ["", meta["suite_line"]]
     return "\n".join(lines) + "\n"
@@ -132,9 +149,10 @@ DENSE = 0.30
 """Where the suite's two halves meet in the paired table (about where every agent starts to fail)."""
 
 
-def paired_comparison(results: Sequence[dict[str, Any]], reference: str, seed: int = 0) -> list[dict[str, Any]]:
+def paired_comparison(results: Sequence[dict[str, Any]], reference: str, seed: int = 0,
+                      rate: str = "success") -> list[dict[str, Any]]:
     """``reference`` against every other model on the same layouts: the mean over layouts of the
-    difference in success, with a 95 % percentile interval from a paired bootstrap over layouts
+    difference in ``rate`` ("success": the capture rate, or "tracking"), with a 95 % percentile interval from a paired bootstrap over layouts
     (``PAIRED_RESAMPLES`` resamples from ``default_rng(seed)``), for all layouts, those up to
     ``DENSE`` covered and those above. The layouts are shared, so pairing removes the map-to-map
     variation that the per-density intervals carry."""
@@ -142,7 +160,7 @@ def paired_comparison(results: Sequence[dict[str, Any]], reference: str, seed: i
 
     by: dict[str, dict[tuple[int, int], tuple[float, float]]] = {}
     for r in results:
-        by.setdefault(r["model"], {})[(r["level"], r["slot"])] = (float(r["success"]), float(r["density"]))
+        by.setdefault(r["model"], {})[(r["level"], r["slot"])] = (layout_rate(r, rate), float(r["density"]))
     if reference not in by:
         raise ValueError(f"--reference {reference}: not among the benchmarked models ({', '.join(by)})")
     rng = np.random.default_rng(seed)
@@ -167,9 +185,9 @@ def paired_comparison(results: Sequence[dict[str, Any]], reference: str, seed: i
     return out
 
 
-def paired_lines(results: Sequence[dict[str, Any]], reference: str) -> list[str]:
-    rows = paired_comparison(results, reference)
-    lines = [f"Paired over the same layouts: {reference} minus each model, success in percentage points "
+def paired_lines(results: Sequence[dict[str, Any]], reference: str, rate: str = "success") -> list[str]:
+    rows = paired_comparison(results, reference, rate=rate)
+    lines = [f"Paired over the same layouts: {reference} minus each model, {NAMES[rate]} in percentage points "
              f"(mean over layouts; 95 % paired bootstrap interval over layouts, {PAIRED_RESAMPLES} resamples); "
              "layouts where it did better / worse.", "",
              f"| layouts | model | {reference} | model | difference | 95 % interval | better / worse |",

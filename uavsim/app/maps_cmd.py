@@ -1,12 +1,17 @@
-"""``uavsim maps benchmark MODEL...``: success, collision, out of bounds and timeout against
-obstacle density, on a held-out suite of generated maps (``uavsim.app.density``).
+"""``uavsim maps benchmark MODEL...``: the capture rate, the tracking rate (1 - collision - out of
+bounds), collision, out of bounds and timeout against obstacle density, on a held-out suite of
+generated maps (``uavsim.app.density``).
 
-Writes, under ``--out`` (default ``results/maps-benchmark/``), ``benchmark.json`` (the suite,
-every layout's result per model, the per-density summary, the settings each model flew with),
-``benchmark.png`` (four panels against density) and ``benchmark.md`` (the tables, also printed),
-each atomically. ``--list`` prints the suite without flying. MODEL: a shipped model's name, a
-policy file, or ``pursuit`` (the scripted chaser). Torch, matplotlib and tqdm are imported only
-when the command runs.
+Writes, under ``--out`` (default ``results/maps-benchmark-HASH/``, HASH: 8 hex digits of the suite,
+episodes, episode seeding, env kwargs and models, so another benchmark gets another folder),
+``benchmark.json`` (the suite, every layout's result per model, the per-density summary, the
+settings each model flew with), ``benchmark.png`` (five panels against density) and
+``benchmark.md`` (the tables, also printed), each atomically. A folder holding a benchmark of
+other settings, or models the new one would drop, is refused unless ``--overwrite`` (``--merge``
+that file to keep its models). ``--merge FILE`` with no MODEL re-renders FILE's results (its
+tables, plot and summary by the current code) without flying. ``--list`` prints the suite
+without flying. MODEL: a shipped model's name, a policy file, or ``pursuit`` (the scripted
+chaser). Torch, matplotlib and tqdm are imported only when the command runs.
 """
 from __future__ import annotations
 
@@ -22,10 +27,11 @@ def register(groups) -> None:
     verbs = p.add_subparsers(dest="maps_command", metavar="VERB", required=True)
     b = verbs.add_parser(
         "benchmark",
-        help="success / collision / out of bounds / timeout of models against obstacle density",
+        help="capture / tracking / collision / out of bounds / timeout rates of models against obstacle density",
         description="Build a held-out suite of generated maps from empty to the densest at which every start "
         "remains feasible (several layouts per density, fixed seeds), fly each MODEL on every map with the lidar "
-        "it trained with, and plot the four outcome rates against density with 95 % intervals over layouts. "
+        "it trained with, and plot the capture rate, the tracking rate (1 - collision - out of bounds) and the "
+        "three outcomes behind them against density with 95 % intervals over layouts. "
         "Writes benchmark.json, benchmark.png and benchmark.md under --out.",
     )
     b.add_argument("models", nargs="*", metavar="MODEL",
@@ -47,12 +53,18 @@ def register(groups) -> None:
                    help="first layout seed (default 10000; the suite's seeds are held out from training)")
     b.add_argument("--episode-seed", type=_int_in(0, 2 ** 31), default=None, metavar="S",
                    help="episode i of layout slot j is reset with S + j * 100000 + i (default 12345)")
-    b.add_argument("--out", default=None, metavar="DIR", help="output folder (default results/maps-benchmark)")
+    b.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder (default results/maps-benchmark-HASH, HASH: 8 hex digits of the suite, "
+                        "episodes, episode seed, env kwargs and models)")
+    b.add_argument("--overwrite", action="store_true",
+                   help="replace a benchmark in --out even when it was made with other settings or holds models "
+                        "this run would drop (without it that is refused)")
     b.add_argument("--save-maps", default=None, metavar="DIR",
                    help="also write every map of the suite as a scenario JSON file here (to record a flight on it)")
     b.add_argument("--merge", default=None, metavar="FILE",
                    help="an earlier benchmark.json of the same suite: its models are kept (those named again "
-                        "are flown anew) and plotted with these")
+                        "are flown anew) and plotted with these; with no MODEL its results are re-rendered "
+                        "(tables, plot, summary) without flying")
     b.add_argument("--reference", default=None, metavar="MODEL",
                    help="the model the paired table compares every other one with, on the same layouts "
                         "(default: the first in the tables); its label as the tables show it")
@@ -97,8 +109,9 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     from uavsim.app import env_kwargs as envkw
 
     progress = sys.stderr.isatty() if args.progress is None else args.progress
-    if not args.models and not args.list:
-        return _fail("name at least one MODEL (a shipped name, a policy file or 'pursuit'), or --list")
+    if not args.models and not args.list and args.merge is None:
+        return _fail("name at least one MODEL (a shipped name, a policy file or 'pursuit'), or --list, or --merge "
+                     "FILE alone to re-render it")
     started = time.perf_counter()
     try:
         spec = _spec(args)
@@ -128,13 +141,16 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         known = [d["label"] for d in kept] + [f.label for f in flyers]
         if args.reference is not None and args.reference not in known:
             raise ValueError(f"--reference {args.reference}: not among the models of this benchmark ({', '.join(known)})")
+        described = kept + [f.describe() for f in flyers]
+        settings = benchmark_settings(suite, args.episodes, seeding(episode_seed), kwargs, described)
+        out = Path(args.out) if args.out else density_results_dir(settings)
+        if not args.overwrite:
+            check_out(out, settings)
         results = ev.evaluate_suite(suite, flyers, args.episodes, episode_seed=episode_seed, env_kwargs=kwargs,
                                     workers=args.workers, progress=progress)
     except ValueError as exc:
         return _fail(str(exc))
     wall = time.perf_counter() - started
-    out = Path(args.out or density_results_dir())
-    described = kept + [f.describe() for f in flyers]
     _write(out, args, suite, described, earlier + results, episode_seed, kwargs, wall, built_s)
     return 0
 
@@ -175,13 +191,70 @@ def merged(path: Path, suite, episodes: int, episode_seeding: str, kwargs: dict,
             raise ValueError(f"--merge {path}: its {name} is not this run's ({shown} there); "
                              "give the flags that run was given")
     kept = [m for m in data.get("models", []) if m.get("label") not in labels]
-    return kept, [r for r in data.get("results", []) if r.get("model") not in labels]
+    results = [_with_tracking(r) for r in data.get("results", []) if r.get("model") not in labels]
+    return kept, results
 
 
-def density_results_dir() -> Path:
+def _with_tracking(result: dict) -> dict:
+    """A layout's result with its tracking rate (from its outcome counts when it was written before
+    the rate was recorded)."""
+    from uavsim.app.density_eval import layout_rate
+
+    if "tracking" in result:
+        return result
+    out = {}
+    for k, v in result.items():  # the same key order as a new result: tracking after success
+        out[k] = v
+        if k == "success":
+            out["tracking"] = layout_rate(result, "tracking")
+    return out
+
+
+def benchmark_settings(suite, episodes: int, episode_seeding: str, kwargs: dict, described: list[dict]) -> dict:
+    """What decides a benchmark's results: the suite, the protocol, the env kwargs and the models."""
+    from uavsim.app.density import suite_summary
+
+    return {"suite": suite_summary(suite)["spec"], "episodes": episodes, "episode_seeding": episode_seeding,
+            "env_kwargs": kwargs, "models": sorted(m["label"] for m in described)}
+
+
+def _settings_of(data: dict) -> dict:
+    return {"suite": (data.get("suite") or {}).get("spec"), "episodes": data.get("episodes"),
+            "episode_seeding": data.get("episode_seeding"), "env_kwargs": data.get("env_kwargs"),
+            "models": sorted(m.get("label") for m in data.get("models", []))}
+
+
+def check_out(out: Path, settings: dict) -> None:
+    """``ValueError`` when ``out`` holds a benchmark of other settings, or one whose models this run
+    would drop: writing would lose them without a word. A benchmark this run extends (the same
+    settings, its models kept: ``--merge`` it) may be replaced."""
+    path = out / "benchmark.json"
+    if not path.exists():
+        return
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        theirs = _settings_of(data) if isinstance(data, dict) and data.get("kind") == KIND else None
+    except (OSError, ValueError):
+        theirs = None
+    if theirs is None:
+        raise ValueError(f"--out {out}: its benchmark.json is not a '{KIND}' result; give another --out, or "
+                         "--overwrite to replace it")
+    diffs = [f"its {k} is not this run's" for k in ("suite", "episodes", "episode_seeding", "env_kwargs")
+             if theirs[k] != settings[k]]
+    dropped = [m for m in theirs["models"] if m not in settings["models"]]
+    if dropped:
+        diffs.append(f"it holds {', '.join(dropped)}, which this run would drop (--merge {path} keeps them)")
+    if diffs:
+        raise ValueError(f"--out {out}: holds a benchmark of other settings ({'; '.join(diffs)}); give another "
+                         "--out, or --overwrite to replace it")
+
+
+def density_results_dir(settings: dict) -> Path:
+    """``results/maps-benchmark-HASH`` (HASH: ``evaluation.settings_digest`` of ``benchmark_settings``)."""
+    from uavsim.app.evaluation import settings_digest
     from uavsim.app.runs import RESULTS_DIR
 
-    return RESULTS_DIR / "maps-benchmark"
+    return RESULTS_DIR / f"maps-benchmark-{settings_digest(settings)}"
 
 
 def _write(out: Path, args, suite, described, results, episode_seed: int, kwargs, wall: float, built_s: float) -> None:
