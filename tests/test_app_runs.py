@@ -261,3 +261,19 @@ def test_an_agent_tested_with_its_own_sensor_gets_nothing_applied(tmp_path, caps
                  "--out", str(tmp_path / "d.json")]) == 0
     assert "settings it trained with" not in capsys.readouterr().err
     assert json.loads((tmp_path / "d.json").read_text())["meta"]["trained_settings_applied"] == {}
+
+
+def test_a_sweep_trial_trained_with_noise_is_tested_as_its_file_is_named(tmp_path):
+    """A sweep's tests keep the test map's own noise (the file's label says which), not the training's."""
+    from uavsim.app import sweep as sw
+
+    spec = {"name": "t", "episodes": 1, "checkpoint_every": 1, "tensorboard": False,
+            "base": {"scenario": "simple", "noise": True, "env": {"max_steps": 30},
+                     "agent": {"learning_starts": 10, "batch_size": 8, "hidden_sizes": [8, 8]}},
+            "grid": {"algo": ["td3"], "seed": [0]}, "evaluate": {"scenarios": ["simple"], "episodes": 1}}
+    (tmp_path / "sweep.json").write_text(json.dumps(spec))
+    s = sw.load_sweep(tmp_path / "sweep.json")
+    (t,) = s.trials
+    sw.run_trial(t, tmp_path / "run", episodes=1, checkpoint_every=1, evaluate=s.evaluate, tensorboard=False,
+                 threads=None)
+    assert json.loads((tmp_path / "run" / "eval-simple-s12345.json").read_text())["meta"]["noise"] is False

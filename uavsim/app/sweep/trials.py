@@ -177,11 +177,16 @@ def evaluate_trial(t: Trial, run_dir: str | os.PathLike, evaluate: dict[str, Any
     out: dict[str, Path] = {}
     ckpt = Path(run_dir) / "checkpoint.pt"
     env_kwargs = dict(t.env) if t.env and t.env_id == DEFAULT_ENV_ID else None
+    config = Path(run_dir) / "config.json"
+    trained_noise = config.is_file() and bool(json.loads(config.read_text()).get("noise"))
     for label, (scenario, path) in eval_files(run_dir, evaluate).items():
         out[label] = path
         if path.exists() and json.loads(path.read_text()).get("episodes") == int(evaluate["episodes"]):
             continue
-        evaluate_checkpoint(ckpt, scenario=scenario, episodes=int(evaluate["episodes"]), noise=evaluate.get("noise"),
+        noise = evaluate.get("noise")
+        if noise is None and trained_noise:  # the test map's own noise, as the file's label says, not the training's
+            noise = label.endswith("-noise")
+        evaluate_checkpoint(ckpt, scenario=scenario, episodes=int(evaluate["episodes"]), noise=noise,
                             seed=int(evaluate["seed"]), out=path, threads=threads, workers=1, env_kwargs=env_kwargs,
                             # one process: the trial's own CPU; the checkpoint named relative to the
                             # result file's folder (the run folder), so no machine's folders are recorded
