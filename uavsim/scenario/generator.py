@@ -44,10 +44,6 @@ def draw_obstacles(
     return _draw_non_overlapping(generator, arena, rng)
 
 
-EPISODE_DRAW_ATTEMPTS = 10
-"""Draws of one episode's count of non-overlapping circles before a per-episode generator gives up."""
-
-
 def varies_per_episode(scenario: P.Scenario) -> bool:
     """Whether each reset draws the obstacles anew: a family of layouts or a per-episode generator."""
     return bool(scenario.layouts) or (scenario.generator is not None and scenario.generator.per_episode)
@@ -67,18 +63,10 @@ def episode_obstacles(scenario: P.Scenario, rng: np.random.Generator) -> np.ndar
     gen = scenario.generator
     if gen is None or not gen.per_episode:
         return obstacles_array(scenario)
-    if gen.count_max is not None:  # the count first, drawn as draw_obstacles draws it
-        gen = dataclasses.replace(gen, count=int(rng.integers(gen.count, gen.count_max + 1)), count_max=None)
-    for attempt in range(EPISODE_DRAW_ATTEMPTS):
-        try:
-            return draw_obstacles(gen, scenario.arena, rng)
-        except ScenarioError as exc:
-            # A dense count near the packing limit can fail one draw in several; a training run
-            # must not stop on it, so the same count is drawn again from where rng stands.
-            if attempt + 1 == EPISODE_DRAW_ATTEMPTS:  # name the scenario, not this function
-                raise ScenarioError(scenario.source or scenario.name, exc.path,
-                                    f"{exc.problem} ({EPISODE_DRAW_ATTEMPTS} draws of {gen.count} circles failed)") from None
-    raise AssertionError("unreachable")
+    try:
+        return draw_obstacles(gen, scenario.arena, rng)
+    except ScenarioError as exc:  # name the scenario, not this function
+        raise ScenarioError(scenario.source or scenario.name, exc.path, exc.problem) from None
 
 
 def _draw_circles(gen: P.ObstacleGenerator, arena: P.ArenaParams, rng: np.random.Generator, n: int) -> np.ndarray:
