@@ -7,7 +7,7 @@ from typing import Iterable
 
 import numpy as np
 
-from uavsim.app.aggregate_runs import DEFAULT_REPS, LAST_EPISODES, find_run_dirs, group_arms
+from uavsim.app.aggregate_runs import DEFAULT_REPS, LAST_EPISODES, TRACKING_PREFIX, find_run_dirs, group_arms
 from uavsim.app.aggregate_stats import Estimate, Curve, learning_curves
 
 
@@ -59,10 +59,11 @@ def plot_intervals(stats: dict[str, dict[str, dict[str, Estimate]]], out: str | 
                 ax.plot([100 * e.point], [i], marker="D", color="k", ms=5)  # visible when the interval has no width
             ax.set_yticks(range(len(arms)), arms if col == 0 else [""] * len(arms))
             ax.invert_yaxis()
-            ax.set_xlabel(f"{'IQM' if name == 'iqm' else 'mean'} success (%)")
+            rate = "tracking rate" if task.startswith(TRACKING_PREFIX) else "success (capture) rate"
+            ax.set_xlabel(f"{'IQM' if name == 'iqm' else 'mean'} {rate} (%)")
             ax.set_title(task, fontsize=10)
             ax.grid(True, axis="x", alpha=0.3)
-    fig.suptitle("Success per arm: point estimate (black) and 95 % stratified-bootstrap interval", fontsize=11)
+    fig.suptitle("Rates per arm: point estimate (black) and 95 % stratified-bootstrap interval", fontsize=11)
     return _save(fig, out)
 
 
