@@ -3,6 +3,7 @@ of other settings without a word."""
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -107,7 +108,7 @@ def test_evaluate_command_names_results_by_their_settings(tmp_path, monkeypatch,
     assert main([*common, "--scenario", str(my_map), "--env-kwargs", "capture_radius=3"]) == 0
     assert main([*common, "--scenario", str(my_map), "--noise"]) == 0
     out = capsys.readouterr().out
-    assert "capture rate" in out and "tracking rate" in out
+    assert len(re.findall(r"deterministic policy: capture rate \d+\.\d %  tracking rate \d+\.\d %\n", out)) == 3
     files = sorted((tmp_path / "results").glob("eval-*.json"))
     assert len(files) == 3 and all(f.name.startswith("eval-mptd3-simple-my-map") for f in files)
     settings = [json.loads(f.read_text())["meta"]["env_settings"] for f in files]

@@ -16,8 +16,8 @@ from agents.fileio import atomic_write_json
 from uavsim.app import env_kwargs as envkw
 from uavsim.app import runs
 from uavsim.app import train_config
-from uavsim.app.evaluation import (SEEDING, check_overwrite, evaluate_policy, format_table, numpy_actor,
-                                   result_settings, settings_name)
+from uavsim.app.evaluation import (SEEDING, check_overwrite, evaluate_policy, format_rates, format_table,
+                                   numpy_actor, result_settings, settings_name)
 from uavsim.app.runs import DEFAULT_ENV
 from uavsim.app.train_config import DEFAULT_EVAL_EPISODES, TRAIN_NOTES
 
@@ -296,7 +296,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                                  workers=args.workers, sequential=args.sequential, overwrite=args.overwrite)
     except ValueError as exc:
         return _fail(str(exc))
-    print(f"{ev.algo} on {ev.label}, {args.episodes} episodes, deterministic policy")
+    print(f"{ev.algo} on {ev.label}, {args.episodes} episodes, deterministic policy: "
+          f"{format_rates(ev.result.capture_rate, ev.result.tracking_rate)}")
     print(format_table(ev.result))
     print(f"written {ev.out}", file=sys.stderr)
     return 0
