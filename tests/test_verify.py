@@ -135,10 +135,36 @@ def test_the_summary_names_each_file_and_results_quote_it(tmp_path, tiny_eval):
     assert record["kind"] == verify.SUMMARY_KIND and [f["file"] for f in record["files"]] == [str(same), str(tampered)]
     assert [verify.moved_episodes(f) for f in record["files"]] == [0, 1]
     assert record["files"][1]["differing"][0]["index"] == 0
+    stats = verify.record_stats(record)
+    assert stats["files"] == 2 and stats["moved"] == 1 and stats["most_in_one_file"] == 1
+    kind = f"{verify.LETTER_OUTCOMES[SWAP[letters[0]]]} -> {verify.LETTER_OUTCOMES[letters[0]]}"
+    assert stats["other_outcome"] == {kind: 1} and stats["same_outcome_other_steps"] == 0
     text = " ".join(cpu_paragraph(tmp_path))
-    assert "gave 1 of them exactly as recorded; 1 moved, by at most 1 episode in 5" in text
+    assert "gave 1 of them exactly as recorded; 1 moved: " in text
     assert str(tampered) in text and str(same) not in text
     assert "a few episodes in 1000" in " ".join(cpu_paragraph(tmp_path / "nowhere"))  # no record: the reason alone
+    # a re-run with other BLAS kernels, beside it: quoted with its episodes that ended at another step
+    other = dict(record, measured_on="this CPU, OpenBLAS kernels for Prescott")
+    other["files"] = [dict(record["files"][0], differing=[{"index": 2, "seed": 12347, "old": ["c", 100],
+                                                            "new": ["c", 101]}])]
+    (tmp_path / "verify-prescott.json").write_text(json.dumps(other))
+    text = " ".join(cpu_paragraph(tmp_path))
+    assert "OpenBLAS kernels for Prescott" in text and "`docs/results/verify-prescott.json`" in text
+    assert "1 moved; 1 episode ended at another step with the same outcome and 0 with another" in text
+
+
+def test_flips_tell_step_changes_from_outcome_changes():
+    r = verify.Verified(Path("f.json"), 3, True, differing=[
+        {"index": 0, "seed": 0, "old": ("c", 10), "new": ("c", 11)},
+        {"index": 1, "seed": 1, "old": ("t", 500), "new": ("c", 488)}])
+    assert verify.flips([r]) == {"same outcome, other steps": 1, "timeout -> captured": 1}
+
+
+def test_the_cpu_description_names_forced_blas_kernels(monkeypatch):
+    monkeypatch.delenv("OPENBLAS_CORETYPE", raising=False)
+    plain = verify.cpu_description()
+    monkeypatch.setenv("OPENBLAS_CORETYPE", "Prescott")
+    assert verify.cpu_description() == plain + ", OpenBLAS kernels for Prescott"
 
 
 def test_moved_episodes_of_a_file_without_per_episode_is_half_the_count_changes():

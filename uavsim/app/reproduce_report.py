@@ -184,40 +184,61 @@ def _study_lines() -> list[str]:
 
 VERIFY_FILE = "verify.json"
 """``tools/reproduce.py verify --summary``'s record in docs/results/: what re-running every
-committed test found (``uavsim.app.verify.summary_record``)."""
+committed test found (``uavsim.app.verify.summary_record``). Records named ``verify-*.json``
+beside it are re-runs with OpenBLAS told to use another CPU's kernels (``OPENBLAS_CORETYPE``)."""
+
+
+def _moves(stats: dict) -> str:
+    """"N episodes ended at another step with the same outcome, M with another (...)"."""
+    other = stats["other_outcome"]
+    flipped = sum(other.values())
+    kinds = ", ".join(f"{k}: {v}" for k, v in other.items())
+    return (f"{stats['same_outcome_other_steps']} episode{'s' if stats['same_outcome_other_steps'] != 1 else ''} "
+            f"ended at another step with the same outcome and {flipped} with another"
+            + (f" ({kinds}: c captured, t timeout, o out of bounds, x collision)" if flipped else "")
+            + f", at most {stats['most_in_one_file']} in one file of {stats['episodes']}")
 
 
 def cpu_paragraph(results: Path) -> list[str]:
-    """What to expect on another CPU: why figures can move, and by how much they moved when every
-    committed eval file was re-run (``VERIFY_FILE``; without it, the reason alone)."""
-    from uavsim.app.verify import moved_episodes
+    """What to expect on another CPU: why figures can move, and by how much they moved when the
+    committed eval files were re-run (``VERIFY_FILE`` and its ``verify-*.json``; without them,
+    the reason alone)."""
+    from uavsim.app.verify import record_stats
 
     lines = ["**On another CPU.** The env's seeded episodes are the same on every machine, but the actor's",
              "matrix products round differently on CPUs with other vector units (AVX2, AVX-512) or another",
              "BLAS, so an action can differ in its last bits, and an episode that ends close to a threshold",
              "(a capture near the time limit, a turn at the border) can end otherwise."]
-    path = results / VERIFY_FILE
-    try:
-        record = json.loads(path.read_text())
-        files = [f for f in record["files"] if f["compared"]]
-    except (OSError, ValueError, KeyError, TypeError):
+    records = []
+    for path in [results / VERIFY_FILE, *sorted(results.glob("verify-*.json"))]:
+        try:
+            record = json.loads(path.read_text())
+            records.append({**record, "stats": record_stats(record), "name": path.name})
+        except (OSError, ValueError, KeyError, TypeError):
+            if path.name == VERIFY_FILE:
+                return lines + ["Expect a figure measured elsewhere to move by a few episodes in 1000.", ""]
+    if not records:
         return lines + ["Expect a figure measured elsewhere to move by a few episodes in 1000.", ""]
-    moved = [f for f in files if moved_episodes(f) or f["counts"]]
-    most = max((moved_episodes(f) for f in files), default=0)
-    total = max((f["episodes"] for f in files), default=0)
-    said = (f"Re-running all {len(files)} committed eval files with today's code on {record['measured_on']} "
+    main, *others = records
+    st = main["stats"]
+    said = (f"Re-running all {st['files']} committed eval files with today's code on {main['measured_on']} "
             f"(`python tools/reproduce.py verify`, which compares them episode by episode; its record: "
-            f"`docs/results/{VERIFY_FILE}`) gave {len(files) - len(moved)} of them exactly as recorded")
-    if moved:
+            f"`docs/results/{VERIFY_FILE}`) gave {st['files'] - st['moved']} of them exactly as recorded")
+    if st["moved"]:
         changes = []
-        for f in moved:
+        for f in st["moved_files"]:
             what = ", ".join(f"{o.replace('_', ' ')} {a} → {b}" for o, (a, b) in f["counts"].items())
-            changes.append(f"`{f['file']}` ({what})")
-        said += (f"; {len(moved)} moved, by at most {most} episode{'s' if most != 1 else ''} in {total}: "
-                 + "; ".join(changes) + ". The files now hold the figures measured here")
-    lines += [said + ". Expect figures measured on another CPU to move by a few episodes in 1000; each eval "
-              "file names the CPU that measured it (`meta.measured_on`) and records every episode "
-              "(`per_episode`), so `verify` names the episodes that differ.", ""]
+            changes.append(f"`{f['file']}`" + (f" ({what})" if what else ""))
+        said += f"; {st['moved']} moved: " + "; ".join(changes) + ". Those files now hold the figures measured here"
+    lines.append(said + ".")
+    for other in others:
+        so = other["stats"]
+        lines.append(f"The same machine with OpenBLAS told to use another CPU's kernels ({other['measured_on']}; "
+                     f"`OPENBLAS_CORETYPE`), {so['files']} files re-run (`docs/results/{other['name']}`): "
+                     f"{so['moved']} moved; {_moves(so)}.")
+    lines += ["Expect figures measured on another CPU to move by a few episodes in 1000, mostly in the steps an "
+              "episode takes and so in mean steps; each eval file names the CPU that measured it (`meta.measured_on`) "
+              "and records every episode (`per_episode`), so `verify` names the episodes that differ.", ""]
     return lines
 
 

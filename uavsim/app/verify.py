@@ -19,6 +19,7 @@ threshold (a capture near the time limit, a turn at the border) can end otherwis
 from __future__ import annotations
 
 import json
+import os
 import platform
 import tempfile
 from dataclasses import dataclass, field
@@ -98,7 +99,9 @@ def cpu_description() -> str:
         pass
     vector = next((name for flag, name in (("avx512f", "AVX-512"), ("avx2", "AVX2"), ("avx", "AVX"),
                                            ("asimd", "NEON")) if flag in flags), None)
-    return f"{model}, {platform.machine()}" + (f", {vector}" if vector else "")
+    kernel = os.environ.get("OPENBLAS_CORETYPE")  # OpenBLAS told to use another CPU's kernels
+    return (f"{model}, {platform.machine()}" + (f", {vector}" if vector else "")
+            + (f", OpenBLAS kernels for {kernel}" if kernel else ""))
 
 
 def default_files(root: Path) -> list[Path]:
@@ -241,11 +244,15 @@ def verify_file(path: str | Path, root: Path, *, episodes: int | None = None, wr
 
 
 def flips(results: Iterable[Verified]) -> dict[str, int]:
-    """How the differing episodes changed: 'old -> new' outcome names -> episodes."""
+    """How the differing episodes changed: 'old -> new' outcome names -> episodes, and
+    "same outcome, other steps" -> episodes that only ended at another step."""
     kinds: dict[str, int] = {}
     for r in results:
         for d in r.differing:
-            key = f"{LETTER_OUTCOMES.get(d['old'][0], '?')} -> {LETTER_OUTCOMES.get(d['new'][0], '?')}"
+            if d["old"][0] == d["new"][0]:
+                key = "same outcome, other steps"
+            else:
+                key = f"{LETTER_OUTCOMES.get(d['old'][0], '?')} -> {LETTER_OUTCOMES.get(d['new'][0], '?')}"
             kinds[key] = kinds.get(key, 0) + 1
     return kinds
 
@@ -272,6 +279,27 @@ def moved_episodes(entry: dict[str, Any]) -> int:
     if entry["per_episode"]:
         return len(entry["differing"])
     return sum(abs(b - a) for a, b in entry["counts"].values()) // 2
+
+
+def record_stats(record: dict[str, Any]) -> dict[str, Any]:
+    """A ``summary_record``'s totals over the files it compared: how many moved, the episodes that
+    ended at another step with the same outcome, those that ended otherwise (by kind, for files
+    with per-episode records; else the least count changes explain), and the most in one file."""
+    files = [f for f in record["files"] if f["compared"]]
+    moved = [f for f in files if moved_episodes(f) or f["counts"] or f["mean_steps"]]
+    same_outcome, other = 0, {}
+    for f in files:
+        for d in f["differing"]:
+            if d["old"][0] == d["new"][0]:
+                same_outcome += 1
+            else:
+                key = f"{LETTER_OUTCOMES.get(d['old'][0], '?')} -> {LETTER_OUTCOMES.get(d['new'][0], '?')}"
+                other[key] = other.get(key, 0) + 1
+        if not f["per_episode"] and f["counts"]:
+            other["outcome counts moved"] = other.get("outcome counts moved", 0) + moved_episodes(f)
+    return {"files": len(files), "moved": len(moved), "same_outcome_other_steps": same_outcome,
+            "other_outcome": other, "most_in_one_file": max((moved_episodes(f) for f in files), default=0),
+            "episodes": max((f["episodes"] for f in files), default=0), "moved_files": moved}
 
 
 def verify(files: list[str], root: Path, *, episodes: int | None, write: bool, workers: int = 1,
