@@ -161,7 +161,8 @@ def test_results_go_to_results_not_beside_the_model(tmp_path, monkeypatch):
     model = Path(__file__).resolve().parents[1] / "models" / "mptd3-simple" / "actor.pt"
     monkeypatch.chdir(tmp_path)
     assert main(["evaluate", str(model), "--episodes", "1", "--seed", "3", "--threads", "1"]) == 0
-    assert json.loads((tmp_path / "results" / "eval-mptd3-simple-simple-s3.json").read_text())["episodes"] == 1
+    (result,) = (tmp_path / "results").glob("eval-mptd3-simple-simple-s3-n1-*.json")  # + the settings' hash
+    assert json.loads(result.read_text())["episodes"] == 1
     assert not list(model.parent.glob("eval-*s3.json"))
 
 
