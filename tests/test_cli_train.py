@@ -163,7 +163,7 @@ def test_results_go_to_results_not_beside_the_model(tmp_path, monkeypatch):
     assert main(["evaluate", str(model), "--episodes", "1", "--seed", "3", "--threads", "1"]) == 0
     (result,) = (tmp_path / "results").glob("eval-mptd3-simple-simple-s3-n1-*.json")  # + the settings' hash
     assert json.loads(result.read_text())["episodes"] == 1
-    assert not list(model.parent.glob("eval-*s3.json"))
+    assert not list(model.parent.glob("eval-*.json"))
 
 
 def _evaluations(run):
