@@ -36,20 +36,6 @@ def test_nearest_gaps_by_hand():
     assert D.median_gap([D.Layout(0, 1, 2, 1, 0.0, ())]) is None
 
 
-def test_regions_joins_runs_across_rows():
-    grid = np.ones((5, 7), dtype=bool)
-    grid[:, 3] = False
-    assert set(np.unique(D.regions(grid))) == {-1, 0, 1}
-    grid[4, 3] = True  # one cell in the bottom row joins the halves
-    labels = D.regions(grid)
-    assert set(np.unique(labels)) == {-1, 0}
-    assert (labels[:, 3] == -1).sum() == 4
-    # a U shape: its two arms meet only at the bottom row
-    u = np.zeros((4, 5), dtype=bool)
-    u[:, 0] = u[:, 4] = u[3, :] = True
-    assert set(np.unique(D.regions(u))) == {-1, 0}
-
-
 def _fence(gap_at=None):
     """Five touching circles of radius 10 across a 100 x 100 arena at y = 50, wall to wall;
     ``gap_at``: the index of a circle left out (a 20-wide opening)."""
@@ -67,6 +53,28 @@ def test_a_fence_splits_the_starts_and_an_opening_joins_them():
     opened = np.array([[o["x"], o["y"], o["radius"]] for o in _fence(gap_at=2)])
     assert D.start_regions(opened, arena, 5.0, 1.0) == (1, 1.0)
     assert D.check_layout({**doc, "obstacles": _fence(gap_at=2)}) is None
+
+
+def _box(side_gap):
+    """Four circles of radius 10 in a square around (50, 50), neighbours ``side_gap`` apart surface
+    to surface: the square's centre lies sqrt(2) (10 + side_gap / 2) - 10 from each surface."""
+    off = 10.0 + side_gap / 2
+    return [{"x": 50.0 + sx * off, "y": 50.0 + sy * off, "radius": 10.0} for sx in (-1, 1) for sy in (-1, 1)]
+
+
+def test_check_layout_refuses_a_shut_pocket_that_only_a_sliver_of_spawns_reaches():
+    """Gaps of 1.6 (< the disk's 2) shut the box; its centre is 5.27 from each surface, so spawns
+    (5 from every surface) fit there in a patch about 0.5 across, too small for the old 1-unit
+    spawn grid; gaps of 2.6 (> 2 plus a half-unit cell) open it."""
+    shut = {"name": "pocket", "arena": {"width": 100, "height": 100}, "obstacles": _box(1.6)}
+    assert math.sqrt(2) * 10.8 - 10 > 5.0  # the centre is a valid spawn
+    assert load_scenario(shut)  # the scenario checks alone accept it
+    why = D.check_layout(shut)
+    assert why is not None and "2 separate regions" in why
+    n, largest = D.start_regions(np.array([[o["x"], o["y"], o["radius"]] for o in _box(1.6)]),
+                                 P.ArenaParams(100, 100), 5.0, 1.0)
+    assert n == 2 and 0.99 < largest < 1.0  # the pocket's spawns: a small share
+    assert D.check_layout({**shut, "obstacles": _box(2.6)}) is None
 
 
 def test_check_layout_names_a_failed_scenario_check():
@@ -190,3 +198,13 @@ def test_a_layouts_tracking_rate_by_hand():
     no_counts = {k: v for k, v in old.items() if k != "outcomes"}
     assert E.layout_rate(no_counts, "tracking") == pytest.approx(0.9)
     assert E.RATES[:2] == ("success", "tracking")
+
+
+def test_the_suite_slot_whose_first_66_circle_draw_holds_a_shut_pocket_takes_its_next_draw():
+    """Seed 10010 (slot 1's first draw) at 66 circles: a pocket at the top-left corner that the
+    planner's free space shuts (tests/test_planner.py); the slot must go on to a later seed."""
+    spec = D.SuiteSpec()
+    assert spec.seeds(1)[0] == 10010
+    layout, _ = D.draw_layout(spec, 66, 1)
+    assert layout is not None and layout.seed > 10010
+    assert layout.rejected and "separate regions" in layout.rejected[0]

@@ -150,11 +150,16 @@ def spawn_regions(obstacles: Any, width: float, height: float, radius: float, sp
     """
     obs = obstacles_array(obstacles)
     space = free_space(obs, width, height, radius, resolution=resolution, wall_margin=0.0)
-    gx, gy = np.meshgrid(space.xs, space.ys)
-    clearance = np.minimum.reduce([gx, gy, width - gx, height - gy])
+    need = spawn_clearance - resolution / math.sqrt(2.0)
+    xs, ys = space.xs, space.ys
+    spawn = (space.free & (np.minimum(ys, height - ys) >= need)[:, None]
+             & (np.minimum(xs, width - xs) >= need)[None, :])
     for x, y, r in obs:
-        clearance = np.minimum(clearance, np.hypot(gx - x, gy - y) - r)
-    spawn = space.free & (clearance >= spawn_clearance - resolution / math.sqrt(2.0))
+        # only the cells within r + need (one cell more) of a centre can lie closer than ``need`` to its surface
+        i0, i1 = np.searchsorted(xs, [x - r - need - resolution, x + r + need + resolution])
+        j0, j1 = np.searchsorted(ys, [y - r - need - resolution, y + r + need + resolution])
+        if i0 < i1 and j0 < j1:
+            spawn[j0:j1, i0:i1] &= np.hypot(xs[None, i0:i1] - x, ys[j0:j1, None] - y) - r >= need
     labels = space.labels.reshape(space.free.shape)[spawn]
     if labels.size == 0:
         return 0, 0.0

@@ -10,10 +10,18 @@ density is the covered fraction, sum(pi r^2) / (width * height): exact, the circ
 Feasible (``check_layout``): the map passes the scenario checks (``load_scenario``: a valid
 spawn pair exists on the free-space grid, the env's spawn sampler finds one) and every start
 is feasible: all valid spawn points (``episode.spawn_clearance`` from walls and obstacle
-surfaces) lie in one connected region of the space the pursuer's disk can fly through (its
-centre ``pursuer.radius`` from every surface, on ``uavsim.scenario.free_space_grid``'s grid,
-4-connected, about one unit per cell, so gaps narrower than about 2 radii + 1.4 count as shut).
-Otherwise a start could put the pursuer where it can never reach the evader.
+surfaces) lie in one connected region of the space the pursuer's disk can fly through. The
+question is asked of the planning pursuer's own free space (``uavsim.planner.spawn_regions``:
+half-unit cells, 8-connected, each edge kept only when its whole segment stays ``pursuer.radius``
+from every surface, an exact segment-to-circle test), so a map the suite accepts is one on which
+``uavsim.planner.PlannerPolicy``, the pursuer that knows the map, finds a way from every start
+to every other (the grid may miss a gap less than about a cell wider than the disk, never invent
+one: such a gap counts as shut). A
+spawnable patch too small to hold a grid point still counts (a cell a fraction of a cell short
+of the spawn clearance stands for it), so a shut pocket that only a sliver of spawns reaches is
+refused too: the 66-circle draw of seed 10010 holds one at the top-left corner, whose exit
+leaves 0.83 on each side of the disk. Otherwise a start could put the pursuer where it can
+never reach the evader.
 
 Seeds: layout slot j draws from seed ``layout_seed + j * attempts + a``, attempt a = 0, 1, ...
 taken until the draw is feasible (at most ``attempts``); every count uses the same seeds, so
@@ -136,69 +144,14 @@ def median_gap(layouts: Sequence[Layout]) -> float | None:
     return float(np.median(gaps)) if gaps.size else None
 
 
-def _row_runs(row: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(starts, ends) of the runs of True in a 1-D bool array (ends exclusive)."""
-    edges = np.diff(np.concatenate([[0], row.astype(np.int8), [0]]))
-    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-
-
-def regions(passable: np.ndarray) -> np.ndarray:
-    """4-connected regions of a 2-D bool grid: an int array, -1 where not passable, else a region
-    id (0, 1, ...). Runs of each row are joined to the overlapping runs of the row below (union-find)."""
-    parent: list[int] = []
-    rows = []
-
-    def root(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for j in range(passable.shape[0]):
-        starts, ends = _row_runs(passable[j])
-        ids = list(range(len(parent), len(parent) + len(starts)))
-        parent.extend(ids)
-        if rows:
-            p_starts, p_ends, p_ids = rows[-1]
-            a = b = 0
-            while a < len(p_starts) and b < len(starts):  # two runs touch when their columns overlap
-                if p_starts[a] < ends[b] and starts[b] < p_ends[a]:
-                    ra, rb = root(p_ids[a]), root(ids[b])
-                    if ra != rb:
-                        parent[max(ra, rb)] = min(ra, rb)
-                if p_ends[a] <= ends[b]:
-                    a += 1
-                else:
-                    b += 1
-        rows.append((starts, ends, ids))
-    labels = np.full(passable.shape, -1, dtype=np.int64)
-    final = {}
-    for j, (starts, ends, ids) in enumerate(rows):
-        for s, e, i in zip(starts, ends, ids):
-            labels[j, s:e] = final.setdefault(root(i), len(final))
-    return labels
-
-
 def start_regions(obstacles: Any, arena: P.ArenaParams, clearance: float, body: float) -> tuple[int, float]:
-    """(regions holding a valid spawn, fraction of the spawn points in the largest of them).
+    """(regions holding a valid spawn, fraction of the possible spawn cells in the largest of them):
+    ``uavsim.planner.spawn_regions`` for a disk of radius ``body`` and spawns ``clearance`` from
+    walls and obstacle surfaces (module docstring)."""
+    from uavsim.planner import spawn_regions
 
-    Spawn points: grid points ``clearance`` from walls and obstacle surfaces; regions: of the grid
-    points ``body`` from every obstacle surface and wall (``free_space_grid``'s grid for ``body``)."""
-    from uavsim.scenario import free_space_grid
-
-    obs = np.asarray(obstacles, dtype=float).reshape(-1, 3)
-    xs, ys, passable = free_space_grid(obs, arena, body)
-    inflated = obs + np.array([0.0, 0.0, clearance - body])
-    _, _, far = free_space_grid(inflated, arena, body)  # same grid: at least `clearance` from each surface
-    inside_x = (xs >= clearance) & (xs <= arena.width - clearance)
-    inside_y = (ys >= clearance) & (ys <= arena.height - clearance)
-    spawn = far & inside_y[:, None] & inside_x[None, :]
-    labels = regions(passable)[spawn]
-    if labels.size == 0:
-        return 0, 0.0
-    counts = np.bincount(labels)
-    counts = counts[counts > 0]
-    return len(counts), float(counts.max() / labels.size)
+    return spawn_regions(np.asarray(obstacles, dtype=float).reshape(-1, 3), arena.width, arena.height, body,
+                         clearance)
 
 
 # ---------------------------------------------------------------------------- maps
