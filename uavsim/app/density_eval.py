@@ -7,7 +7,10 @@ of view, ``detect_walls``, noise and its sigma) and the reward section of the ma
 the one rule every command that flies a model follows. The
 task itself (arena, obstacles, dynamics, episode rules: capture radius, step limit, spawns) is
 the suite's, the same for every model; ``--env-kwargs`` changes it for all. The reward does not
-change an outcome, only the return. The scripted ``pursuit`` policy flies the suite's defaults.
+change an outcome, only the return. The scripted ``pursuit`` policy flies the suite's defaults,
+and so does ``planner`` (``uavsim.planner``: the pursuer that knows the map, flown one episode
+after another by ``uavsim.app.planner_flight.run_planner`` with the same episode seeds): where it
+fails, the map is the cause; where it catches and an agent does not, the agent is.
 
 Intervals are over layouts, the map-to-map variation the benchmark measures (each layout's rate
 also carries its episodes' binomial noise): mean +- t(0.975, L - 1) s / sqrt(L) of the L layout
@@ -34,6 +37,7 @@ EPISODE_SEED = 12345
 """Episode i of layout slot j is reset with EPISODE_SEED + j * SLOT_STRIDE + i."""
 SLOT_STRIDE = 100_000
 SCRIPTED = "pursuit"
+PLANNER = "planner"
 
 _T975 = (12.706205, 4.302653, 3.182446, 2.776445, 2.570582, 2.446912, 2.364624, 2.306004, 2.262157, 2.228139,
          2.200985, 2.178813, 2.160369, 2.144787, 2.131450, 2.119905, 2.109816, 2.100922, 2.093024, 2.085963,
@@ -85,6 +89,8 @@ class Flyer:
     """What differs between its training map and the suite's task (flown as the suite's)."""
     policy: Any = None
     """The loaded policy (None for the scripted one): checked against the env's sizes."""
+    knows_map: bool = False
+    """The planner: flown one episode after another with the env's state (``make_policy`` unused)."""
 
     def describe(self) -> dict[str, Any]:
         return {"label": self.label, "source": self.source, "trained_on": self.trained_on,
@@ -112,7 +118,10 @@ def _trained_scenario(run: dict[str, Any], label: str):
 
 
 def resolve_flyer(label: str) -> Flyer:
-    """``pursuit`` or a shipped model's name / a policy file -> ``Flyer`` (``ValueError`` naming it)."""
+    """``pursuit``, ``planner`` or a shipped model's name / a policy file -> ``Flyer`` (``ValueError``
+    naming it)."""
+    if label == PLANNER:
+        return Flyer(label, "planner", {}, "(plans on the whole map, no training)", lambda sc: None, knows_map=True)
     if label == SCRIPTED:
         from uavsim.policies import pursuit_policy
 
@@ -205,11 +214,16 @@ def evaluate_suite(suite, flyers: Sequence[Flyer], episodes: int, *, episode_see
                     if k == 0:
                         _check_first(flyer, choice, env)
                     policy = flyer.make_policy(env.unwrapped.scenario)
+                    seeds = episode_seeds(layout.slot, episodes, episode_seed)
+                    if flyer.knows_map:  # sequential: it needs the env's state, not a batch of observations
+                        from uavsim.app.planner_flight import run_planner
+
+                        records = run_planner(env, seeds)
                 finally:
                     env.close()
-                seeds = episode_seeds(layout.slot, episodes, episode_seed)
-                records = run_episodes(policy, functools.partial(runs.make_env, choice), seeds,
-                                       n_envs=min(n_envs, episodes), workers=workers)
+                if not flyer.knows_map:
+                    records = run_episodes(policy, functools.partial(runs.make_env, choice), seeds,
+                                           n_envs=min(n_envs, episodes), workers=workers)
                 out.append(_layout_result(flyer.label, suite, layout, records))
                 bar.update(1)
     return out

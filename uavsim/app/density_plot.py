@@ -1,6 +1,11 @@
 """Pictures and tables of ``uavsim maps benchmark``: the capture rate, the tracking rate and the
 three outcomes behind them against density, one line per model with its 95 % interval over
-layouts, and markdown tables for docs/RESULTS.md."""
+layouts, and markdown tables for docs/RESULTS.md.
+
+The planner (``uavsim.planner``, MODEL ``planner``) knows the whole map, so its line is the upper
+bound: drawn black and dashed, and, when it was flown, the tables split each model's capture
+shortfall into the map's part (the planner misses too: 100 - planner) and the agent's (planner -
+model), so the plot and the tables say how much of each failure the map explains."""
 from __future__ import annotations
 
 import os
@@ -15,6 +20,8 @@ NAMES = {"success": "capture rate", "tracking": "tracking rate"}
 """How the tables name the two rates."""
 REFERENCE_MAPS = ("simple", "complex")
 """Bundled maps marked on the density axis."""
+PLANNER = "planner"
+PLANNER_LEGEND = "planner (knows the map: upper bound)"
 
 
 def reference_densities() -> dict[str, float]:
@@ -41,24 +48,37 @@ def _by_model(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]
 def plot_density(rows: Sequence[dict[str, Any]], out: str | os.PathLike, *, title: str = "",
                  references: dict[str, float] | None = None) -> Path:
     """A 3 x 2 PNG: the capture rate beside the tracking rate, then collision, out of bounds and
-    timeout (%) against density (%), one line per model, its 95 % interval over layouts shaded;
-    written atomically (0644)."""
-    from matplotlib.figure import Figure
-
+    timeout (%) against density (%), one line per model, its 95 % interval over layouts shaded
+    (``density_figure``); written atomically (0644)."""
     from agents.fileio import atomic_write
+
+    fig = density_figure(rows, title=title, references=references)
+    out = Path(out)
+    atomic_write(out, lambda f: fig.savefig(f, format="png"))
+    return out
+
+
+def density_figure(rows: Sequence[dict[str, Any]], *, title: str = "", references: dict[str, float] | None = None):
+    """The matplotlib ``Figure`` of ``plot_density`` (the planner's line black and dashed)."""
+    from matplotlib.figure import Figure
 
     fig = Figure(figsize=(10, 11), dpi=110, layout="constrained")
     grid = fig.subplots(3, 2, sharex=True)
     axes = grid.ravel()[:len(RATES)]
     grid.ravel()[-1].set_axis_off()  # five panels: the sixth place holds the legend
     models = _by_model(rows)
+    agents = [m for m in models if m != PLANNER]
     for ax, rate in zip(axes, RATES):
-        for i, (model, rs) in enumerate(models.items()):
+        for model, rs in models.items():
             x = [100 * r["density"] for r in rs]
             y = [100 * r[rate]["mean"] for r in rs]
             lo = [100 * r[rate]["lo"] for r in rs]
             hi = [100 * r[rate]["hi"] for r in rs]
-            color = f"C{i % 10}"
+            if model == PLANNER:  # the upper bound: black, dashed, drawn over the agents
+                ax.plot(x, y, marker="s", ms=4, lw=2.2, ls="--", color="k", label=PLANNER_LEGEND, zorder=5)
+                ax.fill_between(x, lo, hi, color="k", alpha=0.08, lw=0)
+                continue
+            color = f"C{agents.index(model) % 10}"
             ax.plot(x, y, marker="o", ms=3.5, lw=1.5, color=color, label=model)
             ax.fill_between(x, lo, hi, color=color, alpha=0.15, lw=0)
         for name, d in (references or {}).items():
@@ -73,12 +93,13 @@ def plot_density(rows: Sequence[dict[str, Any]], out: str | os.PathLike, *, titl
         ax.set_xlabel("obstacle density (% of the arena covered)")
         ax.xaxis.set_tick_params(labelbottom=True)
     handles, labels = axes[0].get_legend_handles_labels()
+    if PLANNER_LEGEND in labels:  # the upper bound first
+        k = labels.index(PLANNER_LEGEND)
+        handles, labels = [handles[k]] + handles[:k] + handles[k + 1:], [labels[k]] + labels[:k] + labels[k + 1:]
     grid.ravel()[-1].legend(handles, labels, loc="center", fontsize=9, frameon=False)  # in the empty sixth place
     if title:
         fig.suptitle(title, fontsize=10)
-    out = Path(out)
-    atomic_write(out, lambda f: fig.savefig(f, format="png"))
-    return out
+    return fig
 
 
 def _pct(v: float) -> str:
@@ -114,7 +135,9 @@ def markdown_tables(rows: Sequence[dict[str, Any]], flyers: Sequence[dict[str, A
     layouts, episodes = meta.get("layouts"), meta.get("episodes")
     lines = [
         f"Capture rate (%, episodes that end captured) against obstacle density: mean over {layouts} layouts "
-        f"per density ({episodes} episodes each) and its 95 % t-interval over layouts.",
+        f"per density ({episodes} episodes each) and its 95 % t-interval over layouts."
+        + (" The planner column is the pursuer that knows the whole map (uavsim.planner, the same actions and "
+           "limits through env.step): the upper bound, what the map allows." if PLANNER in models else ""),
         "",
         *success,
         "",
@@ -136,12 +159,38 @@ def markdown_tables(rows: Sequence[dict[str, Any]], flyers: Sequence[dict[str, A
     ]
     for f in flyers:
         lines += [f"Note on {f['label']}: {n}" for n in f["notes"]]
+    if PLANNER in models and len(names) > 1:
+        lines += ["", *shortfall_lines(models, gaps)]
     if meta.get("reference") and len(names) > 1:
         for rate in ("success", "tracking"):
             lines += ["", *paired_lines(meta["results"], meta["reference"], rate=rate)]
     if meta.get("suite_line"):
         lines += ["", meta["suite_line"]]
     return "\n".join(lines) + "\n"
+
+
+def shortfall_lines(models: dict[str, list[dict[str, Any]]], gaps: Sequence[Any]) -> list[str]:
+    """Each model's capture shortfall (100 - its capture rate, mean over layouts) split into the
+    map's part (100 - the planner's capture rate: episodes the pursuer that knows the map misses
+    too) and the agent's (the planner's capture rate - the model's), per density."""
+    plan = models[PLANNER]
+    others = [m for m in models if m != PLANNER]
+    lines = [f"Where the captures are lost: the map or the agent. Map: 100 - the planner's capture rate (the "
+             "pursuer that knows the whole map, uavsim.planner, misses these too); each model's column: the "
+             "planner's capture rate - the model's, in points (mean over layouts; negative: the model caught "
+             "more). A model's shortfall, 100 - its capture rate, is the sum of the two.", "",
+             "| density | circles | median gap | map | " + " | ".join(others) + " |",
+             "|---|---|---|---|" + "---|" * len(others)]
+    for k, level in enumerate(plan):
+        cap = level["success"]["mean"]
+        cells = []
+        for m in others:
+            row = next((r for r in models[m] if r["level"] == level["level"]), None)
+            cells.append("-" if row is None else f"{100 * (cap - row['success']['mean']):+.0f}")
+        gap = "-" if k >= len(gaps) or gaps[k] is None else f"{gaps[k]:.1f}"
+        lines.append(f"| {100 * level['density']:.1f} % | {level['count']} | {gap} | {100 * (1 - cap):.0f} | "
+                     + " | ".join(cells) + " |")
+    return lines
 
 
 PAIRED_RESAMPLES = 10_000

@@ -10,8 +10,10 @@ settings each model flew with), ``benchmark.png`` (five panels against density) 
 other settings, or models the new one would drop, is refused unless ``--overwrite`` (``--merge``
 that file to keep its models). ``--merge FILE`` with no MODEL re-renders FILE's results (its
 tables, plot and summary by the current code) without flying. ``--list`` prints the suite
-without flying. MODEL: a shipped model's name, a policy file, or ``pursuit`` (the scripted
-chaser). Torch, matplotlib and tqdm are imported only when the command runs.
+without flying. MODEL: a shipped model's name, a policy file, ``pursuit`` (the scripted
+chaser) or ``planner`` (the pursuer that knows the map, ``uavsim.planner``: the upper bound,
+flown one episode after another whatever ``--workers`` says). Torch, matplotlib and tqdm are
+imported only when the command runs.
 """
 from __future__ import annotations
 
@@ -35,7 +37,8 @@ def register(groups) -> None:
         "Writes benchmark.json, benchmark.png and benchmark.md under --out.",
     )
     b.add_argument("models", nargs="*", metavar="MODEL",
-                   help="shipped model name (see 'uavsim models'), policy file, or 'pursuit' (the scripted chaser)")
+                   help="shipped model name (see 'uavsim models'), policy file, 'pursuit' (the scripted chaser) or "
+                        "'planner' (the pursuer that knows the map: the upper bound)")
     b.add_argument("--list", action="store_true",
                    help="print the suite (densities, counts, seeds) and exit, flying nothing")
     b.add_argument("--episodes", type=_int_in(1, 100_000), default=50, metavar="N",
@@ -110,8 +113,8 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
 
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     if not args.models and not args.list and args.merge is None:
-        return _fail("name at least one MODEL (a shipped name, a policy file or 'pursuit'), or --list, or --merge "
-                     "FILE alone to re-render it")
+        return _fail("name at least one MODEL (a shipped name, a policy file, 'pursuit' or 'planner'), or --list, "
+                     "or --merge FILE alone to re-render it")
     started = time.perf_counter()
     try:
         spec = _spec(args)

@@ -24,16 +24,17 @@ def register(groups) -> None:
         "record",
         help="record episodes to a GIF or MP4 (plus a PNG of each final frame)",
         description="Fly a policy in a scenario and record it. Give a CHECKPOINT (a training run's "
-        "checkpoint.pt or an exported actor), or --policy random|pursuit to look at a map before "
+        "checkpoint.pt or an exported actor), or --policy random|pursuit|planner to look at a map before "
         "any training. Writes OUT (.gif or .mp4) and a PNG of each episode's final frame, with "
         "the whole path, next to it.",
     )
     p.add_argument("checkpoint", nargs="?", metavar="CHECKPOINT",
                    help="policy file for agents.load_policy, a shipped model's name (uavsim models), "
                         "or a Stable-Baselines3 model zip (TD3, SAC, PPO)")
-    p.add_argument("--policy", choices=("random", "pursuit"),
-                   help="fly without a checkpoint: random actions, or a scripted pursuit "
-                   "(turn toward the evader at full speed)")
+    p.add_argument("--policy", choices=("random", "pursuit", "planner"),
+                   help="fly without a checkpoint: random actions, a scripted pursuit "
+                   "(turn toward the evader at full speed), or the planner that knows the whole map "
+                   "(uavsim.planner: the upper bound)")
     p.add_argument("--scenario", default=None,
                    help="bundled name or JSON path (default: the map CHECKPOINT trained on; simple for --policy)")
     p.add_argument("--out", required=True, type=Path, help="output file, .gif or .mp4")
@@ -118,7 +119,7 @@ def png_paths(out: Path, episodes: int) -> list[Path]:
 
 def cmd_record(args: argparse.Namespace) -> int:
     if (args.checkpoint is None) == (args.policy is None):
-        return _fail("record", "give either a CHECKPOINT or --policy random|pursuit (not both)")
+        return _fail("record", "give either a CHECKPOINT or --policy random|pursuit|planner (not both)")
     try:
         rec = record(args.checkpoint or args.policy, scenario=args.scenario, out=args.out, episodes=args.episodes,
                      seed=args.seed, fps=args.fps, size=args.size, hold=args.hold, noise=args.noise,
@@ -153,9 +154,9 @@ def record(policy: str | os.PathLike, *, scenario: Any = None, out: str | os.Pat
            seed: int = 0, fps: float = 20.0, size: int = 600, hold: float = 1.0, noise: bool | None = None,
            max_steps: int | None = None, env_kwargs: dict[str, Any] | None = None,
            progress: bool = False, announce: bool = True) -> Recording:
-    """Fly ``policy`` (a policy file, or "random" / "pursuit") and write ``out`` (.gif or .mp4)
+    """Fly ``policy`` (a policy file, or "random" / "pursuit" / "planner") and write ``out`` (.gif or .mp4)
     plus a PNG of each episode's final frame. The env is resolved by ``uavsim.app.runs``: the
-    map defaults to the one the policy trained on (simple for "random" / "pursuit"), and
+    map defaults to the one the policy trained on (simple for "random" / "pursuit" / "planner"), and
     ``noise`` / ``max_steps`` / ``env_kwargs`` (more settings, as ``--env-kwargs`` gives them)
     override it only when given; a trained agent keeps the sensor and reward it trained with
     (``announce``: say which were applied); ``progress``: a bar on stderr. Raises ``ValueError``
@@ -185,13 +186,13 @@ def flight(policy: str | os.PathLike, scenario: Any, settings: dict[str, Any], *
            seed: int, announce: bool = True):
     """What ``record`` and ``watch`` fly: the env (resolved by ``uavsim.app.runs.choose_flight_env``
     from the map the policy trained on, ``scenario`` and ``settings``; ``announce``: print the
-    training settings it applied) and the policy ("random", "pursuit", a policy file, a shipped
+    training settings it applied) and the policy ("random", "pursuit", "planner", a policy file, a shipped
     model's name or a Stable-Baselines3 zip), checked against each other.
     Returns (env, act, name, choice); the caller closes the env."""
     from uavsim.app import models, runs
     from uavsim.app.evaluation import numpy_actor
 
-    loaded = None if policy in ("random", "pursuit") else _load(policy)
+    loaded = None if policy in ("random", "pursuit", "planner") else _load(policy)
     trained = (loaded.run or {}) if loaded is not None else {}
     # on a map given: the sensor and reward it trained with, unless ``settings`` (the command line) set them
     choice = runs.choose_flight_env(env_id=runs.DEFAULT_ENV, scenario=scenario, trained=trained, settings=settings,
@@ -208,6 +209,10 @@ def flight(policy: str | os.PathLike, scenario: Any, settings: dict[str, Any], *
         elif policy == "random":
             env.action_space.seed(seed)
             act, name = (lambda obs: env.action_space.sample()), "random actions"
+        elif policy == "planner":  # reads the env's state each step: the same flight as uavsim evaluate's
+            from uavsim.app.planner_flight import DESCRIPTION, EnvPlanner
+
+            act, name = EnvPlanner(env), DESCRIPTION
         else:
             act, name = pursuit_policy(env.unwrapped.scenario), "scripted pursuit"
     except BaseException:

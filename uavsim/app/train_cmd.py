@@ -70,14 +70,19 @@ def register(groups) -> None:
     p.set_defaults(func=cmd_train)
 
     e = groups.add_parser(
-        "evaluate", help="evaluate a checkpoint's deterministic policy",
-        description="Run the deterministic policy of CHECKPOINT (training checkpoint or exported actor) for N "
-                    "episodes; prints the capture rate (episodes that end captured), the tracking rate (1 - collision "
-                    "- out of bounds: episodes without a failure), the collision/out-of-bounds/timeout rates, mean "
-                    "steps and path length, and writes them as JSON (docs/MODEL.md defines both rates).")
-    e.add_argument("checkpoint", metavar="CHECKPOINT",
+        "evaluate", help="evaluate a checkpoint's deterministic policy (or the scripted pursuit, or the planner)",
+        description="Run the deterministic policy of CHECKPOINT (training checkpoint or exported actor), or "
+                    "--policy pursuit|planner, for N episodes; prints the capture rate (episodes that end "
+                    "captured), the tracking rate (1 - collision - out of bounds: episodes without a failure), the "
+                    "collision/out-of-bounds/timeout rates, mean steps and path length, and writes them as JSON "
+                    "(docs/MODEL.md defines both rates).")
+    e.add_argument("checkpoint", nargs="?", metavar="CHECKPOINT",
                    help="checkpoint.pt of a run, an exported actor file, a shipped model's name (uavsim models), "
                         "or a Stable-Baselines3 model zip (TD3, SAC, PPO)")
+    e.add_argument("--policy", choices=("pursuit", "planner"), default=None,
+                   help="evaluate without a checkpoint: the scripted pursuit, or the planner that knows the whole "
+                        "map (uavsim.planner: the upper bound; flown one episode after another); the map "
+                        "defaults to simple")
     e.add_argument("--scenario", default=None, help="scenario to evaluate on (default: the map the run trained on)")
     e.add_argument("--episodes", type=int, default=1000, help="test episodes (default 1000, as the paper)")
     e.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
@@ -288,12 +293,25 @@ def _evaluate_batched(policy, choice, episodes: int, seed: int, workers: int, pr
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    if args.checkpoint is not None and args.policy is not None:
+        return _fail(f"evaluate: give a CHECKPOINT or --policy, not both (CHECKPOINT {args.checkpoint} and "
+                     f"--policy {args.policy} given)")
+    if args.checkpoint is None and args.policy is None:
+        return _fail("evaluate: give a CHECKPOINT (a policy file or a shipped model's name: uavsim models) "
+                     "or --policy pursuit|planner")
     try:
-        ev = evaluate_checkpoint(args.checkpoint, scenario=args.scenario, episodes=args.episodes, noise=args.noise,
-                                 env_kwargs=envkw.parse(args.env_kwargs),
-                                 seed=args.seed, out=args.out, env_id=args.env, threads=args.threads,
-                                 progress=sys.stderr.isatty() if args.progress is None else args.progress,
-                                 workers=args.workers, sequential=args.sequential, overwrite=args.overwrite)
+        if args.policy is not None:
+            ev = evaluate_scripted(args.policy, scenario=args.scenario, episodes=args.episodes, noise=args.noise,
+                                   env_kwargs=envkw.parse(args.env_kwargs), seed=args.seed, out=args.out,
+                                   env_id=args.env, progress=sys.stderr.isatty() if args.progress is None
+                                   else args.progress, workers=args.workers, sequential=args.sequential,
+                                   overwrite=args.overwrite)
+        else:
+            ev = evaluate_checkpoint(args.checkpoint, scenario=args.scenario, episodes=args.episodes,
+                                     noise=args.noise, env_kwargs=envkw.parse(args.env_kwargs),
+                                     seed=args.seed, out=args.out, env_id=args.env, threads=args.threads,
+                                     progress=sys.stderr.isatty() if args.progress is None else args.progress,
+                                     workers=args.workers, sequential=args.sequential, overwrite=args.overwrite)
     except ValueError as exc:
         return _fail(str(exc))
     print(f"{ev.algo} on {ev.label}, {args.episodes} episodes, deterministic policy: "
@@ -375,3 +393,71 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
     result.meta.update(extra_meta or {})
     atomic_write_json(out, result.to_dict())
     return Evaluated(result, out, policy.algo, label)
+
+
+def evaluate_scripted(policy: str, *, scenario: str | None = None, episodes: int = 1000, noise: bool | None = None,
+                      seed: int = 12345, out: str | os.PathLike | None = None, env_id: str | None = None,
+                      progress: bool = False, workers: int = 0, sequential: bool = False,
+                      env_kwargs: dict[str, Any] | None = None, overwrite: bool = True) -> Evaluated:
+    """``evaluate_checkpoint`` for a policy without a checkpoint: ``"pursuit"`` (the scripted
+    chaser, ``uavsim.policies.pursuit_policy``; batched, or one episode after another with
+    ``sequential``) or ``"planner"`` (``uavsim.planner.PlannerPolicy``, which knows the map:
+    always one episode after another, ``uavsim.app.planner_flight``). The same protocol (episode
+    i reset with ``seed + i``), result JSON and default name (``results/eval-POLICY-MAP-sSEED-...``);
+    ``meta["policy"]`` names it and ``meta["checkpoint"]`` is None. The map defaults to simple."""
+    import numpy as np
+
+    from uavsim.app.planner_flight import PLANNER, evaluate_planner
+    from uavsim.app.runs import RESULTS_DIR
+    from uavsim.policies import pursuit_policy
+
+    if policy not in ("pursuit", PLANNER):
+        raise ValueError(f"--policy: must be pursuit or planner, got {policy!r}")
+    if episodes < 1:
+        raise ValueError(f"--episodes: must be >= 1, got {episodes}")
+    if env_id is not None and env_id != runs.DEFAULT_ENV:
+        raise ValueError(f"--env {env_id}: --policy {policy} flies only {runs.DEFAULT_ENV}")
+    choice = runs.choose_env(env_id=env_id, scenario=scenario, settings=envkw.merge(env_kwargs, noise=noise))
+    env = runs.make_env(choice)
+    try:
+        meta = {"checkpoint": None, "policy": policy, "algo": policy, "env_id": choice.env_id,
+                "scenario": choice.label, "noise": bool(env.unwrapped.scenario.lidar.noise),
+                **runs.scenario_meta(env), "env_settings": dict(choice.settings)}
+        label = f"{choice.stem}{'-noise' if meta['noise'] else ''}"
+        settings = result_settings({"episodes": episodes, "seed": seed, "meta": meta})
+        out = Path(out) if out else settings_name(RESULTS_DIR / f"eval-{policy}-{label}-s{seed}.json", settings)
+        if not overwrite:
+            check_overwrite(out, settings)
+            _check_same_policy(out, policy)
+        if policy == PLANNER:
+            result = evaluate_planner(env, episodes, seed, progress=progress,
+                                      meta={"seeding": SEEDING, **meta, "evaluator": "sequential"})
+        elif sequential:
+            act = pursuit_policy(env.unwrapped.scenario)
+            result = evaluate_policy(act, env, episodes=episodes, seed=seed, progress=progress,
+                                     meta={**meta, "evaluator": "sequential"})
+        else:
+            single = pursuit_policy(env.unwrapped.scenario)
+            result = _evaluate_batched(lambda obs: np.stack([single(o) for o in obs]), choice, episodes, seed,
+                                       workers, progress, meta)
+    finally:
+        env.close()
+    atomic_write_json(out, result.to_dict())
+    return Evaluated(result, out, policy, label)
+
+
+def _check_same_policy(out: Path, policy: str) -> None:
+    """``ValueError`` when ``out`` holds the result of another policy or of a checkpoint (the
+    settings check compares the test settings only)."""
+    import json
+
+    if not out.exists():
+        return
+    try:
+        meta = json.loads(out.read_text(encoding="utf-8")).get("meta") or {}
+    except (OSError, ValueError, AttributeError):
+        meta = {}
+    theirs = meta.get("policy") or meta.get("checkpoint")
+    if theirs != policy:
+        raise ValueError(f"{out}: holds a result of {theirs!r}, not --policy {policy}; give another --out, "
+                         "or --overwrite to replace it")

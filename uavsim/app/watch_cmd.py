@@ -33,14 +33,15 @@ def register(groups) -> None:
         help="fly a policy live in a window (keys: pause, step, restart, lidar, quit)",
         description="Fly a policy in a scenario in a pygame window, episode after episode, until "
         "the window is closed. Give a CHECKPOINT (a training run's checkpoint.pt or an exported "
-        "actor) or --policy random|pursuit. Keys: " + HELP_LINE.replace("right/n", "right arrow/n")
+        "actor) or --policy random|pursuit|planner. Keys: " + HELP_LINE.replace("right/n", "right arrow/n")
         + ". Needs a display; on a headless machine use `uavsim record ... --out flight.gif`.",
     )
     p.add_argument("checkpoint", nargs="?", metavar="MODEL",
                    help="policy file for agents.load_policy, a shipped model's name (uavsim models), "
                         "or a Stable-Baselines3 model zip (TD3, SAC, PPO)")
-    p.add_argument("--policy", choices=("random", "pursuit"),
-                   help="fly without a checkpoint: random actions, or the scripted pursuit")
+    p.add_argument("--policy", choices=("random", "pursuit", "planner"),
+                   help="fly without a checkpoint: random actions, the scripted pursuit, or the planner that "
+                        "knows the whole map (the upper bound)")
     p.add_argument("--scenario", default=None,
                    help="bundled name or JSON path (default: the map MODEL trained on; simple for --policy)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first reset (default 0)")
@@ -98,7 +99,7 @@ def parse_keys(script: str | None) -> dict[int, list[str]]:
 
 def cmd_watch(args: argparse.Namespace) -> int:
     if (args.checkpoint is None) == (args.policy is None):
-        return _fail("give either a MODEL or --policy random|pursuit (not both)")
+        return _fail("give either a MODEL or --policy random|pursuit|planner (not both)")
     reason = no_display_reason()
     if reason is not None:
         print(_headless_message(reason), file=sys.stderr)
@@ -175,7 +176,7 @@ def watch(policy: str | os.PathLike, *, scenario: Any = None, seed: int = 0, fps
           hold: float = 1.0, noise: bool | None = None, max_steps: int | None = None,
           max_frames: int | None = None, screenshot: str | os.PathLike | None = None,
           keys: dict[int, list[str]] | None = None, env_kwargs: dict[str, Any] | None = None) -> Watched:
-    """Fly ``policy`` (a policy file, or "random" / "pursuit") in a window until it is closed,
+    """Fly ``policy`` (a policy file, or "random" / "pursuit" / "planner") in a window until it is closed,
     q/Esc is pressed or ``max_frames`` frames were shown. The env comes from ``uavsim.app.runs``
     as for ``record``. Raises ``NoWindow`` when pygame cannot open a window, ``ValueError`` for
     bad arguments."""
