@@ -72,7 +72,7 @@ def register(groups) -> None:
                    help="the model the paired table compares every other one with, on the same layouts "
                         "(default: the first in the tables); its label as the tables show it")
     b.add_argument("--workers", type=_int_in(0, 256), default=1, metavar="W",
-                   help="processes per map's episodes (default 1; 0 = one per CPU)")
+                   help="processes per map's episodes (default 1; 0 = one per CPU; the planner always flies in one)")
     b.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="progress bars on stderr (default: when stderr is a terminal)")
     from uavsim.app import env_kwargs as envkw
