@@ -656,9 +656,17 @@ def send(child: Child, sig: str, rng: random.Random, group: bool = False) -> lis
     return sorted(tree)
 
 
-def reap(child: Child, tree: list[int], exit_timeout: float) -> tuple[int, list[str], list[str]]:
-    """Wait for the child and its tree; (rc, stuck problems, notes). A process of the tree still
-    alive after ``exit_timeout`` is stuck: it is SIGKILLed by its pid."""
+TREE_TIMEOUT_S = 120.0
+"""How long the processes below a killed child may live on before they count as stuck. After a
+SIGKILL of a sweep's driver, Ray's DashboardAgent and RuntimeEnvAgent notice their raylet is
+gone only about 60 s later (measured here: they exit by themselves 62 s after the kill); they
+hold no run folder's lock, and a resumed sweep starts a Ray of its own meanwhile."""
+
+
+def reap(child: Child, tree: list[int], exit_timeout: float) -> tuple[int, list[str], list[str], float]:
+    """Wait for the child and its tree; (rc, stuck problems, notes, seconds the tree outlived the
+    child). The child still running ``exit_timeout`` after the signal, or a process of its tree
+    still alive ``TREE_TIMEOUT_S`` after it ended, is stuck: SIGKILLed by its pid."""
     stuck, notes = [], []
     try:
         rc = child.proc.wait(timeout=exit_timeout)
@@ -666,18 +674,19 @@ def reap(child: Child, tree: list[int], exit_timeout: float) -> tuple[int, list[
         stuck.append(f"pid {child.proc.pid} did not exit within {exit_timeout:.0f} s of the signal")
         child.proc.kill()
         rc = child.proc.wait()
-    end = time.monotonic() + 30
-    while time.monotonic() < end and any(alive(p) for p in tree):
+    t0 = time.monotonic()
+    while time.monotonic() < t0 + TREE_TIMEOUT_S and any(alive(p) for p in tree):
         time.sleep(0.2)
+    linger = time.monotonic() - t0
     left = [p for p in tree if alive(p)]
     if left:
-        stuck.append(f"processes of the killed tree still alive 30 s later: {left}")
+        stuck.append(f"processes of the killed tree still alive {TREE_TIMEOUT_S:.0f} s later: {left}")
         for p in left:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(p, signal.SIGKILL)
     elif tree:
-        notes.append(f"{len(tree)} child processes ended with it")
-    return rc, stuck, notes
+        notes.append(f"its {len(tree)} child processes ended {linger:.0f} s after it")
+    return rc, stuck, notes, linger
 
 
 # --------------------------------------------------------------------------- a campaign run
@@ -728,16 +737,17 @@ def kill_round(child: Child, kill: dict[str, Any], lock: Path, watch: Path, rng:
         when = (f"in save #{kill['n']} of {kill['target']}, "
                 f"{'before its rename' if kill['phase'] == 'pre' else 'after its rename'}")
     else:  # "temp-file": the instant the n-th temp file of the atomic writer shows
-        seen: set[str] = set()
+        seen: list[str] = []  # in the order they appeared
         stale = {e.name for e in os.scandir(watch) if is_temp(e.name)} if watch.is_dir() else set()
 
         def temp() -> bool:
             with contextlib.suppress(OSError):
-                seen.update(e.name for e in os.scandir(watch) if is_temp(e.name) and e.name not in stale)
+                seen.extend(sorted(e.name for e in os.scandir(watch)
+                                   if is_temp(e.name) and e.name not in stale and e.name not in seen))
             return len(seen) >= kill["n"]
         if not child.wait_for(temp, 300, poll=0.001):
             return False, f"fewer than {kill['n']} temp files seen before the run ended", []
-        when = f"as temp file #{kill['n']} appeared ({sorted(seen)[-1].split('.')[1]})"
+        when = f"as temp file #{kill['n']} appeared ({seen[kill['n'] - 1].split('.')[1]})"
     if child.proc.poll() is not None:
         return False, f"ended by itself before the kill ({when})", []
     return True, when, send(child, kill["signal"], rng, group)
@@ -778,7 +788,8 @@ def campaign_train_run(name: str, work: Path, seed: int, episodes: int, kills: i
             row["problems"].append(f"{name} round {k}{' (stuck)' if rc == 'timeout' else ''}: ended {rc} "
                                    f"without a kill (see {child.log_path})")
             continue
-        rc, stuck, notes = reap(child, tree, 120)
+        rc, stuck, notes, linger = reap(child, tree, 120)
+        row["linger"] = max(row.get("linger", 0.0), linger if tree else 0.0)
         # handled by the trainer: it saved and said so; a second SIGINT may cut that save short
         handled = re.search(r"^interrupted: \d+ episodes", child.output(), re.M) is not None \
             and kill["signal"] != "SIGINT2"
@@ -872,7 +883,8 @@ def campaign_sweep(work: Path, seed: int, kills: int, rng: random.Random, tally:
                 row["problems"].append(f"sweep round {k}{' (stuck)' if rc == 'timeout' else ''}: ended {rc} "
                                        f"without a kill (see {child.log_path})")
             break
-        rc, stuck, notes = reap(child, tree, 120)
+        rc, stuck, notes, linger = reap(child, tree, 120)
+        row["linger"] = max(row.get("linger", 0.0), linger if tree else 0.0)
         row["kills"] += 1
         row["signals"][kill["signal"]] = row["signals"].get(kill["signal"], 0) + 1
         row["modes"][kill["mode"]] = row["modes"].get(kill["mode"], 0) + 1
@@ -996,12 +1008,13 @@ def print_table(tally: Tally, wall: float, cpu: float) -> None:
         return " ".join(f"{k} {v}" for k, v in sorted(d.items())) or "-"
 
     print("\n| run | kills: signals | kills: timing | completed | stuck | corrupt | lost beyond window (max lost) "
-          "| vs. uninterrupted run |")
-    print("|---|---|---|---|---|---|---|---|")
+          "| child processes outliving the killed one (longest) | vs. uninterrupted run |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in tally.rows:
         print(f"| {r['name']} | {fmt(r['signals'])} | {fmt(r['modes'])} | {r.get('episodes', '?')} eps | "
               f"{classify(r['problems'], 'stuck')} | {classify(r['problems'], 'corrupt')} | "
-              f"{classify(r['problems'], 'lost')} ({r['max_lost']}) | {r.get('reference', 'not compared')} |")
+              f"{classify(r['problems'], 'lost')} ({r['max_lost']}) | "
+              f"{'%.0f s' % r['linger'] if r.get('linger') else 'none'} | {r.get('reference', 'not compared')} |")
     sent = [k for k in tally.kills if k["sent"]]
     signals: dict[str, int] = {}
     for k in sent:
@@ -1011,7 +1024,7 @@ def print_table(tally: Tally, wall: float, cpu: float) -> None:
           f"({sum(r['temp_left'] for r in tally.rows)} left a temp file) | "
           f"{sum(1 for r in tally.rows if not any('final' in m or 'stuck' in m for m in r['problems']))}/"
           f"{len(tally.rows)} runs | {classify(problems, 'stuck')} | {classify(problems, 'corrupt')} | "
-          f"{classify(problems, 'lost')} | |")
+          f"{classify(problems, 'lost')} | | |")
     print(f"\n{len(sent)} kills sent ({len(tally.kills) - len(sent)} rounds ended before their kill), "
           f"{wall:.0f} s wall, {cpu:.0f} s CPU (this process and its children)")
     targets: dict[str, int] = {}
