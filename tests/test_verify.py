@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -134,9 +135,11 @@ def test_the_summary_names_each_file_and_results_quote_it(tmp_path, tiny_eval):
     record = json.loads(summary.read_text())
     assert record["kind"] == verify.SUMMARY_KIND and [f["file"] for f in record["files"]] == [str(same), str(tampered)]
     assert [verify.moved_episodes(f) for f in record["files"]] == [0, 1]
+    assert record["openblas_coretype"] == os.environ.get("OPENBLAS_CORETYPE")
     assert record["files"][1]["differing"][0]["index"] == 0
     stats = verify.record_stats(record)
     assert stats["files"] == 2 and stats["moved"] == 1 and stats["most_in_one_file"] == 1
+    assert [(d["file"], d["index"]) for d in stats["flipped"]] == [(str(tampered), 0)]
     kind = f"{verify.LETTER_OUTCOMES[SWAP[letters[0]]]} -> {verify.LETTER_OUTCOMES[letters[0]]}"
     assert stats["other_outcome"] == {kind: 1} and stats["same_outcome_other_steps"] == 0
     text = " ".join(cpu_paragraph(tmp_path))
@@ -144,13 +147,19 @@ def test_the_summary_names_each_file_and_results_quote_it(tmp_path, tiny_eval):
     assert str(tampered) in text and str(same) not in text
     assert "a few episodes in 1000" in " ".join(cpu_paragraph(tmp_path / "nowhere"))  # no record: the reason alone
     # a re-run with other BLAS kernels, beside it: quoted with its episodes that ended at another step
-    other = dict(record, measured_on="this CPU, OpenBLAS kernels for Prescott")
+    other = dict(record, measured_on="this CPU, OpenBLAS kernels for Prescott", openblas_coretype="Prescott")
     other["files"] = [dict(record["files"][0], differing=[{"index": 2, "seed": 12347, "old": ["c", 100],
                                                             "new": ["c", 101]}])]
     (tmp_path / "verify-prescott.json").write_text(json.dumps(other))
     text = " ".join(cpu_paragraph(tmp_path))
-    assert "OpenBLAS kernels for Prescott" in text and "`docs/results/verify-prescott.json`" in text
+    assert "(`OPENBLAS_CORETYPE=Prescott`, SSE3)" in text and "`docs/results/verify-prescott.json`" in text
     assert "1 moved; 1 episode ended at another step with the same outcome and 0 with another" in text
+    other["files"].append(record["files"][1])  # and one whose outcome changed: named with its steps
+    (tmp_path / "verify-prescott.json").write_text(json.dumps(other))
+    old, new = record["files"][1]["differing"][0]["old"], record["files"][1]["differing"][0]["new"]
+    named = (f"episode 0 of `eval-b.json`, {verify.LETTER_OUTCOMES[old[0]].replace('_', ' ')} at step {old[1]} → "
+             f"{verify.LETTER_OUTCOMES[new[0]].replace('_', ' ')} at step {new[1]}")
+    assert named in " ".join(cpu_paragraph(tmp_path))
 
 
 def test_flips_tell_step_changes_from_outcome_changes():

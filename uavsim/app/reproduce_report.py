@@ -188,15 +188,27 @@ committed test found (``uavsim.app.verify.summary_record``). Records named ``ver
 beside it are re-runs with OpenBLAS told to use another CPU's kernels (``OPENBLAS_CORETYPE``)."""
 
 
+KERNELS = {"Haswell": "AVX2 with fused multiply-add", "Sandybridge": "AVX without fused multiply-add",
+           "Prescott": "SSE3"}
+"""What OpenBLAS's kernels for a CPU use, as RESULTS names them."""
+
+
 def _moves(stats: dict) -> str:
-    """"N episodes ended at another step with the same outcome, M with another (...)"."""
+    """"N episodes ended at another step with the same outcome, M with another: ..."."""
+    from uavsim.app.evaluation import LETTER_OUTCOMES
+
     other = stats["other_outcome"]
     flipped = sum(other.values())
-    kinds = ", ".join(f"{k}: {v}" for k, v in other.items())
-    return (f"{stats['same_outcome_other_steps']} episode{'s' if stats['same_outcome_other_steps'] != 1 else ''} "
-            f"ended at another step with the same outcome and {flipped} with another"
-            + (f" ({kinds}: c captured, t timeout, o out of bounds, x collision)" if flipped else "")
-            + f", at most {stats['most_in_one_file']} in one file of {stats['episodes']}")
+    said = (f"{stats['same_outcome_other_steps']} episode{'s' if stats['same_outcome_other_steps'] != 1 else ''} "
+            f"ended at another step with the same outcome and {flipped} with another")
+    named = [f"episode {d['index']} of `{Path(d['file']).name}`, {LETTER_OUTCOMES.get(d['old'][0], '?').replace('_', ' ')} "
+             f"at step {d['old'][1]} → {LETTER_OUTCOMES.get(d['new'][0], '?').replace('_', ' ')} at step {d['new'][1]}"
+             for d in stats["flipped"][:3]]
+    counted = other.get("outcome counts moved", 0)
+    if counted:
+        named.append(f"{counted} in the outcome counts of files without a per-episode record")
+    return said + (f" ({'; '.join(named)})" if named else "") + \
+        f"; at most {stats['most_in_one_file']} episodes differ in one file of {stats['episodes']}"
 
 
 def cpu_paragraph(results: Path) -> list[str]:
@@ -223,7 +235,9 @@ def cpu_paragraph(results: Path) -> list[str]:
     st = main["stats"]
     said = (f"Re-running all {st['files']} committed eval files with today's code on {main['measured_on']} "
             f"(`python tools/reproduce.py verify`, which compares them episode by episode; its record: "
-            f"`docs/results/{VERIFY_FILE}`) gave {st['files'] - st['moved']} of them exactly as recorded")
+            f"`docs/results/{VERIFY_FILE}`) gave {st['files'] - st['moved']} of them exactly as recorded"
+            + ("" if any(f["per_episode"] for f in main["files"]) else
+               " (their outcome counts and mean steps: they had no per-episode record yet)"))
     if st["moved"]:
         changes = []
         for f in st["moved_files"]:
@@ -233,9 +247,11 @@ def cpu_paragraph(results: Path) -> list[str]:
     lines.append(said + ".")
     for other in others:
         so = other["stats"]
-        lines.append(f"The same machine with OpenBLAS told to use another CPU's kernels ({other['measured_on']}; "
-                     f"`OPENBLAS_CORETYPE`), {so['files']} files re-run (`docs/results/{other['name']}`): "
-                     f"{so['moved']} moved; {_moves(so)}.")
+        kernel = other.get("openblas_coretype") or "another CPU"
+        what = f", {KERNELS[kernel]}" if kernel in KERNELS else ""
+        lines.append(f"The same machine with OpenBLAS made to use its kernels for {kernel} (`OPENBLAS_CORETYPE={kernel}`"
+                     f"{what}), which round the products as such a CPU does: of {so['files']} files re-run "
+                     f"(`docs/results/{other['name']}`), {so['moved']} moved; {_moves(so)}.")
     lines += ["Expect figures measured on another CPU to move by a few episodes in 1000, mostly in the steps an "
               "episode takes and so in mean steps; each eval file names the CPU that measured it (`meta.measured_on`) "
               "and records every episode (`per_episode`), so `verify` names the episodes that differ.", ""]

@@ -270,7 +270,8 @@ def summary_record(results: Iterable[Verified], cpu: str, command: str) -> dict[
                                                               for d in r.differing],
                       "counts": {o: list(v) for o, v in r.counts.items()},
                       "mean_steps": list(r.mean_steps) if r.mean_steps else None})
-    return {"kind": SUMMARY_KIND, "measured_on": cpu, "command": command, "files": files}
+    return {"kind": SUMMARY_KIND, "measured_on": cpu, "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE"),
+            "command": command, "files": files}
 
 
 def moved_episodes(entry: dict[str, Any]) -> int:
@@ -297,7 +298,8 @@ def record_stats(record: dict[str, Any]) -> dict[str, Any]:
                 other[key] = other.get(key, 0) + 1
         if not f["per_episode"] and f["counts"]:
             other["outcome counts moved"] = other.get("outcome counts moved", 0) + moved_episodes(f)
-    return {"files": len(files), "moved": len(moved), "same_outcome_other_steps": same_outcome,
+    flipped = [{"file": f["file"], **d} for f in files for d in f["differing"] if d["old"][0] != d["new"][0]]
+    return {"files": len(files), "moved": len(moved), "same_outcome_other_steps": same_outcome, "flipped": flipped,
             "other_outcome": other, "most_in_one_file": max((moved_episodes(f) for f in files), default=0),
             "episodes": max((f["episodes"] for f in files), default=0), "moved_files": moved}
 
