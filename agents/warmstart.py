@@ -24,13 +24,63 @@ from agents.protocols import Agent
 
 NETWORKS = ("actor", "critic", "actor_target", "critic_target")
 """The parts of ``state_dict()`` a warm start copies."""
+NETWORKS_FILE = "networks.pt"
+"""What a shipped model that can be fine-tuned carries beside its actor (``export_networks``)."""
+SOURCE_KINDS = ("checkpoint", "networks")
+
+
+def export_networks(checkpoint: str | os.PathLike, path: str | os.PathLike) -> None:
+    """Write the four networks of a training checkpoint (no optimizers, RNGs or replay) as a
+    ``kind="networks"`` file, atomically: what a shipped model needs to be fine-tuned (half the
+    checkpoint's size)."""
+    import torch
+
+    from agents.checkpoint import FORMAT, FORMAT_VERSION, package_versions
+    from agents.fileio import atomic_write
+
+    data = source_networks(checkpoint)
+    payload = {"format": FORMAT, "format_version": FORMAT_VERSION, "kind": "networks", "algo": data["algo"],
+               "config": data["config"], "spaces": data["spaces"], "run": data.get("run", {}),
+               "agent": {k: data["agent"][k] for k in NETWORKS}, "progress": data.get("progress", {}),
+               "versions": package_versions()}
+    atomic_write(Path(path), lambda f: torch.save(payload, f))
+
+
+def find_source(source: str | os.PathLike) -> Path:
+    """The file to start from: a checkpoint or networks file as given, a run folder's
+    ``checkpoint.pt``, or a model folder's ``networks.pt``; a model name's folder (``agents.modelpath``:
+    ``UAVSIM_MODEL_PATH``, the shipped models). ``FileNotFoundError`` saying what was looked for."""
+    from agents import modelpath
+
+    path = Path(source)
+    if path.is_file():
+        return path
+    if path.is_dir():
+        for name in ("checkpoint.pt", NETWORKS_FILE):
+            if (path / name).is_file():
+                return path / name
+        raise FileNotFoundError(f"--init-from {source}: the folder holds neither checkpoint.pt (a run) nor "
+                                f"{NETWORKS_FILE} (a model that can be fine-tuned)")
+    if modelpath.looks_like_name(str(source)):
+        actor = modelpath.find_model(str(source))
+        if actor is not None:
+            networks = actor.parent / NETWORKS_FILE
+            if networks.is_file():
+                return networks
+            tunable = [n for n in modelpath.model_names() if modelpath.find_model(n) is not None
+                       and (modelpath.find_model(n).parent / NETWORKS_FILE).is_file()]
+            raise FileNotFoundError(f"--init-from {source}: this model ships its actor only, no critics to fine-tune "
+                                    f"with (models that can be fine-tuned: {', '.join(tunable) or 'none'}; or give a "
+                                    "run folder)")
+        raise FileNotFoundError(modelpath.unknown_model_message(str(source)))
+    raise FileNotFoundError(f"--init-from {source}: no such file or folder")
 
 
 def source_networks(path: str | os.PathLike) -> dict[str, Any]:
     """The file's dict, checked to hold every network a warm start needs (``CheckpointError``)."""
     path = Path(path)
     data = read_file(path)
-    if data["kind"] != "checkpoint":
+    if data["kind"] not in SOURCE_KINDS:
         raise CheckpointError(path, f"is an {data['kind']} file: it holds the actor only, and fine-tuning needs the "
                                     "critics too; give the run's checkpoint.pt (or a shipped model that carries one)")
     state = data.get("agent")

@@ -7,6 +7,7 @@ torch and the agents are imported inside the functions, so ``uavsim --help`` sta
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from pathlib import Path
@@ -52,6 +53,11 @@ def register(groups) -> None:
     p.add_argument("--checkpoint-every", type=int, default=None, metavar="K", help="checkpoint every K episodes (default 50)")
     p.add_argument("--threads", type=int, default=None, metavar="N", help=f"torch threads (default {DEFAULT_THREADS})")
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue the run in RUN_DIR")
+    p.add_argument("--init-from", default=None, metavar="MODEL_OR_RUN",
+                   help="start a new run from a trained agent's actor and critics (a run folder, its checkpoint.pt, "
+                        "or a model that ships networks.pt, e.g. mptd3-kT30-walls-simple) to fine-tune it on "
+                        "--scenario; its algorithm, agent config and training lidar and reward are the defaults "
+                        "(flags override them); replay, optimizers and RNGs start fresh")
     p.add_argument("--env", default=None, metavar="ID", help=f"Gymnasium env id (default {DEFAULT_ENV})")
     p.add_argument("--max-steps", type=int, default=None, metavar="N", help="also stop after N env steps in total")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -136,8 +142,9 @@ def cmd_train(args: argparse.Namespace) -> int:
                                     max_steps=args.max_steps, progress=not args.no_progress,
                                     tensorboard=not args.no_tensorboard, threads=args.threads,
                                     eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-                                    eval_scenario=args.eval_scenario, eval_seed=args.eval_seed)
-    except ValueError as exc:  # CheckpointError, ScenarioError and config errors included
+                                    eval_scenario=args.eval_scenario, eval_seed=args.eval_seed,
+                                    init_from=args.init_from)
+    except (ValueError, FileNotFoundError) as exc:  # CheckpointError, ScenarioError and config errors included
         return _fail(str(exc))
     state = "interrupted" if result.interrupted else "done"
     print(f"{state}: {result.episodes} episodes, {result.total_steps} steps, success rate (last 100) "
@@ -160,7 +167,7 @@ def _check_train_flags(args: argparse.Namespace) -> None:
                         ("--seed", args.seed), ("--config", args.config), ("--env", args.env),
                         ("--out", args.out), ("--eval-every", args.eval_every),
                         ("--eval-episodes", args.eval_episodes), ("--eval-scenario", args.eval_scenario),
-                        ("--eval-seed", args.eval_seed)):
+                        ("--eval-seed", args.eval_seed), ("--init-from", args.init_from)):
         if value is not None:
             raise ValueError(f"{flag}: cannot be changed when resuming (--resume {args.resume} keeps its own)")
     if args.overrides:
@@ -175,17 +182,26 @@ def train_run(*, algo: str | None = None, scenario: str | None = None, noise: bo
               env_id: str | None = None, max_steps: int | None = None, progress: bool = True,
               tensorboard: bool = True, threads: int | None = None, env_kwargs: dict[str, Any] | None = None,
               eval_every: int | None = None, eval_episodes: int | None = None, eval_scenario: str | None = None,
-              eval_seed: int | None = None):
+              eval_seed: int | None = None, init_from: str | os.PathLike | None = None):
     """Train a new run; ``(agents.TrainResult, run_dir)``. None means the command's default;
     ``noise`` (or any setting) overrides the scenario file only when given; ``env_kwargs``: more
     settings (``uavsim.params.OVERRIDES`` names, as ``--env-kwargs`` gives them). ``config``: an
     agent config JSON or a run's config.json, whose run keys are the defaults of the arguments
     left at None (``uavsim.app.train_config``). ``eval_every``: evaluate every so many episodes
     (None or 0: never) ``eval_episodes`` test episodes on ``eval_scenario`` (default the training
-    map), test episode i seeded ``eval_seed + i``."""
+    map), test episode i seeded ``eval_seed + i``. ``init_from``: start from that agent's networks
+    (``agents.warmstart``; its algo, agent config and trained lidar and reward as defaults)."""
     _set_threads(threads)
     from agents import registry
 
+    source = _warm_source(init_from) if init_from is not None else None
+    if source is not None:
+        if algo is not None and algo != source["algo"]:
+            raise ValueError(f"--init-from {init_from}: was trained by {source['algo']}, not {algo}: drop --algo "
+                             f"or use --algo {source['algo']}")
+        algo = source["algo"]
+        if config is None:  # the source's agent config (its networks' sizes), then --set
+            overrides = [*source["config_items"], *overrides]
     cfg = train_config.read_config_file(config, algo) if config is not None else None
     d = train_config.flag_defaults(cfg, algo=algo, seed=seed, episodes=episodes, checkpoint_every=checkpoint_every,
                                    eval_every=eval_every, eval_episodes=eval_episodes, eval_seed=eval_seed,
@@ -195,8 +211,18 @@ def train_run(*, algo: str | None = None, scenario: str | None = None, noise: bo
     if unused and not d["eval_every"]:
         raise ValueError(f"{'/'.join(unused)}: evaluation is off; turn it on with --eval-every N")
     algo = d["algo"] or "mptd3"
-    choice = train_config.training_env(cfg, env_id, scenario, envkw.merge(env_kwargs, noise=noise))
+    settings = envkw.merge(env_kwargs, noise=noise)
+    choice = train_config.training_env(cfg, env_id, scenario, settings)
     env = runs.make_env(choice)
+    if source is not None and hasattr(env.unwrapped, "scenario"):
+        applied = runs.trained_settings(source["run"], env.unwrapped.scenario, given=settings)
+        if applied:  # the source's sensor and reward on the new map: what its networks were trained for
+            env.close()
+            choice = train_config.training_env(cfg, env_id, scenario, {**settings, **applied})
+            env = runs.make_env(choice)
+            shown = ", ".join(f"{k}={json.dumps(v)}" for k, v in applied.items())
+            print(f"fine-tuning {init_from} with the settings it trained with: {shown} "
+                  "(a flag or --env-kwargs KEY=VALUE overrides them)", file=sys.stderr)
     try:
         agent_config = _agent_config(algo, cfg, list(overrides), env)
         run = {"algo": algo, **runs.run_record(choice, env)}
@@ -207,12 +233,27 @@ def train_run(*, algo: str | None = None, scenario: str | None = None, noise: bo
         evaluation = train_config.eval_spec(choice, env, every=d["eval_every"], episodes=d["eval_episodes"],
                                             scenario=d["eval_scenario"], seed=d["eval_seed"], run=run)
         agent = registry.agent_class(algo)(env.observation_space, env.action_space, agent_config, seed=seed)
+        if source is not None:
+            from agents.warmstart import init_from as warm_start
+
+            started = warm_start(agent, source["path"])
+            run["init_from"] = {**started, "init_from": str(init_from)}  # as given: a name or a relative path
     except BaseException:
         env.close()
         raise
     return _train(env, agent, out, run=run, resume_data=None, episodes=d["episodes"] or 2000, seed=seed,
                   checkpoint_every=50 if d["checkpoint_every"] is None else d["checkpoint_every"], max_steps=max_steps,
                   progress=progress, tensorboard=tensorboard, evaluation=evaluation)
+
+
+def _warm_source(init_from: str | os.PathLike) -> dict[str, Any]:
+    """What ``--init-from`` starts from: its file, algo, agent config (as --set items) and run record."""
+    from agents.warmstart import find_source, source_networks
+
+    path = find_source(init_from)
+    data = source_networks(path)
+    items = [f"{k}={json.dumps(v)}" for k, v in data["config"].items()]
+    return {"path": path, "algo": data["algo"], "config_items": items, "run": data.get("run") or {}}
 
 
 def _agent_config(algo: str, cfg, overrides: list[str], env):
