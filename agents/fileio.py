@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import json
+import re
 import os
 import stat
 import tempfile
@@ -96,9 +97,21 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     atomic_write(path, lambda f: f.write(text.encode()))
 
 
+_NUMBER_LIST = re.compile(r"\[\n\s*(-?[0-9][0-9.eE+-]*(?:,\n\s*-?[0-9][0-9.eE+-]*)*)\n\s*\]")
+"""An indented JSON list of numbers only, one per line (a JSON string never holds a raw newline,
+so nothing inside a string matches)."""
+
+
+def dumps_json(data: Any, indent: int = 2) -> str:
+    """``data`` as indented JSON, with each list of numbers on one line: an eval file's 1000
+    per-episode steps take one line, not 1000, and diffs stay readable."""
+    text = json.dumps(data, indent=indent)
+    return _NUMBER_LIST.sub(lambda m: "[" + re.sub(r",\n\s*", ", ", m.group(1)) + "]", text)
+
+
 def atomic_write_json(path: str | os.PathLike, data: Any, indent: int = 2) -> None:
-    """``data`` as indented JSON plus a final newline."""
-    atomic_write_text(path, json.dumps(data, indent=indent) + "\n")
+    """``data`` as indented JSON (lists of numbers on one line, ``dumps_json``) plus a final newline."""
+    atomic_write_text(path, dumps_json(data, indent=indent) + "\n")
 
 
 MAX_JSON_BYTES = 64 << 20

@@ -43,3 +43,18 @@ def test_stale_temp_files_are_removed(tmp_path):
     removed = remove_stale_temp_files(tmp_path)
     assert [p.name for p in removed] == [".checkpoint.pt.abc123.tmp"]
     assert sorted(os.listdir(tmp_path)) == ["keep.tmp", "metrics.csv"]
+
+
+def test_json_lists_of_numbers_take_one_line_and_the_data_reads_back_the_same(tmp_path):
+    import json
+
+    from agents.fileio import atomic_write_json
+
+    data = {"steps": list(range(1000)), "rates": [0.5, -1e-05, 3], "names": ["a", "b"],
+            "text": "a [1,\n 2] inside a string", "nested": [[1, 2], [3]], "empty": []}
+    path = tmp_path / "r.json"
+    atomic_write_json(path, data)
+    text = path.read_text()
+    assert json.loads(text) == data
+    assert '"steps": [0, 1, 2,' in text and text.count("\n") < 20  # not one line per number
+    assert '"names": [\n' in text  # lists of strings keep one item per line
