@@ -1,4 +1,4 @@
-"""Issue 12: gradient clipping by value (the default) and by norm, checked by hand, and the
+"""Gradient clipping by value (the default) and by norm, checked by hand, and the
 three timeout modes' stored (reward, done) and TD3 target, computed by hand."""
 import math
 

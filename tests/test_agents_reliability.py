@@ -1,4 +1,4 @@
-"""Issue 14, training side: every run folder resumable or restartable, one trainer per folder,
+"""Reliability, training side: every run folder resumable or restartable, one trainer per folder,
 SIGTERM like Ctrl-C, a full or read-only disk and bad checkpoint files refused with a message."""
 import csv
 import errno

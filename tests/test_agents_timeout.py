@@ -1,4 +1,4 @@
-"""Issue 12: timeout_mode "truncate" / "terminal" / "fail": what TD3 stores for a timeout and
+"""The timeout modes, timeout_mode "truncate" / "terminal" / "fail": what TD3 stores for a timeout and
 the resulting target y = r + gamma (1 - done) min_i Q~_i, by hand with a constant target critic."""
 import gymnasium as gym
 import numpy as np

@@ -138,7 +138,7 @@ def test_resume_drops_rows_after_the_checkpoint(tmp_path):
 def test_ctrl_c_saves_and_resume_continues(tmp_path):
     agent, result = _run(tmp_path / "run", 50, sigint_at=100)
     rows = _rows(tmp_path / "run")
-    finished = sum(int(r[1]) for r in rows[1:])  # the cut episode's steps are not counted (issue 14)
+    finished = sum(int(r[1]) for r in rows[1:])  # the cut episode's steps are not counted
     assert result.interrupted and result.total_steps == finished < 100 and result.episodes < 50
     assert int(rows[-1][2]) == finished and result.signal == signal.SIGINT
     assert len(agent.replay.temporary_pool) == 0  # the cut episode's pool dropped

@@ -1,4 +1,4 @@
-"""Map variants as env ids (issue 13): ``uavsim/Pursuit-simple-v0`` / ``-complex-v0`` with
+"""Map variants as env ids: ``uavsim/Pursuit-simple-v0`` / ``-complex-v0`` with
 ``max_episode_steps`` in their spec, flying the very episodes ``uavsim/Pursuit-v0`` flies."""
 from __future__ import annotations
 

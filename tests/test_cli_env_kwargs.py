@@ -1,4 +1,4 @@
-"""Env settings on the command line (issue 13): ``--env-kwargs KEY=VALUE ...`` for train,
+"""Env settings on the command line: ``--env-kwargs KEY=VALUE ...`` for train,
 evaluate and record, validated like map files; ``--set`` with "did you mean"; progress bars
 by default on a terminal."""
 from __future__ import annotations

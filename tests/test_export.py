@@ -1,4 +1,4 @@
-"""Issue 13, interop: an actor exported to ONNX (run by onnxruntime) and to a Stable-Baselines3 TD3
+"""Interop: an actor exported to ONNX (run by onnxruntime) and to a Stable-Baselines3 TD3
 zip (``TD3.load``) gives the torch actor's actions; ``uavsim export`` writes and checks both."""
 from __future__ import annotations
 

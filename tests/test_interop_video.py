@@ -1,4 +1,4 @@
-"""Issue 13, interop: Gymnasium's RecordVideo wrapper (moviepy, in the dev extra) records the env."""
+"""Interop: Gymnasium's RecordVideo wrapper (moviepy, in the dev extra) records the env."""
 from __future__ import annotations
 
 import gymnasium as gym

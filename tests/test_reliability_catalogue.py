@@ -1,4 +1,4 @@
-"""Issue 14's catalogue: every bad input and fault of the issue, as a user meets it.
+"""The reliability catalogue (docs/RELIABILITY.md): every bad input and fault, as a user meets it.
 
 Read top to bottom: ``CLI_CASES`` is the table of command lines -> the message fragment each must
 print, run through the real dispatcher (``uavsim.app.cli.main``, what ``python -m uavsim`` runs)

@@ -1,4 +1,4 @@
-"""Maps that used to load and then hang, crash or yield inf/NaN (issue 14, items 3-6): each is
+"""Maps that used to load and then hang, crash or yield inf/NaN: each is
 now refused at load time with a ``ScenarioError`` naming the JSON path, fast."""
 from __future__ import annotations
 
@@ -65,7 +65,7 @@ def test_spawn_separation_the_sampler_cannot_meet_is_refused():
 
 def jamming_generator(per_episode: bool = True) -> dict:
     """140 non-overlapping circles of radius 10 in 300 x 300: about 49 % of the arena, close to
-    where random sequential placement jams, so some draws fail (issue 14: 5 of 40 resets)."""
+    where random sequential placement jams, so some draws fail (5 of 40 resets in a measured run)."""
     return {"obstacle_generator": {"count": 140, "radius_min": 10, "radius_max": 10,
                                    "allow_overlap": False, "per_episode": per_episode}}
 
@@ -268,7 +268,7 @@ def test_every_numeric_field_has_an_upper_and_a_lower_bound():
 
 
 # --------------------------------------------------------------------------------------------
-# paths that are not scenario files (issue 14 item 8): a message, never a hang
+# paths that are not scenario files: a message, never a hang
 
 
 def test_special_paths_are_named_for_what_they_are(tmp_path):

@@ -1,4 +1,4 @@
-"""Property-based tests of the scenario loader (issue 14): whatever a user writes, loading either
+"""Property-based tests of the scenario loader: whatever a user writes, loading either
 gives a scenario on which episodes run with finite observations and rewards, or raises the one
 ``ScenarioError``; never another exception, a hang or a NaN.
 
