@@ -12,8 +12,10 @@ Variants (each evaluates the same ``--episodes`` on ``--scenario`` with the ship
   batched-workers    the same in --workers forked processes (0 = one per CPU)
 
 Reported per variant: wall seconds, CPU seconds of this process and its children
-(``os.times``), and the speed-up over sequential-torch in wall time. The target (issue 10):
-batched-workers >= 8x sequential-torch on 1000 episodes of complex. The machine may be shared:
+(``os.times``), and the speed-up over sequential-torch in wall time. The target:
+batched-workers >= 8x sequential-torch on 1000 episodes of complex. The default --model is
+models/mptd3-simple (the value-clipping agent); the figures in docs/BENCHMARK_EVAL.md were
+measured on the norm-clipped actor, --model models/mptd3-norm-simple/actor.pt. The machine may be shared:
 the load average is printed with every figure; variants run back to back in one invocation. The
 batched variants also check that they reproduce sequential-numpy's result exactly.
 

@@ -20,7 +20,7 @@ Adam, autograd bookkeeping, Python) counts against the achieved figure.
 
 Variants alternate inside each repeat and the roofline is re-measured in every repeat, so that
 ratios compare measurements made under the same load (the machine may be shared); medians are
-reported with the load average. Speed targets (issue 10) are checked here, not in unit tests.
+reported with the load average. Speed targets are checked here, not in unit tests.
 
     python tools/bench_train.py [--env uavsim/Pursuit-v0] [--steps 1600] [--learning-starts 1000]
                                 [--repeats 3] [--variants ours sb3 ours-bf16] [--threads 1]
@@ -43,9 +43,9 @@ import torch
 from agents.cpu import cpu_model  # torch-free
 
 TARGET_VS_SB3 = 2.0
-"""Issue 10: ours (float32) >= 2.0x SB3 TD3 steps/s, same env and hyperparameters."""
+"""Target: ours (float32) >= 2.0x SB3 TD3 steps/s, same env and hyperparameters."""
 TARGET_ROOFLINE = 0.70
-"""Issue 10: ours (float32) >= 70 % of the matmul roofline of one training step."""
+"""Target: ours (float32) >= 70 % of the matmul roofline of one training step."""
 
 SKIP_UPDATES = 50
 """The clock starts this many steps after learning_starts: first updates pay one-off costs

@@ -1,4 +1,4 @@
-"""How much gradient clipping at g_clip touches a trained agent's gradients (issue 12's measurement).
+"""How much gradient clipping at g_clip touches a trained agent's gradients.
 
 For each training checkpoint: fly its policy with exploration noise for --transitions env
 steps on the map it trained on, then, for --batches batches of --batch-size transitions drawn

@@ -62,7 +62,7 @@ def M(name: str, path: str, old: str, new: str, what: str, *alternatives: tuple[
 
 TD3, BUF, MP, TRAIN = "agents/td3.py", "agents/buffers.py", "agents/mptd3.py", "agents/training.py"
 MUTANTS: tuple[Mutant, ...] = (
-    # -- issue 11's six ------------------------------------------------------------------
+    # -- the core six: actor loss, soft update, exploration, timeout storage, pool sizes -----
     M("actor-loss-sign", TD3, "actor_loss = -self.critic.q1(", "actor_loss = self.critic.q1(",
       "actor descends Q_1 instead of ascending it"),
     M("tau-x10", TD3, "self._online, cfg.tau)", "self._online, cfg.tau * 10)", "soft update rate 10 tau"),
