@@ -1,7 +1,8 @@
 """Keep a long sweep's live folder outside the checkout, and bring its finished trials back in.
 
-A multi-hour sweep (the issue-12 study: twelve 2000-episode trials, two at a time, each 2-2.5 h
-of a core) outlives a working session, and a work tree laid anew loses whatever ran inside it.
+A multi-hour sweep (the multi-seed study: twelve 2000-episode trials, two at a time, each 1.3-2.5 h
+of a core) can outlive the shell or the machine it started on, and a work tree laid anew loses
+whatever ran inside it.
 So the live sweep folder (replay pools, TensorBoard, Tune state) lives elsewhere, e.g.
 ``~/study/study``, and only what a result needs is committed under ``runs/sweeps/NAME``:
 
@@ -21,7 +22,7 @@ many at a time as there are cores. It refuses while a sweep already runs on LIVE
 eval-*.json (never replay files or tb/) into the checkout folder and rewrites its summary.csv /
 summary.md there; it prints the ``git add`` line to commit them.
 
-``record`` (before a session ends on a machine that may not come back) copies each trial in
+``record`` (before stopping work on a machine that may not come back) copies each trial in
 flight's config.json and metrics.csv to ``runs/sweeps/NAME-inflight/`` with a README; if the
 machine is new and the trials start over, ``retrace RECORD LIVE`` checks that they retrace the
 record row for row (every column but the clock), which is the same-seed-same-result promise
@@ -259,7 +260,7 @@ def _shown(path: Path) -> str:
 
 
 def record(committed: Path, live: Path, out: Path | None = None) -> int:
-    """Before a session ends on a machine that may not come back: copy each partial trial's
+    """Before stopping work on a machine that may not come back: copy each partial trial's
     config.json and metrics.csv (not its checkpoint: without its replay pool it must not be resumed)
     to ``out`` (default: the committed folder's name + "-inflight"), with a README saying where each
     stood. If the trials must start over on a new machine, ``retrace`` checks the new run against it."""
