@@ -58,7 +58,7 @@ class TD3Config:
     grad_clip_mode: str = "value"
     """How grad_clip applies: "value" (each gradient element clipped to [-g_clip, g_clip]: the
     literal reading of Sec. 4.3, default) or "norm" (the total L2 norm of each optimizer's
-    parameters scaled down to g_clip: this project's earlier default, D)."""
+    parameters scaled down to g_clip: the shipped mptd3-norm-simple, D)."""
     timeout_mode: str = "truncate"
     """How a timeout (truncated, not terminated) is learned from (D): "truncate" (the reward as
     given, bootstrapped: the modern convention, default), "terminal" (done = 1 in the target,
