@@ -12,12 +12,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-CORE_MODULES = {"numpy": "numpy", "pymunk": "pymunk", "gymnasium": "gymnasium", "jsonschema": "jsonschema"}
+CORE_MODULES = {"numpy": "numpy", "pymunk": "pymunk", "gymnasium": "gymnasium", "jsonschema": "jsonschema",
+                "scipy": "scipy"}
 """Import name -> distribution of what the simulator may import at module level."""
 EXTRA_MODULES = {"pygame": "pygame-ce", "imageio": "imageio", "PIL": "pillow", "matplotlib": "matplotlib",
                  "mpl_toolkits": "matplotlib", "torch": "torch", "tqdm": "tqdm", "tensorboard": "tensorboard",
                  "filelock": "filelock", "ray": "ray[tune]", "rliable": "rliable", "pandas": "pandas",
-                 "scipy": "scipy", "arch": "arch", "stable_baselines3": "stable-baselines3"}
+                 "arch": "arch", "stable_baselines3": "stable-baselines3"}
 """Import name -> distribution of what code may import lazily (inside a function)."""
 
 
