@@ -195,3 +195,26 @@ def test_cli_end_to_end_on_a_tiny_checkpoint(tmp_path, one_torch_thread, capsys)
         assert rec["chase"]["G_by_k_T"][0] == pytest.approx(rec["chase"]["G"])  # k_T = 10: unchanged
     assert "G_follow" in capsys.readouterr().out
     assert dr.main([str(ckpt), "--episodes", "2", "--branch-step", "40", "--out", str(out), "--no-progress"]) == 2
+
+
+def test_default_names_differ_when_the_settings_differ(tmp_path, one_torch_thread, monkeypatch):
+    """Two diagnoses of one checkpoint with other budgets keep both files (neither replaces the other)."""
+    import agents
+    from uavsim.app import runs
+    from uavsim.app.diagnose import diagnose_checkpoint
+
+    scenario = json.loads((ROOT / "scenarios" / "simple.json").read_text())
+    scenario.pop("$schema", None)
+    scenario["episode"] = {"max_steps": 30}
+    path = tmp_path / "tiny.json"
+    path.write_text(json.dumps(scenario))
+    env = PursuitEnv(str(path))
+    agent = agents.MPTD3(env.observation_space, env.action_space, agents.MPTD3Config(hidden_sizes=(8, 8)), seed=2)
+    ckpt = tmp_path / "run" / "checkpoint.pt"
+    agents.save_checkpoint(ckpt, agent, run={"scenario": str(path), "noise": False}, save_replay=False)
+    monkeypatch.setattr(runs, "RESULTS_DIR", tmp_path / "results")
+    _, a = diagnose_checkpoint(ckpt, episodes=2, branch_step=10, progress=False)
+    _, b = diagnose_checkpoint(ckpt, episodes=3, branch_step=10, progress=False)
+    _, c = diagnose_checkpoint(ckpt, episodes=2, branch_step=10, progress=False)
+    assert a != b and a == c and a.exists() and b.exists()
+    assert a.name.startswith("diagnose-run-tiny-s12345-n2-")

@@ -335,7 +335,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="terminal rewards to recompute the chase-vs-follow comparison for (default 10 20 30)")
     p.add_argument("--exits", action="store_true", help="also report the out-of-bounds exits (use --scenario complex)")
     p.add_argument("--out", default=None, metavar="FILE.json",
-                   help="result JSON (default results/diagnose-RUN-MAP-sSEED.json, RUN = the checkpoint's folder)")
+                   help="result JSON (default results/diagnose-RUN-MAP-sSEED-nEPISODES-DIGEST.json, RUN = the checkpoint's folder, DIGEST a hash of the map, noise and settings)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
@@ -362,7 +362,8 @@ def diagnose_checkpoint(checkpoint, *, scenario: str | None = None, noise: bool 
                         exits: bool = False, out=None, threads: int = 1, progress: bool = True,
                         extra_meta: dict[str, Any] | None = None) -> tuple[dict[str, Any], Path]:
     """``diagnose`` a training checkpoint (its critics are needed) and write the report JSON
-    (default ``results/diagnose-RUN-MAP[-noise]-sSEED.json``); ``(report, path written)``. The env
+    (default ``results/diagnose-RUN-MAP[-noise]-sSEED-nEPISODES-DIGEST.json``, the digest of the
+    settings: ``evaluation.settings_name``); ``(report, path written)``. The env
     is resolved by ``uavsim.app.runs`` as for ``uavsim evaluate``: ``scenario`` defaults to the
     map the run trained on, ``noise`` overrides the map's own only when given."""
     if episodes < 1:
@@ -390,6 +391,12 @@ def diagnose_checkpoint(checkpoint, *, scenario: str | None = None, noise: bool 
                            "checkpoint_episode": data.get("progress", {}).get("episode"),
                            "scenario_arg": choice.label, **(extra_meta or {})})
     label = f"{choice.stem}{'-noise' if report['meta']['noise'] else ''}"
-    out = Path(out) if out else runs.default_result_path("diagnose", checkpoint, label, seed)
+    if not out:  # a name per setting: a diagnosis of another map, noise or budget never replaces this one
+        from uavsim.app.evaluation import settings_name
+
+        settings = {"episodes": episodes, "seed": seed, "scenario_hash": report["meta"].get("scenario_hash"),
+                    "noise": report["meta"].get("noise"), "branch_step": branch_step,
+                    "k_T_values": list(k_T_values), "exits": exits}
+        out = settings_name(runs.default_result_path("diagnose", checkpoint, label, seed), settings)
     atomic_write_json(out, report)
     return report, out
