@@ -255,8 +255,18 @@ CLOCK_COLUMNS = ("wall_time",)
 
 
 def _shown(path: Path) -> str:
-    """A path as a README in the checkout names it: relative to the checkout when inside it."""
-    return os.path.relpath(path, ROOT) if path.is_absolute() and path.is_relative_to(ROOT) else str(path)
+    """A path as a file in the checkout names it: relative to the checkout when inside it, from
+    ``~`` when under the home folder (committed files hold no absolute paths)."""
+    if path.is_absolute() and path.is_relative_to(ROOT):
+        return os.path.relpath(path, ROOT)
+    if path.is_absolute() and path.is_relative_to(Path.home()):
+        return str(Path("~") / path.relative_to(Path.home()))
+    return str(path)
+
+
+def _home_relative(text: str) -> str:
+    """``text`` with the home folder written ``~``: a recorded config names the code copy a trial ran from."""
+    return text.replace(str(Path.home()) + os.sep, "~" + os.sep)
 
 
 def record(committed: Path, live: Path, out: Path | None = None) -> int:
@@ -277,6 +287,8 @@ def record(committed: Path, live: Path, out: Path | None = None) -> int:
         (out / name).mkdir(exist_ok=True)
         for f in RECORD_FILES:
             shutil.copy2(live / name / f, out / name / f)
+        config = out / name / "config.json"
+        config.write_text(_home_relative(config.read_text()))
         with (live / name / "metrics.csv").open() as fh:
             rows = list(csv.DictReader(fh))
         last = f"episode {rows[-1]['episode']} of {episodes}, {int(rows[-1]['total_steps']):,} env steps" if rows else "no episode yet"
@@ -284,12 +296,12 @@ def record(committed: Path, live: Path, out: Path | None = None) -> int:
     stamp = time.strftime("%H:%M UTC on %Y-%m-%d", time.gmtime())
     rel = _shown(committed)
     text = (f"# In flight at {stamp}: a record, not for resuming\n\n"
-            f"Trials of `{rel}` that were running in `{live}`, their `config.json` and `metrics.csv` as they stood:\n\n"
+            f"Trials of `{rel}` that were running in `{_shown(live)}`, their `config.json` and `metrics.csv` as they stood:\n\n"
             + "\n".join(where) + "\n\n"
-            f"Their checkpoints and replay pools stay in `{live}` (a checkpoint without its replay must not be resumed):\n"
-            f"`tools/sweep_sync.py start {rel} {live}` resumes them from there, and starts them over if that folder is gone.\n"
+            f"Their checkpoints and replay pools stay in `{_shown(live)}` (a checkpoint without its replay must not be resumed):\n"
+            f"`tools/sweep_sync.py start {rel} {_shown(live)}` resumes them from there, and starts them over if that folder is gone.\n"
             f"A trial started over should retrace this record exactly (same seed, same result):\n"
-            f"`tools/sweep_sync.py retrace {_shown(out)} {live}` compares them.\n"
+            f"`tools/sweep_sync.py retrace {_shown(out)} {_shown(live)}` compares them.\n"
             f"Delete this folder once every trial above is collected into `{rel}`.\n")
     (out / "README.md").write_text(text)
     print(f"recorded {len(partial)} trial(s) in flight in {out}:\n" + "\n".join(where))
