@@ -167,18 +167,24 @@ def test_exit_geometry_by_hand():
 
 
 # ----------------------------------------------------------------------------- end to end
-def test_cli_end_to_end_on_a_tiny_checkpoint(tmp_path, one_torch_thread, capsys):
+
+def _tiny_checkpoint(tmp_path, base: str, max_steps: int, ckpt):
+    """An untrained 8-8 MPTD3 checkpoint for a bundled map cut to ``max_steps`` (saved as tiny.json)."""
     import agents
 
-    scenario = json.loads((ROOT / "scenarios" / "complex.json").read_text())
+    scenario = json.loads((ROOT / "scenarios" / f"{base}.json").read_text())
     scenario.pop("$schema", None)
-    scenario["episode"] = {"max_steps": 40}
+    scenario["episode"] = {"max_steps": max_steps}
     path = tmp_path / "tiny.json"
     path.write_text(json.dumps(scenario))
     env = PursuitEnv(str(path))
     agent = agents.MPTD3(env.observation_space, env.action_space, agents.MPTD3Config(hidden_sizes=(8, 8)), seed=2)
-    ckpt = tmp_path / "checkpoint.pt"
     agents.save_checkpoint(ckpt, agent, run={"scenario": str(path), "noise": False}, save_replay=False)
+    return ckpt
+
+
+def test_cli_end_to_end_on_a_tiny_checkpoint(tmp_path, one_torch_thread, capsys):
+    ckpt = _tiny_checkpoint(tmp_path, "complex", 40, tmp_path / "checkpoint.pt")
     out = tmp_path / "out" / "diag.json"
     rc = dr.main([str(ckpt), "--episodes", "12", "--branch-step", "20", "--exits", "--out", str(out), "--no-progress"])
     assert rc == 0
@@ -199,19 +205,10 @@ def test_cli_end_to_end_on_a_tiny_checkpoint(tmp_path, one_torch_thread, capsys)
 
 def test_default_names_differ_when_the_settings_differ(tmp_path, one_torch_thread, monkeypatch):
     """Two diagnoses of one checkpoint with other budgets keep both files (neither replaces the other)."""
-    import agents
     from uavsim.app import runs
     from uavsim.app.diagnose import diagnose_checkpoint
 
-    scenario = json.loads((ROOT / "scenarios" / "simple.json").read_text())
-    scenario.pop("$schema", None)
-    scenario["episode"] = {"max_steps": 30}
-    path = tmp_path / "tiny.json"
-    path.write_text(json.dumps(scenario))
-    env = PursuitEnv(str(path))
-    agent = agents.MPTD3(env.observation_space, env.action_space, agents.MPTD3Config(hidden_sizes=(8, 8)), seed=2)
-    ckpt = tmp_path / "run" / "checkpoint.pt"
-    agents.save_checkpoint(ckpt, agent, run={"scenario": str(path), "noise": False}, save_replay=False)
+    ckpt = _tiny_checkpoint(tmp_path, "simple", 30, tmp_path / "run" / "checkpoint.pt")
     monkeypatch.setattr(runs, "RESULTS_DIR", tmp_path / "results")
     _, a = diagnose_checkpoint(ckpt, episodes=2, branch_step=10, progress=False)
     _, b = diagnose_checkpoint(ckpt, episodes=3, branch_step=10, progress=False)

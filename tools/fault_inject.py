@@ -242,14 +242,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{not any('metrics.csv' in m for m in problems)}; checkpoint loads: "
           f"{not any('checkpoint' in m and 'metrics' not in m for m in problems)}; against an uninterrupted run: "
           f"{same_text if same is not None else 'not checked'}")
-    for m in problems:
-        print(f"PROBLEM: {m}")
-    print("PASS" if not problems else "FAIL")
-    if not args.out and not problems:
-        shutil.rmtree(work, ignore_errors=True)
-    elif problems:
-        print(f"work folder kept: {work}")
-    return 0 if not problems else 1
+    return _verdict(problems, work, keep=bool(args.out))
 
 
 # =========================================================================== the kill campaign
@@ -989,14 +982,7 @@ def campaign_main(argv: list[str]) -> int:
                 (cpu.user + cpu.system + cpu.children_user + cpu.children_system)
                 - (cpu0.user + cpu0.system + cpu0.children_user + cpu0.children_system))
     problems = tally.problems()
-    for m in problems:
-        print(f"PROBLEM: {m}")
-    print("PASS" if not problems else "FAIL")
-    if not args.out and not problems:
-        shutil.rmtree(work, ignore_errors=True)
-    elif problems:
-        print(f"work folder kept: {work}")
-    return 0 if not problems else 1
+    return _verdict(problems, work, keep=bool(args.out))
 
 
 def classify(problems: list[str], kind: str) -> int:
@@ -1034,6 +1020,18 @@ def print_table(tally: Tally, wall: float, cpu: float) -> None:
             targets[key] = targets.get(key, 0) + 1
     print("in-save kills by file: " + ", ".join(f"{k} {v}" for k, v in sorted(targets.items())))
 
+
+
+def _verdict(problems: list[str], work: Path, *, keep: bool) -> int:
+    """Print each problem and PASS/FAIL; remove the work folder after a pass unless asked to keep it."""
+    for m in problems:
+        print(f"PROBLEM: {m}")
+    print("PASS" if not problems else "FAIL")
+    if not keep and not problems:
+        shutil.rmtree(work, ignore_errors=True)
+    elif problems:
+        print(f"work folder kept: {work}")
+    return 0 if not problems else 1
 
 if __name__ == "__main__":
     sys.exit(campaign_main(sys.argv[2:]) if sys.argv[1:2] == ["campaign"] else main())
