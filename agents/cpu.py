@@ -97,3 +97,15 @@ def resolve_bf16(requested: bool) -> bool:
     warnings.warn(f"bf16=true ignored: this CPU has {support.describe()}, where bf16 runs slower than "
                   "float32; training runs in float32", Bf16FallbackWarning, stacklevel=2)
     return False
+
+
+DEFAULT_THREADS = 1
+
+
+def set_threads(threads: int | None) -> None:
+    """torch's intra-op threads: ``threads``, or ``DEFAULT_THREADS`` for None."""
+    import torch
+
+    if threads is not None and threads < 1:
+        raise ValueError(f"--threads: must be >= 1, got {threads}")
+    torch.set_num_threads(threads or DEFAULT_THREADS)

@@ -1,4 +1,4 @@
-"""uavsim.app.aggregate: rliable statistics across seeds, checked against values worked out by hand."""
+"""uavsim.app.stats.report: rliable statistics across seeds, checked against values worked out by hand."""
 import json
 
 import numpy as np
@@ -7,7 +7,7 @@ import pytest
 pytest.importorskip("rliable", reason="rliable is not installed (the optional extra: pip install -e .[sweep])")
 
 from agents.metrics import METRICS_HEADER  # noqa: E402
-from uavsim.app import aggregate as ag  # noqa: E402
+from uavsim.app.stats import report as ag  # noqa: E402
 
 REPS = 300  # enough for the checks here; reports use >= 2000
 

@@ -1,4 +1,4 @@
-"""One env per run (uavsim.app.runs): every scenario field reaches the env of every entry point
+"""One env per run (uavsim.app.envs): every scenario field reaches the env of every entry point
 (gym.make, train, resume, evaluate, record, demo, reproduce, diagnose); a flag overrides the map
 only when given; runs store the map content they trained on and warn when it changed."""
 from __future__ import annotations
@@ -10,7 +10,8 @@ import gymnasium as gym
 import pytest
 
 import uavsim
-from uavsim.app import reproduce, runs
+from uavsim.app import reproduce
+from uavsim.app import envs
 from uavsim.app.cli import main
 from uavsim.scenario import load_scenario, scenario_hash, scenario_to_dict
 
@@ -45,9 +46,9 @@ def every_field(tmp_path) -> Path:
 
 @pytest.fixture
 def built(monkeypatch) -> list[str]:
-    """The scenario hash of every env an entry point builds (all of them build it in runs.make_env)."""
+    """The scenario hash of every env an entry point builds (all of them build it in envs.make_env)."""
     hashes: list[str] = []
-    real = runs.make_env
+    real = envs.make_env
 
     def spy(choice, **kwargs):
         env = real(choice, **kwargs)
@@ -55,7 +56,7 @@ def built(monkeypatch) -> list[str]:
             hashes.append(scenario_hash(env.unwrapped.scenario))
         return env
 
-    monkeypatch.setattr(runs, "make_env", spy)
+    monkeypatch.setattr(envs, "make_env", spy)
     return hashes
 
 
@@ -96,7 +97,7 @@ def test_every_field_reaches_every_entry_point(every_field, built, tmp_path, cap
         assert built[-1] == expected and meta["scenario_hash"] == expected and meta["noise"] is noise
         assert meta["trained_scenario_hash"] == want
 
-    from uavsim.app.record_cmd import record
+    from uavsim.app.recording.video import record
 
     assert record(str(ckpt), out=tmp_path / "a.gif", size=200).scenario_hash == want  # the map trained on
     assert record("pursuit", scenario=str(every_field), out=tmp_path / "b.gif", size=200).scenario_hash == want
@@ -157,12 +158,12 @@ def test_a_map_edited_after_training_warns_and_the_default_is_what_it_trained_on
 
 def test_runs_from_before_the_stored_scenario_are_rebuilt_as_they_trained():
     old = {"algo": "mptd3", "scenario": "simple", "noise": True, "env_id": uavsim.ENV_ID}
-    choice = runs.choose_env(trained=old)
+    choice = envs.choose_env(trained=old)
     assert choice.scenario == "simple" and choice.settings == {"noise": True}
-    assert runs.choose_env(trained=old, settings={"noise": False}).settings == {"noise": False}
-    assert runs.choose_env(trained=old, scenario="complex").settings == {}  # a map given: as the file says
-    env = runs.make_env(choice)
-    assert runs.training_mismatch(old, choice, env) == []
+    assert envs.choose_env(trained=old, settings={"noise": False}).settings == {"noise": False}
+    assert envs.choose_env(trained=old, scenario="complex").settings == {}  # a map given: as the file says
+    env = envs.make_env(choice)
+    assert envs.training_mismatch(old, choice, env) == []
     env.close()
 
 
@@ -171,11 +172,11 @@ def test_the_shipped_actors_still_say_what_they_trained_on():
 
     for actor in sorted((Path(__file__).resolve().parents[1] / "models").glob("*/actor.pt")):
         run = agents.load_policy(actor).run
-        choice = runs.choose_env(trained=run)
+        choice = envs.choose_env(trained=run)
         assert choice.label == run["scenario"], actor
         # the env rebuilt for it has the lidar noise it trained with: an old record passes it as a
         # setting, a new one (e.g. a shipped sweep trial) inside the stored map content
-        env = runs.make_env(choice)
+        env = envs.make_env(choice)
         try:
             assert env.unwrapped.scenario.lidar.noise == bool(run.get("noise")), actor
         finally:
@@ -183,10 +184,10 @@ def test_the_shipped_actors_still_say_what_they_trained_on():
 
 
 def test_env_settings_keep_only_what_was_given():
-    assert runs.env_settings() == {}
-    assert runs.env_settings(noise=False, max_steps=None) == {"noise": False}
+    assert envs.env_settings() == {}
+    assert envs.env_settings(noise=False, max_steps=None) == {"noise": False}
     with pytest.raises(ValueError, match="--noise: only for"):
-        runs.choose_env(env_id="Pendulum-v1", settings={"noise": True})
+        envs.choose_env(env_id="Pendulum-v1", settings={"noise": True})
 
 
 def test_timeout_mode_fail_costs_the_maps_k_T(tmp_path):
@@ -211,12 +212,12 @@ def test_trained_settings_are_the_training_lidar_and_reward_that_differ_from_the
     run = {"scenario": "x", "scenario_dict": trained_on}
     simple = load_scenario("simple")
     # the episode rule (capture radius) is the test map's own; the lidar and the reward are the agent's
-    assert runs.trained_settings(run, simple) == {"n_rays": 7, "detect_walls": True, "k_T": 30.0}
-    assert runs.trained_settings(run, simple, given={"detect_walls": False}) == {"n_rays": 7, "k_T": 30.0}
-    assert runs.trained_settings(run, load_scenario(trained_on)) == {}
+    assert envs.trained_settings(run, simple) == {"n_rays": 7, "detect_walls": True, "k_T": 30.0}
+    assert envs.trained_settings(run, simple, given={"detect_walls": False}) == {"n_rays": 7, "k_T": 30.0}
+    assert envs.trained_settings(run, load_scenario(trained_on)) == {}
     # a run that stored only its map's name and trained with --noise
-    assert runs.trained_settings({"scenario": "simple", "noise": True}, simple) == {"noise": True}
-    assert runs.trained_settings({"scenario": "no/such/map.json"}, simple) == {}  # unreadable: nothing applied
+    assert envs.trained_settings({"scenario": "simple", "noise": True}, simple) == {"noise": True}
+    assert envs.trained_settings({"scenario": "no/such/map.json"}, simple) == {}  # unreadable: nothing applied
 
 
 def _blind_map(tmp_path) -> Path:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import uavsim  # noqa: F401  (registers the env)
-from uavsim.app import batch_eval as be
+from uavsim.app.evaluation import batched as be
 
 torch = pytest.importorskip("torch")
 from agents.numpy_policy import NumpyPolicy  # noqa: E402

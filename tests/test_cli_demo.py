@@ -30,10 +30,11 @@ def test_demo_evaluates_and_records(tmp_path, capsys):
 
 
 def test_demo_flies_the_default_agent_by_name():
-    from uavsim.app import demo_cmd, models
+    from uavsim.app.commands import demo as demo_cmd
+    from uavsim.app.zoo import catalog
 
-    assert demo_cmd.DEFAULT_MODEL == models.PAPERS == "mptd3-simple"
-    policy = models.load_policy(demo_cmd.DEFAULT_MODEL)
+    assert demo_cmd.DEFAULT_MODEL == catalog.PAPERS == "mptd3-simple"
+    policy = catalog.load_policy(demo_cmd.DEFAULT_MODEL)
     assert policy.config["grad_clip_mode"] == "value"  # the default config's clipping, not the norm-clipped agent
 
 

@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from uavsim.app.cli import main
-from uavsim.app.env_kwargs import merge, parse
+from uavsim.app.envs.kwargs import merge, parse
 
 pytest.importorskip("torch")
 

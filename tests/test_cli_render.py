@@ -10,7 +10,7 @@ import pytest
 
 from uavsim.app.cli import main
 from uavsim.params import ArenaParams, Obstacle, PursuerParams, PursuerSpawn, Scenario
-from uavsim.app.plotting import METRICS_HEADER, RunDirError, load_metrics, plot_curves, preview_scenario, smooth
+from uavsim.app.plots.curves import METRICS_HEADER, RunDirError, load_metrics, plot_curves, preview_scenario, smooth
 
 import imageio.v3 as iio
 
@@ -103,7 +103,7 @@ def test_record_complex_with_scripted_pursuit(tmp_path, capsys):
 @requires_env
 def test_record_a_training_checkpoint(tmp_path, capsys):
     agents = pytest.importorskip("agents")
-    if not hasattr(agents, "load_policy") or importlib.util.find_spec("uavsim.app.train_cmd") is None:
+    if not hasattr(agents, "load_policy") or importlib.util.find_spec("uavsim.app.commands.train") is None:
         pytest.skip("agents.load_policy / uavsim train not written yet")
     run = tmp_path / "run"
     assert main(["train", "--algo", "td3", "--episodes", "1", "--max-steps", "40", "--out", str(run),
@@ -173,7 +173,7 @@ def test_plot_two_runs(tmp_path, capsys):
 
 def test_plot_adds_the_evaluations_of_a_run_that_has_them(tmp_path, capsys):
     from agents.evalcb import EVAL_HEADER
-    from uavsim.app.plotting import eval_series
+    from uavsim.app.plots.curves import eval_series
 
     run = write_run(tmp_path / "mptd3", "mptd3")
     assert eval_series(run) is None

@@ -75,7 +75,7 @@ def test_train_then_evaluate_pursuit(tmp_path, capsys):
 
 
 def test_sensor_mismatch_names_each_lidar_difference():
-    from uavsim.app.runs import sensor_mismatch
+    from uavsim.app.envs import sensor_mismatch
     from uavsim.scenario import load_scenario
 
     assert sensor_mismatch("simple", load_scenario("complex")) is None  # other obstacles, same sensor
@@ -119,7 +119,7 @@ def test_resume_errors(tmp_path, capsys):
 def test_entry_point_help_is_fast_and_lists_commands():
     out = subprocess.run([sys.executable, "-m", "uavsim", "train", "--help"], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "--resume" in out.stdout and "--set" in out.stdout
-    code = "import sys, uavsim.app.train_cmd; print('torch' in sys.modules)"
+    code = "import sys, uavsim.app.commands.train; print('torch' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "False"
 
 

@@ -1,12 +1,12 @@
-"""The density suite (uavsim.app.density) and its statistics (uavsim.app.density_eval)."""
+"""The density suite (uavsim.app.density.suite) and its statistics (uavsim.app.density.flying)."""
 import math
 
 import numpy as np
 import pytest
 
 from uavsim import params as P
-from uavsim.app import density as D
-from uavsim.app import density_eval as E
+from uavsim.app.density import suite as D
+from uavsim.app.density import flying as E
 from uavsim.scenario import ScenarioError, load_scenario, obstacles_array
 
 SMALL = D.SuiteSpec(levels=3, layouts=2, attempts=3, width=120.0, height=120.0, radius_min=10.0, radius_max=20.0)

@@ -11,7 +11,7 @@ import pytest
 
 import uavsim  # noqa: F401  (registers the env)
 from uavsim.app import diagnose as dr
-from uavsim.app.evaluation import evaluate_policy
+from uavsim.app.evaluation.results import evaluate_policy
 from uavsim.env import PursuitEnv
 from uavsim.policies import pure_pursuit
 from uavsim.scenario import load_scenario
@@ -205,11 +205,11 @@ def test_cli_end_to_end_on_a_tiny_checkpoint(tmp_path, one_torch_thread, capsys)
 
 def test_default_names_differ_when_the_settings_differ(tmp_path, one_torch_thread, monkeypatch):
     """Two diagnoses of one checkpoint with other budgets keep both files (neither replaces the other)."""
-    from uavsim.app import runs
+    from uavsim.app import envs
     from uavsim.app.diagnose import diagnose_checkpoint
 
     ckpt = _tiny_checkpoint(tmp_path, "simple", 30, tmp_path / "run" / "checkpoint.pt")
-    monkeypatch.setattr(runs, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setattr(envs, "RESULTS_DIR", tmp_path / "results")
     _, a = diagnose_checkpoint(ckpt, episodes=2, branch_step=10, progress=False)
     _, b = diagnose_checkpoint(ckpt, episodes=3, branch_step=10, progress=False)
     _, c = diagnose_checkpoint(ckpt, episodes=2, branch_step=10, progress=False)

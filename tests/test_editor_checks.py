@@ -152,7 +152,7 @@ def test_a_generated_layout_overlaps_on_purpose_and_is_not_warned_about(capsys):
 
 
 def test_the_editor_and_the_command_sample_as_many_resets():
-    from uavsim.app import scenario_cmd
+    from uavsim.app.commands import scenario as scenario_cmd
     from uavsim.app.editor import checks as editor_checks
     from uavsim.scenario import checks
 

@@ -365,7 +365,7 @@ def test_resuming_a_run_with_an_old_evaluations_csv_migrates_its_header(tmp_path
 
 def test_plot_reads_old_new_and_migrated_evaluations(tmp_path):
     pytest.importorskip("matplotlib")
-    from uavsim.app.plotting import eval_series, plot_curves
+    from uavsim.app.plots.curves import eval_series, plot_curves
     from tests.test_cli_render import write_run
 
     run = write_run(tmp_path / "run", "mptd3")

@@ -10,7 +10,7 @@ import torch
 import agents
 import uavsim
 from agents.export import export_onnx, export_sb3
-from uavsim.app import models  # noqa: F401  (registers the shipped models: names like mptd3-simple)
+from uavsim.app.zoo import catalog  # noqa: F401  (registers the shipped models: names like mptd3-simple)
 from uavsim.app.cli import main
 
 ort = pytest.importorskip("onnxruntime")

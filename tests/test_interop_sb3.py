@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 
 import uavsim
-from uavsim.app import models, sb3_interop
+from uavsim.app.zoo import catalog as models
+from uavsim.app.zoo import sb3 as sb3_interop
 from uavsim.app.cli import main
 from test_watch import uavsim as watch_cli
 
@@ -246,7 +247,7 @@ def test_without_sb3_installed_a_zip_still_flies(zips, monkeypatch):
 
 
 def test_reading_a_zip_imports_no_sb3(zips):
-    code = ("import sys, numpy as np; from uavsim.app import models; "
+    code = ("import sys, numpy as np; from uavsim.app.zoo import catalog as models; "
             f"p = models.load_policy({str(zips['SAC'])!r}); print(p(np.zeros(20, np.float32)).shape, "
             "'stable_baselines3' in sys.modules)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

@@ -6,18 +6,18 @@ import stat
 import numpy as np
 import pytest
 
-from uavsim.app import runs
-from uavsim.app.batch_eval import run_sequential
+from uavsim.app import envs
+from uavsim.app.evaluation.batched import run_sequential
 from uavsim.app.cli import main
-from uavsim.app.density import SuiteSpec, build_suite, layout_doc
-from uavsim.app.density_eval import episode_seeds, resolve_flyer
+from uavsim.app.density.suite import SuiteSpec, build_suite, layout_doc
+from uavsim.app.density.flying import episode_seeds, resolve_flyer
 from uavsim.policies import pursuit_policy
 
 TINY = ["--levels", "2", "--layouts", "2", "--episodes", "2", "--max-count", "6"]
 
 
 def _fly_sequential(doc, settings, policy_for, seeds):
-    env = runs.make_env(runs.EnvChoice(runs.DEFAULT_ENV, doc, doc["name"], settings))
+    env = envs.make_env(envs.EnvChoice(envs.DEFAULT_ENV, doc, doc["name"], settings))
     try:
         policy = policy_for(env.unwrapped.scenario)
         return run_sequential(policy, env, seeds)
@@ -104,7 +104,7 @@ def test_each_model_flies_with_its_training_lidar():
     assert walls.settings == {"detect_walls": True, "k_T": 30.0} and walls.notes == []
     assert resolve_flyer("mptd3-noise-simple").settings == {"noise": True}
     assert resolve_flyer("mptd3-simple").settings == {}
-    from uavsim.app.models import find
+    from uavsim.app.zoo.catalog import find
 
     by_path = resolve_flyer(str(find("mptd3-kT30-walls-simple")))
     assert by_path.label == "mptd3-kT30-walls-simple" and by_path.settings == walls.settings
@@ -114,7 +114,7 @@ def test_results_record_policy_files_without_this_machines_paths(tmp_path, monke
     # the shipped models lie in the checkout: recorded relative to it, from any working directory
     monkeypatch.chdir(tmp_path)
     assert resolve_flyer("mptd3-simple").source == "models/mptd3-simple/actor.pt"
-    from uavsim.app.density_eval import _portable
+    from uavsim.app.density.flying import _portable
 
     (tmp_path / "runs" / "a").mkdir(parents=True)
     assert _portable(tmp_path / "runs" / "a" / "checkpoint.pt") == "runs/a/checkpoint.pt"
@@ -157,7 +157,7 @@ def test_merge_keeps_an_earlier_runs_models(tiny_run, tmp_path, capsys):
 
 
 def test_paired_comparison_by_hand():
-    from uavsim.app.density_plot import paired_comparison
+    from uavsim.app.plots.density import paired_comparison
 
     # two models on 3 layouts (two sparse, one dense): a - b = +0.2, +0.4, -0.3
     rows = [{"model": m, "level": lv, "slot": 0, "density": d, "success": s}

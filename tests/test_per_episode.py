@@ -8,8 +8,8 @@ import pytest
 
 pytest.importorskip("torch")
 
-from uavsim.app.evaluation import LETTER_OUTCOMES, OUTCOME_LETTERS  # noqa: E402
-from uavsim.app.train_cmd import evaluate_checkpoint  # noqa: E402
+from uavsim.app.evaluation.results import LETTER_OUTCOMES, OUTCOME_LETTERS  # noqa: E402
+from uavsim.app.evaluation.checkpoint import evaluate_checkpoint  # noqa: E402
 
 MODEL = "runs/repro/td3-s0/checkpoint.pt"  # committed with the reproduction, not replaced by a shipping
 

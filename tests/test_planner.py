@@ -124,7 +124,7 @@ def test_the_suite_layout_with_a_shut_pocket_is_seen_as_two_regions():
     """The density suite's 66-circle draw of seed 10010: a pocket at the top-left corner whose
     narrowest exit, between two circles, leaves 0.83 on each side of a disk of radius 1, and whose
     circles come within 0.17 and 0.35 of the walls; a spawn near (26.5, 294.5) lies inside."""
-    from uavsim.app.density import SuiteSpec, draw
+    from uavsim.app.density.suite import SuiteSpec, draw
 
     obs = draw(SuiteSpec(), 66, 10010)
     n, largest = spawn_regions(obs, 300, 300, 1.0, 5.0)

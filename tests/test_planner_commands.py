@@ -9,7 +9,7 @@ import gymnasium as gym
 import pytest
 
 import uavsim  # noqa: F401  (registers the env)
-from uavsim.app import density_plot
+from uavsim.app.plots import density as density_plot
 from uavsim.app.cli import main
 from uavsim.planner import PlannerPolicy, fly_episode
 
@@ -86,7 +86,7 @@ def test_evaluate_policy_refuses_another_policys_result_file(tiny_map, tmp_path,
 
 
 def test_record_policy_planner_records_the_planners_flight(tiny_map, tmp_path):
-    from uavsim.app.record_cmd import record
+    from uavsim.app.recording.video import record
 
     rec = record("planner", scenario=str(tiny_map), out=tmp_path / "flight.gif", episodes=2, seed=3, size=120,
                  fps=10, hold=0)
@@ -109,7 +109,7 @@ def test_record_and_watch_offer_the_planner(capsys):
 
 
 def test_benchmark_flies_the_planner_with_the_suites_episode_seeds(tmp_path):
-    from uavsim.app.density import SuiteSpec, layout_doc
+    from uavsim.app.density.suite import SuiteSpec, layout_doc
 
     out = tmp_path / "bench"
     rc = main(["maps", "benchmark", "planner", "--levels", "2", "--layouts", "2", "--episodes", "2",

@@ -7,8 +7,8 @@ import re
 
 import pytest
 
-from uavsim.app.batch_eval import EpisodeRecord, summarize
-from uavsim.app.evaluation import (check_overwrite, format_rates, format_table, rates_of, result_settings,
+from uavsim.app.evaluation.batched import EpisodeRecord, summarize
+from uavsim.app.evaluation.results import (check_overwrite, format_rates, format_table, rates_of, result_settings,
                                    settings_digest, settings_name, tracking_rate)
 
 COUNTS = {"captured": 968, "collision": 3, "out_of_bounds": 7, "timeout": 22}

@@ -70,7 +70,7 @@ def test_the_readme_study_table_points_are_the_committed_trials():
 @pytest.mark.slow  # four rliable bootstraps of 2000 replications: about a minute on a loaded 2-core box
 def test_the_readme_study_table_is_the_committed_trials():
     pytest.importorskip("rliable")
-    from uavsim.app.aggregate_stats import interval_estimates
+    from uavsim.app.stats.intervals import interval_estimates
 
     trials, cells = _trials(), _readme_cells()
     for j, (scenario, k) in enumerate((("simple", 0), ("simple", 1), ("complex", 0), ("complex", 1))):

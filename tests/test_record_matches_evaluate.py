@@ -16,9 +16,9 @@ from uavsim.app.cli import main  # noqa: E402
 
 def test_flight_flies_the_numpy_actor_of_evaluate():
     from agents.numpy_policy import NumpyPolicy
-    from uavsim.app.evaluation import numpy_actor
-    from uavsim.app.models import load_policy
-    from uavsim.app.record_cmd import flight
+    from uavsim.app.evaluation.results import numpy_actor
+    from uavsim.app.zoo.catalog import load_policy
+    from uavsim.app.recording.video import flight
 
     env, act, name, choice = flight("mptd3-simple", "complex", {}, render_mode="rgb_array", size=100, seed=0)
     env.close()

@@ -221,7 +221,7 @@ def _prepare(d: Path) -> dict[str, Path]:
     f["loop"] = d / "loop.pt"
     os.symlink(f["loop"], f["loop"])
     # a real run (Pendulum, 1 episode) for the lock: the library call behind `uavsim train`
-    from uavsim.app.train_cmd import train_run
+    from uavsim.app.training.runs import train_run
 
     train_run(env_id="Pendulum-v1", episodes=1, out=f["locked_run"], overrides=["hidden_sizes=[16,16]"],
               progress=False, tensorboard=False)

@@ -49,7 +49,7 @@ def test_no_tracked_result_file_holds_an_absolute_path():
 
 
 def test_maps_benchmark_records_command_line_paths_portably(tmp_path, monkeypatch):
-    from uavsim.app.density_eval import portable_argument
+    from uavsim.app.density.flying import portable_argument
 
     monkeypatch.chdir(ROOT)
     assert portable_argument("runs/repro/x/checkpoint.pt") == "runs/repro/x/checkpoint.pt"  # as given

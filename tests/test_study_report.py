@@ -112,17 +112,17 @@ def test_no_finished_trial_no_section(tmp_path):
 
 
 def test_learning_curves_of_the_finished_trials_are_drawn_and_shown(study, tmp_path, monkeypatch):
-    from uavsim.app import aggregate_plots
+    from uavsim.app.plots import study as study_plots
     from uavsim.app.study_report import study_curves
 
     drawn = {}
-    real = aggregate_plots.plot_learning_curves
+    real = study_plots.plot_learning_curves
 
     def spy(curves, out, **kw):
         drawn["runs"] = sorted(Path(c).name for c in curves)
         return real(curves, out, **kw)
 
-    monkeypatch.setattr(aggregate_plots, "plot_learning_curves", spy)
+    monkeypatch.setattr(study_plots, "plot_learning_curves", spy)
     png = study_curves(study, tmp_path / "curves.png", reps=200)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert drawn["runs"] == sorted(RATES)  # the unfinished seed-2 trials are left out
@@ -143,7 +143,7 @@ def test_paper_figures_as_fractions():
 def test_verdicts_read_the_intervals_against_the_paper_and_the_baseline():
     from types import SimpleNamespace
 
-    from uavsim.app.aggregate_stats import Estimate
+    from uavsim.app.stats.intervals import Estimate
     from uavsim.app.study_report import verdict_lines
 
     def arm(algo, n=3):
@@ -180,7 +180,7 @@ def test_verdicts_read_the_intervals_against_the_paper_and_the_baseline():
 def test_the_tracking_verdict_names_an_arm_that_follows_without_capturing_apart():
     from types import SimpleNamespace
 
-    from uavsim.app.aggregate_stats import Estimate
+    from uavsim.app.stats.intervals import Estimate
     from uavsim.app.study_report import verdict_lines
 
     by_arm = {"td3": [SimpleNamespace(algo="td3")] * 3, "a": [SimpleNamespace(algo="mptd3")] * 3,

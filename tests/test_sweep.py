@@ -141,7 +141,7 @@ def test_the_study_grid():
 
 
 def test_importing_the_sweep_command_does_not_import_ray():
-    code = ("import sys, argparse; import uavsim.app.sweep_cmd as c, uavsim.app.sweep, uavsim.app.aggregate; "
+    code = ("import sys, argparse; import uavsim.app.commands.sweep as c, uavsim.app.sweep, uavsim.app.stats.report; "
             "p = argparse.ArgumentParser(); c.register(p.add_subparsers()); "
             "print(sorted(m for m in ('ray', 'rliable', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
@@ -228,7 +228,7 @@ def test_a_finished_trial_copied_from_git_counts_as_finished_whatever_its_file_t
 # --------------------------------------------------------------------------- whole sweeps on Ray Tune
 def _run_cli(argv):
     parser = argparse.ArgumentParser(prog="uavsim")
-    from uavsim.app import sweep_cmd
+    from uavsim.app.commands import sweep as sweep_cmd
 
     sweep_cmd.register(parser.add_subparsers())
     args = parser.parse_args(["sweep", *argv])

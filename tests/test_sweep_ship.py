@@ -84,12 +84,12 @@ def test_ship_writes_the_final_actor_and_a_card_with_the_arm_across_seeds(study,
 
 
 def test_uavsim_models_reads_a_shipped_trials_card(study, tmp_path, monkeypatch):
-    from uavsim.app import models
+    from uavsim.app.zoo import catalog
 
     folder, _ = study
     ship(folder / "clipped-s0", tmp_path / "m" / "mptd3-x", reps=200)
-    monkeypatch.setenv(models.MODEL_PATH_VAR, str(tmp_path / "m"))
-    info = models.read_card("mptd3-x")
+    monkeypatch.setenv(catalog.MODEL_PATH_VAR, str(tmp_path / "m"))
+    info = catalog.read_card("mptd3-x")
     e = {sc: json.loads((folder / "clipped-s0" / f"eval-{sc}-s12345.json").read_text()) for sc in ("simple", "complex")}
     tracking = {sc: 1 - (e[sc]["outcomes"]["collision"] + e[sc]["outcomes"]["out_of_bounds"]) / e[sc]["episodes"]
                 for sc in e}
@@ -101,7 +101,7 @@ def test_uavsim_models_reads_a_shipped_trials_card(study, tmp_path, monkeypatch)
     card = tmp_path / "m" / "mptd3-x" / "MODEL_CARD.md"
     text = card.read_text().replace("## Evaluation", "| simple | 3 | 95.0 % | 96.0 % | > 99 % |\n\n## Evaluation")
     card.write_text(text)
-    assert models.read_card("mptd3-x").rates == info.rates
+    assert catalog.read_card("mptd3-x").rates == info.rates
 
 
 def test_ship_refuses_an_unfinished_trial_a_stranger_folder_and_an_existing_agent(study, tmp_path):

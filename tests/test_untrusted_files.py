@@ -306,13 +306,13 @@ def test_hostile_sb3_zips_are_refused_naming_the_file(tmp_path, marker, capsys, 
 
 
 def test_a_huge_zip_is_refused_unread(tmp_path, marker, capsys):
-    from uavsim.app import sb3_interop
+    from uavsim.app.zoo import sb3
 
     path = tmp_path / "huge.zip"
     path.write_bytes(b"PK\x03\x04")
     _sparse(path, GB5)
-    with pytest.raises(sb3_interop.Sb3ZipError, match=r"huge.zip: 5,368,709,120 bytes, over the 1,073,741,824"):
-        sb3_interop.load(path)
+    with pytest.raises(sb3.Sb3ZipError, match=r"huge.zip: 5,368,709,120 bytes, over the 1,073,741,824"):
+        sb3.load(path)
 
 
 def test_no_sb3_load_runs_on_a_user_zip(tmp_path, marker, monkeypatch, capsys, one_torch_thread):
@@ -411,7 +411,7 @@ def test_the_python_api_readers_refuse_them_too(tmp_path, marker):
     import uavsim
     from agents.config import load_config
     from uavsim.app.sweep.spec import SweepError, load_sweep
-    from uavsim.app.train_config import read_config_file
+    from uavsim.app.training.config import read_config_file
     from uavsim.scenario import ScenarioError
 
     for case, path, _ in _json_cases(tmp_path, marker):
@@ -518,7 +518,7 @@ def test_a_hostile_model_in_a_model_folder_is_refused(model_path, tmp_path, caps
                  f"{models / 'evil' / 'actor.pt'}: not a readable checkpoint")
     card = models / "evil" / "MODEL_CARD.md"
     os.symlink("/etc/hostname", card)
-    from uavsim.app import models as app_models
+    from uavsim.app.zoo import catalog as app_models
 
     (models / "evil" / "actor.pt").write_bytes(ACTOR.read_bytes())
     assert app_models.read_card("evil").title == "evil"  # a card linking out of the folder is not read

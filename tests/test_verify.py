@@ -10,8 +10,9 @@ import pytest
 
 pytest.importorskip("torch")
 
-from uavsim.app import reproduce, verify  # noqa: E402
-from uavsim.app.train_cmd import evaluate_checkpoint  # noqa: E402
+from uavsim.app import reproduce  # noqa: E402
+from uavsim.app.evaluation import verify
+from uavsim.app.evaluation.checkpoint import evaluate_checkpoint  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = "runs/repro/td3-s0/checkpoint.pt"  # committed with the reproduction, not replaced by a shipping

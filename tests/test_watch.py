@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavsim.app.watch_cmd import HELP_LINE, _Controls, parse_keys
+from uavsim.app.commands.watch import HELP_LINE, _Controls, parse_keys
 
 from conftest import HEADLESS  # the xvfb fixture is in conftest.py too
 

@@ -4,10 +4,10 @@ Variants (each evaluates the same ``--episodes`` on ``--scenario`` with the ship
 
   sequential-torch   what `uavsim evaluate` ran before batching: one env, one episode after the
                      other, the torch actor (agents.load_policy) on one observation per step
-                     (uavsim.app.evaluation.evaluate_policy)
+                     (uavsim.app.evaluation.results.evaluate_policy)
   sequential-numpy   the same loop shape with the numpy actor (agents.numpy_policy), episode i
-                     seeded seed + i (uavsim.app.batch_eval.evaluate_sequential)
-  batched            uavsim.app.batch_eval.evaluate_batched: --n-envs envs per process, one
+                     seeded seed + i (uavsim.app.evaluation.batched.evaluate_sequential)
+  batched            uavsim.app.evaluation.batched.evaluate_batched: --n-envs envs per process, one
                      actor call per step for all live episodes, in this process
   batched-workers    the same in --workers forked processes (0 = one per CPU)
 
@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     import uavsim  # noqa: F401
     from agents import load_policy
     from agents.numpy_policy import NumpyPolicy
-    from uavsim.app import batch_eval
+    from uavsim.app.evaluation import batched
 
     torch.set_num_threads(args.threads)
     torch_policy = load_policy(args.model)
@@ -82,13 +82,13 @@ def main(argv: list[str] | None = None) -> int:
         load_before = _load()
         t, c = time.perf_counter(), _cpu()
         if variant == "sequential-torch":
-            from uavsim.app.evaluation import evaluate_policy
+            from uavsim.app.evaluation.results import evaluate_policy
 
             result = evaluate_policy(torch_policy, make_env(), episodes=args.episodes, seed=args.seed)
         elif variant == "sequential-numpy":
-            result = batch_eval.evaluate_sequential(numpy_policy, make_env(), episodes=args.episodes, seed=args.seed)
+            result = batched.evaluate_sequential(numpy_policy, make_env(), episodes=args.episodes, seed=args.seed)
         else:
-            result = batch_eval.evaluate_batched(numpy_policy, make_env, episodes=args.episodes, seed=args.seed,
+            result = batched.evaluate_batched(numpy_policy, make_env, episodes=args.episodes, seed=args.seed,
                                                  n_envs=args.n_envs, workers=1 if variant == "batched" else workers)
         wall, cpu = time.perf_counter() - t, _cpu() - c
         results[variant] = result

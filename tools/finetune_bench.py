@@ -84,7 +84,7 @@ def _trained_minutes(run: Path) -> tuple[int, float]:
 
 def _write_map(out: Path, count: int, layout_seed: int) -> Path:
     sys.path.insert(0, str(ROOT))
-    from uavsim.app.density import SuiteSpec, draw_layout, layout_doc
+    from uavsim.app.density.suite import SuiteSpec, draw_layout, layout_doc
 
     spec = SuiteSpec(layout_seed=layout_seed)
     lo, hi = SuiteSpec().seed_range

@@ -35,9 +35,9 @@ def _checkpoint(path: Path) -> Path:
 
 def collect(agent, run: dict, transitions: int, seed: int):
     """(o, a in [-1, 1], r, o', terminated) arrays from flying ``agent`` with exploration noise."""
-    from uavsim.app import runs
+    from uavsim.app import envs
 
-    env = runs.make_env(runs.choose_env(trained=run))  # the map (and settings) it trained on
+    env = envs.make_env(envs.choose_env(trained=run))  # the map (and settings) it trained on
     obs_l, act_l, rew_l, next_l, term_l = [], [], [], [], []
     obs, _ = env.reset(seed=seed)
     episode = 0

@@ -8,7 +8,7 @@ Method
 ------
 1. **Evaluate.** The deterministic policy pi of CHECKPOINT (a training ``checkpoint.pt``; its
    critics are needed) runs N test episodes seeded exactly as ``uavsim evaluate --seed SEED``
-   (episode i reset with SEED + i, ``uavsim.app.evaluation.SEEDING``) with the same numpy actor,
+   (episode i reset with SEED + i, ``uavsim.app.evaluation.results.SEEDING``) with the same numpy actor,
    so episode i here is episode i there. Before each reset the state of ``np_random`` is saved,
    which is all an episode's randomness (obstacles of a per-episode generator, noise seed,
    spawns, evader redraws).
@@ -74,7 +74,7 @@ from uavsim.app.diagnose_replay import (CHASE_DESCRIPTION, Episode, MinQ, Policy
                                         replay_actions, replay_to, rescale_terminal, run_episode, stats,
                                         wall_gap)
 from agents.fileio import atomic_write_json
-from uavsim.app.evaluation import SEEDING, numpy_actor
+from uavsim.app.evaluation.results import SEEDING, numpy_actor
 from uavsim.policies import PursuitPolicy, pure_pursuit
 
 DEFAULT_K_T = (10.0, 20.0, 30.0)
@@ -364,27 +364,27 @@ def diagnose_checkpoint(checkpoint, *, scenario: str | None = None, noise: bool 
     """``diagnose`` a training checkpoint (its critics are needed) and write the report JSON
     (default ``results/diagnose-RUN-MAP[-noise]-sSEED-nEPISODES-DIGEST.json``, the digest of the
     settings: ``evaluation.settings_name``); ``(report, path written)``. The env
-    is resolved by ``uavsim.app.runs`` as for ``uavsim evaluate``: ``scenario`` defaults to the
+    is resolved by ``uavsim.app.envs`` as for ``uavsim evaluate``: ``scenario`` defaults to the
     map the run trained on, ``noise`` overrides the map's own only when given."""
     if episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {episodes}")
     import torch
 
     import agents
-    from uavsim.app import runs
+    from uavsim.app import envs
 
     torch.set_num_threads(max(1, threads))
     agent, data = agents.load_checkpoint(checkpoint, load_replay=False)
     policy = numpy_actor(agents.load_policy(checkpoint))  # exactly what `uavsim evaluate` runs
     run = data.get("run", {})
-    choice = runs.choose_env(env_id=runs.DEFAULT_ENV, scenario=scenario, settings=runs.env_settings(noise=noise),
+    choice = envs.choose_env(env_id=envs.DEFAULT_ENV, scenario=scenario, settings=envs.env_settings(noise=noise),
                              trained=run)
-    env = runs.make_env(choice)
+    env = envs.make_env(choice)
     try:
-        runs.warn_training_mismatch(run, choice, env)
+        envs.warn_training_mismatch(run, choice, env)
         report = diagnose(env, policy, critic_min_q(agent), gamma=float(agent.config.gamma), episodes=episodes,
                           seed=seed, branch_step=branch_step, k_T_values=k_T_values, exits=exits, progress=progress)
-        report["meta"].update(runs.scenario_meta(env))
+        report["meta"].update(envs.scenario_meta(env))
     finally:
         env.close()
     report["meta"].update({"checkpoint": str(checkpoint), "algo": data["algo"],
@@ -392,11 +392,11 @@ def diagnose_checkpoint(checkpoint, *, scenario: str | None = None, noise: bool 
                            "scenario_arg": choice.label, **(extra_meta or {})})
     label = f"{choice.stem}{'-noise' if report['meta']['noise'] else ''}"
     if not out:  # a name per setting: a diagnosis of another map, noise or budget never replaces this one
-        from uavsim.app.evaluation import settings_name
+        from uavsim.app.evaluation.results import settings_name
 
         settings = {"episodes": episodes, "seed": seed, "scenario_hash": report["meta"].get("scenario_hash"),
                     "noise": report["meta"].get("noise"), "branch_step": branch_step,
                     "k_T_values": list(k_T_values), "exits": exits}
-        out = settings_name(runs.default_result_path("diagnose", checkpoint, label, seed), settings)
+        out = settings_name(envs.default_result_path("diagnose", checkpoint, label, seed), settings)
     atomic_write_json(out, report)
     return report, out

@@ -147,7 +147,7 @@ def run_episode(env, controller: Callable[[np.ndarray, dict], np.ndarray], obs: 
 
 def evaluate(env, policy: Policy, episodes: int, seed: int, keep: Callable[[Episode], bool],
              progress: bool = False) -> tuple[dict[str, int], list[Episode]]:
-    """The evaluation pass (seeded as ``uavsim.app.evaluation.evaluate_policy``): outcome counts and
+    """The evaluation pass (seeded as ``uavsim.app.evaluation.results.evaluate_policy``): outcome counts and
     the recorded episodes for which ``keep(episode)`` is true."""
     from uavsim.params import OUTCOMES
 
@@ -158,7 +158,7 @@ def evaluate(env, policy: Policy, episodes: int, seed: int, keep: Callable[[Epis
         from tqdm import tqdm
 
         iterator = tqdm(iterator, unit="ep", desc="evaluate", dynamic_ncols=True, file=sys.stderr)
-    for i in iterator:  # episode i reset with seed + i (uavsim.app.evaluation.SEEDING)
+    for i in iterator:  # episode i reset with seed + i (uavsim.app.evaluation.results.SEEDING)
         state = seeded_rng_state(seed + i)
         obs, info = env.reset(seed=seed + i)
         ep = run_episode(env, lambda o, _info: policy(o), obs, info, index=i, rng=state)

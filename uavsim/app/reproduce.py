@@ -41,7 +41,7 @@ from pathlib import Path
 
 from agents.fileio import atomic_write_json as write_json
 from agents.fileio import atomic_write_text as write_text
-from uavsim.app.evaluation import SEEDING
+from uavsim.app.evaluation.results import SEEDING
 from uavsim.app.experiments import (  # noqa: F401
     EXPERIMENTS, GIF_EPISODES, PAPER, PAPER_EXPERIMENTS, WALL_MAPS, Experiment,
 )
@@ -93,7 +93,7 @@ def policy_file(name: str, seed: int) -> Path | None:
 
 
 def train(name: str, episodes: int, seed: int, threads: int, progress: bool) -> int:
-    from uavsim.app.train_cmd import resume_run, train_run
+    from uavsim.app.training.runs import resume_run, train_run
 
     exp = EXPERIMENTS[name]
     out = run_dir(name, seed)
@@ -134,7 +134,7 @@ def eval_grid(name: str) -> list[tuple[str, str, bool]]:
 
 
 def evaluate(names: list[str], seed: int, episodes: int, threads: int, force: bool) -> int:
-    from uavsim.app.train_cmd import evaluate_checkpoint
+    from uavsim.app.evaluation.checkpoint import evaluate_checkpoint
 
     RESULTS.mkdir(parents=True, exist_ok=True)
     for name in names:
@@ -275,8 +275,8 @@ def export(names: list[str], seed: int) -> int:
 
 
 def report(seed: int, gifs: bool) -> int:
-    from uavsim.app.plotting import plot_curves
-    from uavsim.app.record_cmd import record
+    from uavsim.app.plots.curves import plot_curves
+    from uavsim.app.recording.video import record
     from uavsim.app.reproduce_report import CURVES, GIF_AGENT, GIF_MODEL, results_md
 
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -368,7 +368,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_intermixed_args(argv)  # options between the part and its names too
     if args.part == "verify":
-        from uavsim.app.verify import verify
+        from uavsim.app.evaluation.verify import verify
 
         files = [str(Path(f).resolve()) for f in args.names]  # named from the caller's folder
         os.chdir(ROOT)

@@ -86,7 +86,7 @@ RATES_NOTE = ("capture rate: the share of test episodes that end captured; track
 def evaluation_lines(evals: dict, eval_seed: int, empty: str) -> list[str]:
     """A card's evaluation section: one row per test (label -> an eval file's dict), in order,
     with both rates (``RATES_NOTE``)."""
-    from uavsim.app.evaluation import rates_of
+    from uavsim.app.evaluation.results import rates_of
 
     lines = [f"## Evaluation (deterministic policy; test episode i reset with seed {eval_seed} + i)", "",
              f"{RATES_NOTE[0].upper()}{RATES_NOTE[1:]}.", "",
@@ -184,7 +184,7 @@ def _study_lines() -> list[str]:
 
 VERIFY_FILE = "verify.json"
 """``tools/reproduce.py verify --summary``'s record in docs/results/: what re-running every
-committed test found (``uavsim.app.verify.summary_record``). Records named ``verify-*.json``
+committed test found (``uavsim.app.evaluation.verify.summary_record``). Records named ``verify-*.json``
 beside it are re-runs with OpenBLAS told to use another CPU's kernels (``OPENBLAS_CORETYPE``)."""
 
 
@@ -195,7 +195,7 @@ KERNELS = {"Haswell": "AVX2 with fused multiply-add", "Sandybridge": "AVX withou
 
 def _moves(stats: dict) -> str:
     """"N episodes ended at another step with the same outcome, M with another: ..."."""
-    from uavsim.app.evaluation import LETTER_OUTCOMES
+    from uavsim.app.evaluation.results import LETTER_OUTCOMES
 
     other = stats["other_outcome"]
     flipped = sum(other.values())
@@ -215,7 +215,7 @@ def cpu_paragraph(results: Path) -> list[str]:
     """What to expect on another CPU: why figures can move, and by how much they moved when the
     committed eval files were re-run (``VERIFY_FILE`` and its ``verify-*.json``; without them,
     the reason alone)."""
-    from uavsim.app.verify import record_stats
+    from uavsim.app.evaluation.verify import record_stats
 
     lines = ["**On another CPU.** The env's seeded episodes are the same on every machine, but the actor's",
              "matrix products round differently on CPUs with other vector units (AVX2, AVX-512) or another",

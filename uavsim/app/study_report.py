@@ -19,8 +19,8 @@ import re
 from pathlib import Path
 from typing import Any, Sequence
 
-from uavsim.app.aggregate_runs import tracking_task
-from uavsim.app.evaluation import rates_of
+from uavsim.app.stats.runs import tracking_task
+from uavsim.app.evaluation.results import rates_of
 from uavsim.app.experiments import PAPER
 
 TASKS = (("simple", "test:simple-s12345"), ("complex", "test:complex-s12345"))
@@ -243,7 +243,7 @@ def study_curves(folders: Path | Sequence[Path], out: Path, *, reps: int = 2000)
     ``out`` (a PNG); None when no trial of the main study has finished (as ``study_md`` gives no
     section then). ``folders``: the study's sweep folder, or several (the main study first, then
     its optional arms)."""
-    from uavsim.app.aggregate_plots import plot_learning_curves
+    from uavsim.app.plots.study import plot_learning_curves
 
     folders = _folders(folders)
     if not _finished(folders[0])[1]:
@@ -303,7 +303,7 @@ def study_md(folders: Path | Sequence[Path], *, reps: int = 2000, shown: str | S
              "does not yet say how much seeds vary.", ""]
     stats = poi = None
     try:
-        from uavsim.app.aggregate import aggregate
+        from uavsim.app.stats.report import aggregate
 
         result = aggregate([dirs[t.name] for t in done], reps=reps, seed=0,
                            tasks=[task for _, tasks in READINGS for _, task in tasks])

@@ -1,10 +1,10 @@
 """Flying a model on the map being edited: live, frame by frame, and recorded as a GIF.
 
-Both go through ``uavsim.app.record_cmd`` (``flight`` builds the env from the map as it would be
+Both go through ``uavsim.app.recording.video`` (``flight`` builds the env from the map as it would be
 saved and checks the policy against it; ``record`` writes the GIF), so a flight recorded with the
 same seed is the flight shown live: reset with ``seed``, the policy deterministic.
 
-A model is flown with the sensor and reward it trained with (``uavsim.app.runs.trained_settings``:
+A model is flown with the sensor and reward it trained with (``uavsim.app.envs.trained_settings``:
 the lidar that sees the arena walls of the recommended ``mptd3-kT30-walls-simple``, its k_T = 30),
 as every command that flies a model does, unless ``--env-kwargs`` sets them: its observations
 would mean something else under another lidar.
@@ -14,8 +14,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from uavsim.app import env_kwargs as envkw
-from uavsim.app.models import RECOMMENDED
+from uavsim.app.envs import kwargs as envkw
+from uavsim.app.zoo.catalog import RECOMMENDED
 
 DEFAULT_MODEL = RECOMMENDED
 """What ``f`` flies unless ``--model`` says otherwise (``uavsim models`` lists the shipped ones)."""
@@ -25,8 +25,8 @@ SCRIPTED = ("random", "pursuit")
 def flight_settings(model: str, env_kwargs: dict[str, Any], doc: Any = None) -> tuple[dict[str, Any], str]:
     """The env settings to fly ``model`` with on the map ``doc`` (None: a map with the default
     lidar and reward), and the line saying what was applied from its training (or "")."""
-    from uavsim.app import runs
-    from uavsim.app.models import load_policy
+    from uavsim.app import envs
+    from uavsim.app.zoo.catalog import load_policy
 
     settings = envkw.merge(env_kwargs)
     if model in SCRIPTED:
@@ -40,17 +40,17 @@ def flight_settings(model: str, env_kwargs: dict[str, Any], doc: Any = None) -> 
         except (ValueError, OSError):
             tested = None  # flying it reports what is wrong with the map
     run = getattr(load_policy(model), "run", None) or {}
-    applied = runs.trained_settings(run, tested, given=settings)
+    applied = envs.trained_settings(run, tested, given=settings)
     if not applied:
         return settings, ""
-    return {**applied, **settings}, runs.applied_line(model, applied)
+    return {**applied, **settings}, envs.applied_line(model, applied)
 
 
 class LiveFlight:
     """One episode of ``model`` on ``doc``, stepped by the caller (``step`` -> the new frame)."""
 
     def __init__(self, model: str, doc: dict, settings: dict[str, Any], seed: int, size: int) -> None:
-        from uavsim.app.record_cmd import flight
+        from uavsim.app.recording.video import flight
 
         self.seed = seed
         self.env, self._act, self.name, _choice = flight(model, doc, settings, render_mode="rgb_array",
@@ -124,7 +124,7 @@ class Pilot:
 
     def record(self, doc: dict, map_name: str, seed: int):
         """Record the flight of ``seed`` on ``doc`` as a GIF (and its final frame as a PNG)."""
-        from uavsim.app.record_cmd import record
+        from uavsim.app.recording.video import record
 
         settings, _note = self.settings(doc)
         out = self.gif_path(map_name, seed)

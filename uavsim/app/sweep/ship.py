@@ -88,8 +88,8 @@ def _tracking_estimates(folder: Path, done: list, scenario: str, eval_seed: int,
     import numpy as np
 
     from uavsim.app import study_report as sr
-    from uavsim.app.aggregate_stats import interval_estimates, probability_of_improvement
-    from uavsim.app.evaluation import rates_of
+    from uavsim.app.stats.intervals import interval_estimates, probability_of_improvement
+    from uavsim.app.evaluation.results import rates_of
 
     by_arm: dict[str, list[float]] = {}
     for t in done:
@@ -106,7 +106,7 @@ def _arm_lines(folder: Path, sweep, trial: Trial, reps: int) -> list[str]:
     """The card's 'across seeds' section: the arm's IQM over its finished seeds per test map, of
     the capture rate and of the tracking rate, and where each lies against the paper's figure."""
     from uavsim.app import study_report as sr
-    from uavsim.app.evaluation import rates_of
+    from uavsim.app.evaluation.results import rates_of
 
     _, done = sr._finished(folder)
     arm = [t for t in done if (t.arm or t.algo) == (trial.arm or trial.algo)]
@@ -116,7 +116,7 @@ def _arm_lines(folder: Path, sweep, trial: Trial, reps: int) -> list[str]:
              f"{sum((t.arm or t.algo) == name for t in sweep.trials)} seeds finished)", ""]
     stats = poi = None
     try:
-        from uavsim.app.aggregate import aggregate
+        from uavsim.app.stats.report import aggregate
 
         result = aggregate([folder / t.name for t in done], reps=reps, seed=0, tasks=[task for _, task in sr.TASKS])
         stats, poi = result["stats"], result["poi"]

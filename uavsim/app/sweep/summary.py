@@ -13,7 +13,7 @@ from agents.fileio import atomic_write_text
 
 from uavsim.app.sweep.model import SPEC_FILE, SUMMARY_CSV, SUMMARY_MD, SUCCESS_WINDOW, Sweep, trial_settings
 from uavsim.app.sweep.spec import load_sweep
-from uavsim.app.evaluation import rates_of
+from uavsim.app.evaluation.results import rates_of
 from uavsim.app.sweep.trials import eval_files
 
 

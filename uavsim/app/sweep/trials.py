@@ -17,12 +17,12 @@ from uavsim.app.sweep.model import DEFAULT_ENV_ID, SUCCESS_WINDOW, SweepError, T
 # --------------------------------------------------------------------------- one trial
 def trial_env(t: Trial):
     """The trial's ``(EnvChoice, env)``, built by the one env builder ``uavsim train`` uses."""
-    from uavsim.app import runs
+    from uavsim.app import envs
 
     pursuit = t.env_id == DEFAULT_ENV_ID
-    choice = runs.choose_env(env_id=t.env_id, scenario=t.scenario if pursuit else None,
+    choice = envs.choose_env(env_id=t.env_id, scenario=t.scenario if pursuit else None,
                              settings=trial_settings(t) if pursuit else None)
-    return choice, runs.make_env(choice)
+    return choice, envs.make_env(choice)
 
 class EpisodeReporter(gym.Wrapper):
     """Calls ``report(metrics)`` at every episode's end, in the training loop's own thread.
@@ -116,14 +116,14 @@ def _run_trial(t: Trial, run_dir: Path, *, episodes: int, checkpoint_every: int,
                sweep_name: str | None, tensorboard: bool, report: Callable[[dict[str, Any]], None]) -> dict[str, Any]:
     import agents
 
-    from uavsim.app import runs
+    from uavsim.app import envs
 
     ckpt = run_dir / "checkpoint.pt"
     if ckpt.exists():  # as uavsim train --resume: the env of the map content it trained on
         agent, data = agents.resume_run(run_dir)
         start, recent = int(data["progress"]["episode"]), data["progress"].get("recent_success", [])
         run = dict(data.get("run", {}))
-        env = runs.make_env(runs.choose_env(trained=run))
+        env = envs.make_env(envs.choose_env(trained=run))
     else:
         for stale in ("metrics.csv", "config.json", "tb"):
             p = run_dir / stale
@@ -135,7 +135,7 @@ def _run_trial(t: Trial, run_dir: Path, *, episodes: int, checkpoint_every: int,
         config = agent_config(t, getattr(env.unwrapped, "scenario", None))
         agent = agents.agent_class(t.algo)(env.observation_space, env.action_space, config, seed=t.seed)
         data, start, recent = None, 0, []
-        run = {"algo": t.algo, **(runs.run_record(choice, env))}
+        run = {"algo": t.algo, **(envs.run_record(choice, env))}
     run["sweep"] = {"name": sweep_name, "trial": t.name, "arm": t.arm}
     final: dict[str, Any] = {}
     try:
@@ -172,7 +172,7 @@ def evaluate_trial(t: Trial, run_dir: str | os.PathLike, evaluate: dict[str, Any
 
     The trial's own env settings (the arm's ``env``: a lidar that sees walls, say) hold in its
     tests too, on each test map: the map is what a test changes, not the agent's world."""
-    from uavsim.app.train_cmd import evaluate_checkpoint
+    from uavsim.app.evaluation.checkpoint import evaluate_checkpoint
 
     out: dict[str, Path] = {}
     ckpt = Path(run_dir) / "checkpoint.pt"

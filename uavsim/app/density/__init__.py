@@ -1,0 +1,3 @@
+"""The density benchmark (``uavsim maps benchmark``): the held-out suite of generated maps and its
+feasibility (``suite``), flying models on it with their own settings (``flying``).
+"""

@@ -1,0 +1,2 @@
+"""Pictures of flights: GIF/MP4 recordings and what a flight flies (``video``).
+"""
