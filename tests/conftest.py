@@ -2,9 +2,14 @@
 import os
 import shutil
 import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
+
+# tools/: the research scripts (``import research``) run from the checkout and are not installed
+sys.path.append(str(Path(__file__).resolve().parent.parent / "tools"))
 
 HEADLESS = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
 """The environment without any display: a subprocess started with it has no window unless given one."""

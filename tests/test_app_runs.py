@@ -10,7 +10,7 @@ import gymnasium as gym
 import pytest
 
 import uavsim
-from uavsim.app import reproduce
+from research import reproduce
 from uavsim.app import envs
 from uavsim.app.cli import main
 from uavsim.scenario import load_scenario, scenario_hash, scenario_to_dict
@@ -107,7 +107,7 @@ def test_every_field_reaches_every_entry_point(every_field, built, tmp_path, cap
                  "--out", str(tmp_path / "demo" / "f.gif")]) == 0
     assert json.loads((tmp_path / "demo" / "f-evaluation.json").read_text())["meta"]["scenario_hash"] == want
 
-    from uavsim.app.diagnose import diagnose_checkpoint
+    from research.diagnose import diagnose_checkpoint
 
     report, _ = diagnose_checkpoint(ckpt, episodes=1, branch_step=5, out=tmp_path / "d.json", progress=False)
     assert report["meta"]["scenario_hash"] == want and built[-1] == want

@@ -1,4 +1,4 @@
-"""uavsim.app.diagnose (behind tools/diagnose_reward.py): the pieces its measurement rests on, each against an expectation
+"""research.diagnose (behind tools/diagnose_reward.py): the pieces its measurement rests on, each against an expectation
 worked out independently (by hand, in closed form, or by the env's own evaluation loop)."""
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import uavsim  # noqa: F401  (registers the env)
-from uavsim.app import diagnose as dr
+from research import diagnose as dr
 from uavsim.app.evaluation.results import evaluate_policy
 from uavsim.env import PursuitEnv
 from uavsim.policies import pure_pursuit
@@ -206,7 +206,7 @@ def test_cli_end_to_end_on_a_tiny_checkpoint(tmp_path, one_torch_thread, capsys)
 def test_default_names_differ_when_the_settings_differ(tmp_path, one_torch_thread, monkeypatch):
     """Two diagnoses of one checkpoint with other budgets keep both files (neither replaces the other)."""
     from uavsim.app import envs
-    from uavsim.app.diagnose import diagnose_checkpoint
+    from research.diagnose import diagnose_checkpoint
 
     ckpt = _tiny_checkpoint(tmp_path, "simple", 30, tmp_path / "run" / "checkpoint.pt")
     monkeypatch.setattr(envs, "RESULTS_DIR", tmp_path / "results")

@@ -1,4 +1,4 @@
-"""The reproduction's bookkeeping (uavsim.app.reproduce, behind tools/reproduce.py) on a tiny run: milestones and phases from metrics.csv by
+"""The reproduction's bookkeeping (research.reproduce, behind tools/reproduce.py) on a tiny run: milestones and phases from metrics.csv by
 hand, evaluations redone only when the agent trained on, model cards, and the report."""
 import csv
 import json
@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from agents.training import METRICS_HEADER
-from uavsim.app import reproduce
+from agents.metrics import METRICS_HEADER
+from research import reproduce
 from uavsim.app.cli import main
 
 TINY = ["--set", "hidden_sizes=[16,16]", "--set", "batch_size=16", "--set", "learning_starts=50",
@@ -124,7 +124,7 @@ def test_the_tool_script_runs_the_library_and_its_help_names_every_part():
 def test_a_card_title_names_norm_clipping_the_first_reading(algo, mode, said):
     """The shipped reproduction runs clipped by total norm, where the default (the paper's words)
     clips by value: their cards' titles, and so `uavsim models`, must say which they used."""
-    from uavsim.app.reproduce_report import model_card
+    from research.report import model_card
 
     agent = {"grad_clip": 0.5} | ({"grad_clip_mode": mode} if mode else {})
     summary = {"episodes": 3, "total_steps": 30, "wall_time_s": 6.0, "final_success_rate": 1.0,

@@ -1,4 +1,4 @@
-"""The study's section of RESULTS.md (uavsim.app.study_report) on a tiny two-arm sweep whose test
+"""The study's section of RESULTS.md (research.study_report) on a tiny two-arm sweep whose test
 results are set by hand: the IQM of the capture and the tracking rate, its interval and the
 probability of improvement against figures worked out independently."""
 import json
@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from uavsim.app import sweep as sw
-from uavsim.app.study_report import TASKS, TRACKING_TASKS, study_md
+from research.study_report import TASKS, TRACKING_TASKS, study_md
 
 SPEC = {"name": "study", "episodes": 2, "checkpoint_every": 1, "tensorboard": False,
         "base": {"scenario": "simple", "env": {"max_steps": 30},
@@ -113,7 +113,7 @@ def test_no_finished_trial_no_section(tmp_path):
 
 def test_learning_curves_of_the_finished_trials_are_drawn_and_shown(study, tmp_path, monkeypatch):
     from uavsim.app.plots import study as study_plots
-    from uavsim.app.study_report import study_curves
+    from research.study_report import study_curves
 
     drawn = {}
     real = study_plots.plot_learning_curves
@@ -134,7 +134,7 @@ def test_learning_curves_of_the_finished_trials_are_drawn_and_shown(study, tmp_p
 
 
 def test_paper_figures_as_fractions():
-    from uavsim.app.study_report import paper_threshold
+    from research.study_report import paper_threshold
 
     assert paper_threshold("> 99 %") == 0.99 and paper_threshold("99.8 %") == 0.998
     assert paper_threshold("> 94 %") == 0.94 and paper_threshold("–") is None
@@ -144,7 +144,7 @@ def test_verdicts_read_the_intervals_against_the_paper_and_the_baseline():
     from types import SimpleNamespace
 
     from uavsim.app.stats.intervals import Estimate
-    from uavsim.app.study_report import verdict_lines
+    from research.study_report import verdict_lines
 
     def arm(algo, n=3):
         return [SimpleNamespace(algo=algo)] * n
@@ -181,7 +181,7 @@ def test_the_tracking_verdict_names_an_arm_that_follows_without_capturing_apart(
     from types import SimpleNamespace
 
     from uavsim.app.stats.intervals import Estimate
-    from uavsim.app.study_report import verdict_lines
+    from research.study_report import verdict_lines
 
     by_arm = {"td3": [SimpleNamespace(algo="td3")] * 3, "a": [SimpleNamespace(algo="mptd3")] * 3,
               "w": [SimpleNamespace(algo="mptd3")] * 3}
@@ -209,7 +209,7 @@ def test_how_each_arms_failed_tests_end_is_the_mean_over_its_seeds(study):
 def test_arm_cell_reads_one_seed_several_seeds_and_no_rliable():
     from types import SimpleNamespace
 
-    from uavsim.app.study_report import arm_cell
+    from research.study_report import arm_cell
 
     est = {"iqm": SimpleNamespace(point=0.964, low=0.939, high=0.988)}
     assert arm_cell(est, [0.939, 0.988]) == "96.4 % [93.9, 98.8]"
@@ -239,7 +239,7 @@ def test_optional_arms_join_the_study_without_moving_its_figures(study, extra):
 
 
 def test_the_curves_read_every_folders_finished_trials_main_study_first(study, extra, tmp_path):
-    from uavsim.app.study_report import _done_dirs, study_curves
+    from research.study_report import _done_dirs, study_curves
 
     assert [d.name for d in _done_dirs([study, extra])] == [
         "td3-s0", "mptd3-value-s0", "td3-s1", "mptd3-value-s1", "mptd3-value-fail-s0"]

@@ -10,7 +10,7 @@ import pytest
 
 pytest.importorskip("torch")
 
-from uavsim.app import reproduce  # noqa: E402
+from research import reproduce  # noqa: E402
 from uavsim.app.evaluation import verify
 from uavsim.app.evaluation.checkpoint import evaluate_checkpoint  # noqa: E402
 
@@ -123,7 +123,7 @@ def test_default_files_are_the_committed_eval_files_study_trials_first():
 
 
 def test_the_summary_names_each_file_and_results_quote_it(tmp_path, tiny_eval):
-    from uavsim.app.reproduce_report import VERIFY_FILE, cpu_paragraph
+    from research.report import VERIFY_FILE, cpu_paragraph
 
     data = json.loads(json.dumps(tiny_eval))
     letters = data["per_episode"]["outcomes"]

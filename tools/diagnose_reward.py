@@ -2,14 +2,16 @@
 
     python tools/diagnose_reward.py CHECKPOINT [--scenario simple] [--episodes 1000] [--exits] [--out FILE.json]
 
-The method and the logic are ``uavsim.app.diagnose``; this script only runs it from a checkout.
+The method and the logic are ``tools/research/diagnose.py``; this script only runs it from a checkout.
 """
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # a checkout without an install
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))  # the checkout's uavsim and agents, installed or not
+sys.path.insert(0, str(HERE))  # tools/: the research package
 
-from uavsim.app.diagnose import main  # noqa: E402
+from research.diagnose import main  # noqa: E402
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -68,7 +68,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from uavsim.app.diagnose_replay import (CHASE_DESCRIPTION, Episode, MinQ, Policy, ReplayMismatch,  # noqa: F401
+from research.diagnose_replay import (CHASE_DESCRIPTION, Episode, MinQ, Policy, ReplayMismatch,  # noqa: F401
                                         crossing_angle_deg, discounted_return, evaluate, fraction,
                                         nearest_obstacle, nearest_obstacle_surface,
                                         replay_actions, replay_to, rescale_terminal, run_episode, stats,

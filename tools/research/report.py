@@ -1,5 +1,5 @@
 """The text ``tools/reproduce.py`` writes: model cards and docs/RESULTS.md, from the run
-directories and result files ``uavsim.app.reproduce`` keeps (read through its module-level paths).
+directories and result files ``research.reproduce`` keeps (read through its module-level paths).
 """
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import json
 import platform
 from pathlib import Path
 
-from uavsim.app import reproduce as R
+from research import reproduce as R
 
 
 def pct(x: float | None) -> str:
@@ -174,7 +174,7 @@ def _diagnose_md(trained: list[str], seed: int) -> list[str]:
 
 
 def _study_lines() -> list[str]:
-    from uavsim.app.study_report import study_md
+    from research.study_report import study_md
 
     figure = R.RESULTS / f"{R.STUDY_CURVES}.png"
     folders = R.study_folders()

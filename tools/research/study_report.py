@@ -21,7 +21,7 @@ from typing import Any, Sequence
 
 from uavsim.app.stats.runs import tracking_task
 from uavsim.app.evaluation.results import rates_of
-from uavsim.app.experiments import PAPER
+from research.experiments import PAPER
 
 TASKS = (("simple", "test:simple-s12345"), ("complex", "test:complex-s12345"))
 """(map, task) of the capture rates."""

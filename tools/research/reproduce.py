@@ -14,7 +14,7 @@ done, so an interrupted reproduction continues where it stopped::
 
     python tools/reproduce.py train mptd3          # or td3, mptd3-noise; resumes if interrupted
     python tools/reproduce.py evaluate             # 1000 episodes x {simple, complex} x {noise, none}
-    python tools/reproduce.py diagnose             # why the failures happen (uavsim.app.diagnose)
+    python tools/reproduce.py diagnose             # why the failures happen (research.diagnose)
     python tools/reproduce.py export               # actors + model cards -> models/
     python tools/reproduce.py report               # docs/RESULTS.md, curves, GIFs
     python tools/reproduce.py all                  # everything above, in order
@@ -42,7 +42,7 @@ from pathlib import Path
 from agents.fileio import atomic_write_json as write_json
 from agents.fileio import atomic_write_text as write_text
 from uavsim.app.evaluation.results import SEEDING
-from uavsim.app.experiments import (  # noqa: F401
+from research.experiments import (  # noqa: F401
     EXPERIMENTS, GIF_EPISODES, PAPER, PAPER_EXPERIMENTS, WALL_MAPS, Experiment,
 )
 
@@ -177,9 +177,9 @@ def _diagnose_path(name: str, seed: int, label: str) -> Path:
 
 
 def diagnose(names: list[str], seed: int, episodes: int, threads: int, force: bool, progress: bool = True) -> int:
-    """Counterfactuals at the failures of each agent (``uavsim.app.diagnose``: why it times out,
+    """Counterfactuals at the failures of each agent (``research.diagnose``: why it times out,
     where it leaves the arena), on the test episodes of the evaluation (same seed)."""
-    from uavsim.app.diagnose import diagnose_checkpoint
+    from research.diagnose import diagnose_checkpoint
 
     for name in names:
         ckpt = run_dir(name, seed) / "checkpoint.pt"  # the critics are needed: an exported actor will not do
@@ -250,7 +250,7 @@ def _training_summary(out: Path) -> dict:
 def export(names: list[str], seed: int) -> int:
     import agents
 
-    from uavsim.app.reproduce_report import model_card
+    from research.report import model_card
 
     for name in names:
         out = run_dir(name, seed)
@@ -277,7 +277,7 @@ def export(names: list[str], seed: int) -> int:
 def report(seed: int, gifs: bool) -> int:
     from uavsim.app.plots.curves import plot_curves
     from uavsim.app.recording.video import record
-    from uavsim.app.reproduce_report import CURVES, GIF_AGENT, GIF_MODEL, results_md
+    from research.report import CURVES, GIF_AGENT, GIF_MODEL, results_md
 
     RESULTS.mkdir(parents=True, exist_ok=True)
     trained = [n for n in EXPERIMENTS if (run_dir(n, seed) / "metrics.csv").exists()]
@@ -291,7 +291,7 @@ def report(seed: int, gifs: bool) -> int:
             _log(f"uavsim plot {' '.join(dirs)} --out {png}")
             plot_curves(dirs, png)
     if STUDY.exists():  # the study's arms: IQM over seeds with bands
-        from uavsim.app.study_report import study_curves
+        from research.study_report import study_curves
 
         png = RESULTS / f"{STUDY_CURVES}.png"
         if study_curves(study_folders(), png):
@@ -308,7 +308,7 @@ def report(seed: int, gifs: bool) -> int:
 
 
 def status(seed: int) -> int:
-    from uavsim.app.reproduce_report import pct
+    from research.report import pct
 
     for name in EXPERIMENTS:
         out = run_dir(name, seed)
@@ -330,7 +330,7 @@ def status(seed: int) -> int:
 PARTS = {
     "train": "train one experiment to --episodes (resumes an interrupted run; skips a finished one)",
     "evaluate": "test every trained agent: --eval-episodes x its test maps x noise off/on (skips what is done)",
-    "diagnose": "replay and branch each agent's failures (uavsim.app.diagnose) on its test maps",
+    "diagnose": "replay and branch each agent's failures (research.diagnose) on its test maps",
     "export": "copy each trained actor to models/NAME-simple/actor.pt with a model card",
     "report": "write docs/RESULTS.md, training curves and GIFs from what is there",
     "all": "train, evaluate, diagnose, export, report the paper's experiments: on a 2-core CPU about "

@@ -1,4 +1,4 @@
-"""The pieces ``uavsim.app.diagnose`` rests on: returns, geometry, and bit-exact episode replay.
+"""The pieces ``research.diagnose`` rests on: returns, geometry, and bit-exact episode replay.
 
 An episode's randomness is all in the env's ``np_random`` state at reset, so saving that state
 before a reset and restoring it later replays the episode exactly for the same actions
