@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavsim.app.commands.watch import HELP_LINE, _Controls, parse_keys
+from uavsim.app.recording.live import HELP_LINE, Controls, parse_keys
 
 from conftest import HEADLESS  # the xvfb fixture is in conftest.py too
 
@@ -46,7 +46,7 @@ def test_bad_arguments_are_one_line_errors(capsys):
 
 
 def test_keys_pause_step_restart_toggle_quit():
-    c = _Controls()
+    c = Controls()
     assert c.advance() and c.advance()  # running: every frame steps
     c.handle("n")
     assert not c.step_once  # n steps only while paused

@@ -1,2 +1,3 @@
-"""Pictures of flights: GIF/MP4 recordings and what a flight flies (``video``).
+"""Pictures of flights: GIF/MP4 recordings and what a flight flies (``video``), and flying one live
+in a window (``live``).
 """
