@@ -1,8 +1,9 @@
 """``uavsim edit MAP.json``: draw and check a map in a pygame window, fly a model on it.
 
 The editor itself is the ``uavsim.app.editor`` package (model, edits, checks, io: plain
-functions without a window; view and session: pygame). ``--events FILE.jsonl`` scripts a run
-(then without a display it uses SDL's dummy driver); ``--save`` saves when it ends.
+functions without a window; view and session: pygame; app: the whole run, which this command
+calls). ``--events FILE.jsonl`` scripts a run (then without a display it uses SDL's dummy
+driver); ``--save`` saves when it ends.
 """
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import sys
 from pathlib import Path
 
 from uavsim.app.envs import kwargs as envkw
+from uavsim.app.recording.live import no_display_reason
 
 MOUSE_AND_KEYS = (
     "Mouse: click on empty arena adds a circle (radius --radius, then the last one set); click a circle "
@@ -71,8 +73,6 @@ def _fail(message: str) -> int:
 
 
 def cmd_edit(args: argparse.Namespace) -> int:
-    from uavsim.app.commands.watch import no_display_reason
-
     reason = no_display_reason()
     if reason is not None and args.events is None:
         return _fail(f"{reason}; to edit without a window, script the edits: uavsim edit MAP.json --events "
@@ -85,73 +85,14 @@ def cmd_edit(args: argparse.Namespace) -> int:
         return _fail(f"--fps must be > 0, got {args.fps}")
     if args.screenshot is not None and args.screenshot.suffix.lower() not in (".png", ".bmp", ".jpg", ".jpeg", ".tga"):
         return _fail(f"--screenshot must end in .png, got {str(args.screenshot)!r}")
+    from uavsim.app.editor.app import edit, summary
+
     try:
-        result, session = edit(args)
+        result, session = edit(args.map, model=args.model, width=args.width, height=args.height, radius=args.radius,
+                               snap=args.snap, out=args.out, size=args.size, fps=args.fps, seed=args.seed,
+                               gif_dir=args.gif_dir, env_kwargs=envkw.parse(args.env_kwargs), events=args.events,
+                               max_frames=args.max_frames, screenshot=args.screenshot, save=args.save)
     except (ValueError, OSError) as exc:
         return _fail(str(exc))
-    return report(args, result, session)
-
-
-def edit(args: argparse.Namespace):
-    """Open the editor as ``args`` say; -> (``session.Edited``, the session)."""
-    from uavsim.app.editor import io, script
-    from uavsim.app.editor.edits import Editor
-    from uavsim.app.editor.fly import DEFAULT_MODEL, Pilot
-    from uavsim.app.editor.session import Session, run
-    from uavsim.app.editor.view import View
-
-    path: Path = args.map
-    if path.exists():
-        doc, label = io.load_document(path)
-    elif path.suffix != ".json":
-        raise ValueError(f"{path}: no such file (a new map's name must end in .json)")
-    else:
-        doc, label = io.new_document(path, args.width, args.height), str(path)
-        print(f"{path}: a new map ({args.width:g} x {args.height:g}); it is written when you save", file=sys.stderr)
-    out = args.out or path
-    recovery = io.recovery_path(out)
-    if recovery.exists():
-        print(f"uavsim edit: note: {recovery} holds unsaved edits of an editing session that was stopped "
-              f"(open it with: uavsim edit {recovery} --out {out})", file=sys.stderr)
-    events = script.read(args.events) if args.events is not None else None
-    editor = Editor(io.state_of(doc), snap=args.snap, new_radius=args.radius)
-    view = View(args.size)
-    if events is not None:
-        view.pg.display.init()  # key names are known once the display is up
-        script.check_keys(events, view.pg.key.key_code)
-    pilot = Pilot(args.model or DEFAULT_MODEL, envkw.parse(args.env_kwargs), seed=args.seed, gif_dir=args.gif_dir)
-    session = Session(doc, editor, pilot, out=out, label=str(out))
-    try:
-        result = run(session, view, fps=args.fps, events=events, max_frames=args.max_frames,
-                     screenshot=args.screenshot, save_at_end=args.save)
-    except Exception as exc:  # pygame could not open the window, say
-        import pygame
-
-        if isinstance(exc, pygame.error):
-            raise OSError(f"could not open a window: {exc}") from None
-        raise
-    return result, session
-
-
-def report(args: argparse.Namespace, result, session) -> int:
-    state = result.state
-    print(f"edited {session.out}: {len(state.obstacles)} obstacles in a {state.width} x {state.height} arena, "
-          f"{result.frames} frames")
-    for seed, outcome, steps in result.flights:
-        print(f"  flight seed {seed} ({session.pilot.model}): {outcome} after {steps} steps")
-    for gif, seed, outcome, steps in result.gifs:
-        print(f"  gif -> {gif} (flight seed {seed}: {outcome} after {steps} steps)")
-    if result.saved is not None:
-        print(f"saved -> {result.saved}")
-    if result.recovery is not None:
-        print(f"unsaved changes kept in {result.recovery} (open it with: uavsim edit {result.recovery} "
-              f"--out {session.out})")
-    if args.screenshot is not None:
-        print(f"screenshot -> {args.screenshot}")
-    verdict = "OK" if result.report.ok else f"ERROR {result.report.error}"
-    print(f"scenario check: {verdict}")
-    for problem in result.report.problems[1:]:
-        print(f"  also: {problem}")
-    for warning in result.report.warnings:
-        print(f"  warning: {warning}")
+    print(summary(result, session, args.screenshot), end="")
     return 1 if (args.save and not result.report.ok) else 0

@@ -1,1 +1,1 @@
-"""The map editor of ``uavsim edit`` (see ``uavsim.app.commands.edit`` and docs/EDITOR.md)."""
+"""The map editor of ``uavsim edit`` (its whole run: ``app``; see docs/EDITOR.md)."""
