@@ -1,3 +1,3 @@
-"""The shipped agents: finding one by name and reading its card (``catalog``), and flying a
-Stable-Baselines3 zip as data (``sb3``).
+"""The shipped agents: finding one by name and reading its card (``catalog``), flying a
+Stable-Baselines3 zip as data (``sb3``), and exporting an agent as ONNX or such a zip (``export``).
 """
