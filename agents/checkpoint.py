@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 from agents.config import config_to_dict, make_config
-from agents.fileio import atomic_write, atomic_write_text, file_problem  # noqa: F401  (atomic_write_text: old path)
+from agents.fileio import atomic_write, file_problem
 from agents.protocols import Agent
 from agents.registry import agent_class
 

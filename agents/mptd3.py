@@ -33,9 +33,3 @@ class MPTD3(TD3):
             timeout_to_success=cfg.timeout_pool == "success",
         )
 
-
-def agent_class(algo: str) -> type:
-    """The agent class of ``algo`` (old import path; read ``agents.registry``)."""
-    from agents.registry import agent_class as registered
-
-    return registered(algo)

@@ -20,9 +20,8 @@ def test_names_and_classes():
 
 def test_unknown_algo_names_the_choices():
     from agents.config import make_config
-    from agents.mptd3 import agent_class
 
-    for call in (lambda: registry.agent_class("sac"), lambda: make_config("sac", {}), lambda: agent_class("sac")):
+    for call in (lambda: registry.agent_class("sac"), lambda: make_config("sac", {})):
         with pytest.raises(ValueError, match=r"algo: must be one of \['mptd3', 'td3'\], got 'sac'"):
             call()
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from agents.training import METRICS_HEADER
+from agents.metrics import METRICS_HEADER
 from uavsim.app.cli import main
 
 TINY = ["--set", "hidden_sizes=[32,32]", "--set", "batch_size=32", "--set", "learning_starts=100",

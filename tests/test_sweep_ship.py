@@ -7,7 +7,9 @@ import shlex
 import numpy as np
 import pytest
 
-from uavsim.app import sweep as sw
+from uavsim.app.sweep.model import SweepError
+from uavsim.app.sweep.spec import load_sweep
+from uavsim.app.sweep.trials import run_trial
 from uavsim.app.sweep.ship import model_card, ship, train_command
 
 SPEC = {"name": "t", "episodes": 3, "checkpoint_every": 1, "tensorboard": False,
@@ -25,11 +27,11 @@ def study(tmp_path, one_torch_thread):
     folder = tmp_path / "t"
     folder.mkdir()
     (folder / "sweep.json").write_text(json.dumps(SPEC))
-    s = sw.load_sweep(folder / "sweep.json")
+    s = load_sweep(folder / "sweep.json")
     for t in s.trials:
         partial = t.name == "clipped-s1"
-        sw.run_trial(t, folder / t.name, episodes=1 if partial else s.episodes, checkpoint_every=1,
-                     evaluate=None if partial else s.evaluate, tensorboard=False, threads=None)
+        run_trial(t, folder / t.name, episodes=1 if partial else s.episodes, checkpoint_every=1,
+                  evaluate=None if partial else s.evaluate, tensorboard=False, threads=None)
     return folder, s
 
 
@@ -106,17 +108,17 @@ def test_uavsim_models_reads_a_shipped_trials_card(study, tmp_path, monkeypatch)
 
 def test_ship_refuses_an_unfinished_trial_a_stranger_folder_and_an_existing_agent(study, tmp_path):
     folder, _ = study
-    with pytest.raises(sw.SweepError, match="clipped-s1.*is not finished"):
+    with pytest.raises(SweepError, match="clipped-s1.*is not finished"):
         ship(folder / "clipped-s1", tmp_path / "a")
     assert not (tmp_path / "a").exists()
-    with pytest.raises(sw.SweepError, match="has no trial 'nope'.*plain-s0"):
+    with pytest.raises(SweepError, match="has no trial 'nope'.*plain-s0"):
         model_card(folder / "nope")
-    with pytest.raises(sw.SweepError, match="not a trial folder of a sweep"):
+    with pytest.raises(SweepError, match="not a trial folder of a sweep"):
         model_card(tmp_path)
     dest = tmp_path / "models" / "mptd3-simple"
     dest.mkdir(parents=True)
     (dest / "actor.pt").write_bytes(b"the shipped agent")
-    with pytest.raises(sw.SweepError, match="already holds actor.pt; move that agent"):
+    with pytest.raises(SweepError, match="already holds actor.pt; move that agent"):
         ship(folder / "clipped-s0", dest, reps=200)
     assert (dest / "actor.pt").read_bytes() == b"the shipped agent" and not (dest / "MODEL_CARD.md").exists()
 

@@ -4,7 +4,8 @@ import importlib.util
 import json
 from pathlib import Path
 
-from uavsim.app import sweep as sw
+from uavsim.app.sweep.spec import load_sweep
+from uavsim.app.sweep.trials import run_trial
 
 ROOT = Path(__file__).resolve().parent.parent
 spec_ = importlib.util.spec_from_file_location("sweep_sync", ROOT / "tools" / "sweep_sync.py")
@@ -22,12 +23,12 @@ def _live(tmp_path):
     live = tmp_path / "live" / "t"
     live.mkdir(parents=True)
     (live / "sweep.json").write_text(json.dumps(SPEC))
-    s = sw.load_sweep(live / "sweep.json")
+    s = load_sweep(live / "sweep.json")
     done, partial = s.trials
-    sw.run_trial(done, live / done.name, episodes=2, checkpoint_every=1, evaluate=s.evaluate,
-                 tensorboard=True, threads=None)
-    sw.run_trial(partial, live / partial.name, episodes=1, checkpoint_every=1, evaluate=None,
-                 tensorboard=False, threads=None)
+    run_trial(done, live / done.name, episodes=2, checkpoint_every=1, evaluate=s.evaluate,
+              tensorboard=True, threads=None)
+    run_trial(partial, live / partial.name, episodes=1, checkpoint_every=1, evaluate=None,
+              tensorboard=False, threads=None)
     return live, done.name, partial.name
 
 
