@@ -179,12 +179,14 @@ def make_config(algo: str, values: dict[str, Any] | None = None, *, where: str =
         raise ValueError(f"{where}{exc}") from None
 
 
-def parse_override(text: str) -> tuple[str, Any]:
-    """``"key=value"`` -> (key, value); the value is read as JSON when it parses, else as a string."""
+def parse_key_value(text: str, error: str) -> tuple[str, Any]:
+    """``"key=value"`` -> (key, value); the value is read as JSON when it parses, else kept as the
+    string (a bare word). ``ValueError(error)`` without an ``=`` or a key. The one reading of
+    ``--set`` here and of the application's ``--env-kwargs``."""
     key, sep, raw = text.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise ValueError(f"--set {text!r}: expected key=value")
+        raise ValueError(error)
     try:
         value = json.loads(raw)
     except json.JSONDecodeError:
@@ -213,7 +215,7 @@ def load_config(algo: str, path: str | Path | None = None, overrides: list[str] 
         _check_part(algo, data, f"{path}: ")
         values.update(data)
     for text in overrides:
-        key, value = parse_override(text)
+        key, value = parse_key_value(text, f"--set {text!r}: expected key=value")
         _check_part(algo, {key: value}, "--set ")
         values[key] = value
     if values.get("timeout_mode") == "fail" and values.get("timeout_penalty") is None and timeout_penalty is not None:

@@ -17,6 +17,8 @@ METRICS_HEADER = ("episode", "steps", "total_steps", "return", "outcome", "succe
 """The exact header of ``metrics.csv``."""
 NUMERIC_COLUMNS = tuple(c for c in METRICS_HEADER if c != "outcome")
 METRICS_FILE = "metrics.csv"
+SUCCESS_WINDOW = 100
+"""Episodes in the moving success rate (the ``success_rate`` column, the progress bar)."""
 
 
 class MetricsError(ValueError):
@@ -78,3 +80,20 @@ def read_metrics(run_dir: str | Path) -> dict[str, np.ndarray]:
     out = {name: np.asarray(cols[name], dtype=float) for name in NUMERIC_COLUMNS}
     out["outcome"] = np.asarray(cols["outcome"], dtype=str)
     return out
+
+
+def trailing_mean(values: np.ndarray, window: int) -> np.ndarray:
+    """Per point, the mean of the last ``window`` values up to it (fewer at the start), NaNs
+    skipped (NaN where all of them are); ``window <= 1`` gives the values themselves. Used for the
+    plotted curves and for the studies' trailing success rate."""
+    values = np.asarray(values, dtype=float)
+    if window <= 1 or values.size == 0:
+        return values.copy()
+    ok = ~np.isnan(values)
+    csum = np.concatenate([[0.0], np.cumsum(np.where(ok, values, 0.0))])
+    ccount = np.concatenate([[0], np.cumsum(ok)])
+    idx = np.arange(values.size)
+    lo = np.maximum(0, idx + 1 - window)
+    n = ccount[idx + 1] - ccount[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, (csum[idx + 1] - csum[lo]) / np.maximum(n, 1), np.nan)

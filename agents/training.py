@@ -34,13 +34,10 @@ from agents.checkpoint import CheckpointError, load_checkpoint
 from agents.config import config_to_dict
 from agents.evalcb import EvalCallback, EvalSpec
 from agents.fileio import StorageError, file_problem
-from agents.metrics import METRICS_HEADER  # noqa: F401  (old import path)
+from agents.metrics import SUCCESS_WINDOW
 from agents.protocols import Agent
 from agents.rollout import Episode, Transition, env_rng_state, run_episode, set_env_rng_state
-from agents.rundir import RunDir, RunLockedError  # noqa: F401  (RunLockedError: for callers)
-
-SUCCESS_WINDOW = 100
-"""Episodes in the moving success rate (metrics.csv ``success_rate``, progress bar)."""
+from agents.rundir import RunDir
 
 
 @dataclass
@@ -110,7 +107,7 @@ def train(env: gym.Env, agent: Agent, out_dir: str | Path, *, episodes: int, see
     ``evaluation``: test the deterministic policy every ``evaluation.every`` episodes
     (evaluations.csv, best.pt; ``agents.evalcb``).
     An episode cut short (signal, budget) is dropped: ``total_steps`` counts finished ones only.
-    Raises ``RunLockedError`` if another process trains in ``out_dir``, ``StorageError`` when a
+    Raises ``agents.rundir.RunLockedError`` if another process trains in ``out_dir``, ``StorageError`` when a
     file cannot be written (full disk, read-only); the last checkpoint then stays intact.
     """
     folder = RunDir(out_dir)

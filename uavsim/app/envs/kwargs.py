@@ -13,6 +13,8 @@ import argparse
 import json
 from typing import Any
 
+from agents.config import parse_key_value
+
 FLAG = "--env-kwargs"
 
 
@@ -31,14 +33,8 @@ def parse(items: list[str] | tuple[str, ...] | None) -> dict[str, Any]:
 
     out: dict[str, Any] = {}
     for item in items or ():
-        key, sep, text = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise ValueError(f"{FLAG} {item}: expected KEY=VALUE, e.g. capture_radius=3")
-        try:
-            value = json.loads(text)
-        except json.JSONDecodeError:
-            value = text  # a bare word: a string (the check says if a string is wrong here)
+        # a bare word is a string; apply_overrides says if a string is wrong here
+        key, value = parse_key_value(item, f"{FLAG} {item}: expected KEY=VALUE, e.g. capture_radius=3")
         try:
             apply_overrides({}, {key: value})
         except ScenarioError as exc:

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.metrics import trailing_mean
 from uavsim.app.stats.runs import DEFAULT_REPS, CONFIDENCE, LAST_EPISODES, RunScores
 
 
@@ -99,10 +100,7 @@ class Curve:
 
 def trailing_success(success: np.ndarray, window: int) -> np.ndarray:
     """Success rate over the last ``window`` episodes (fewer at the start), per episode."""
-    c = np.concatenate([[0.0], np.cumsum(success)])
-    idx = np.arange(1, success.size + 1)
-    lo = np.maximum(0, idx - window)
-    return (c[idx] - c[lo]) / (idx - lo)
+    return trailing_mean(success, window)
 
 
 def learning_curves(arms: dict[str, list[RunScores]], window: int = LAST_EPISODES, points: int = 40,
