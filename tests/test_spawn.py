@@ -9,7 +9,7 @@ import pytest
 from uavsim.geometry import obstacles_array
 from uavsim.scenario import ScenarioError, episode_obstacles, load_scenario
 from uavsim.chipmunk import build_grid, spawn_grid
-from uavsim.spawn import BATCH, sample_spawns
+from uavsim.scenario.spawn import BATCH, sample_spawns
 
 
 def surface_distances(xy: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
@@ -120,7 +120,7 @@ def test_infeasible_layout_raises_quickly_naming_the_scenario():
 def reference_sample_spawns(scenario, obstacles, rng):
     """The straightforward sampler (spawn.py before the bucket grid): every candidate against
     every obstacle, ``rng.uniform(lo, hi)`` with array bounds. Same stream, same decisions."""
-    from uavsim.spawn import EVADER_BATCHES, MAX_BATCHES
+    from uavsim.scenario.spawn import EVADER_BATCHES, MAX_BATCHES
 
     def fixed(spawn):
         return None if spawn is None else np.array([spawn.x, spawn.y], dtype=float)

@@ -21,8 +21,8 @@ from .lidar import Lidar, forward_index, ray_offsets
 from .observation import ObservationLayout
 from .params import Scenario
 from .scenario import ScenarioError, episode_obstacles, load_scenario, varies_per_episode
+from .scenario.spawn import sample_spawns
 from .snapshot import Snapshot
-from .spawn import sample_spawns
 from .world import World
 
 _NOISE_SEED_BOUND = 2**62
@@ -97,7 +97,7 @@ class PursuitEnv(gym.Env):
 
     ## Starting State
 
-    Pursuer and evader uniformly in free space (``uavsim.spawn.sample_spawns``) unless the
+    Pursuer and evader uniformly in free space (``uavsim.scenario.spawn.sample_spawns``) unless the
     scenario fixes them; heading ``U[0, 2 pi)``, speed ``v0`` (0); evader velocity
     ``U[-v_ex_max, v_ex_max] x U[-v_ey_max, v_ey_max]``. Random draws at reset, in this order
     from ``np_random``: obstacles (per-episode generator or family of layouts only), the noise seed (always),

@@ -17,7 +17,8 @@ search), and spawns the env's sampler cannot find (trial draws).
 One module per concern: ``reading`` (sources -> plain JSON), ``messages`` (the schema and its
 errors in words), ``overrides`` (``make(..., key=value)``), ``build`` (JSON <-> dataclasses),
 ``checks``, ``feasibility`` and ``sampling`` (what the schema cannot check; trial resets),
-``generator`` (obstacle draws).
+``generator`` (obstacle draws) and ``spawn`` (start positions): the last two are the env's
+samplers at every reset, and the trial resets use them.
 """
 from __future__ import annotations
 

@@ -16,6 +16,7 @@ from uavsim.geometry import obstacles_array
 
 from .errors import ScenarioError
 from .generator import draw_layout, episode_obstacles
+from .spawn import sample_spawns
 
 STOP_AFTER_FAILURES = 20
 """``trial_episodes`` stops once this many resets failed: enough for a rate, without drawing on."""
@@ -23,17 +24,11 @@ SPAWN_TEST_DRAWS = 3
 """Spawn draws (``np.random.default_rng(k)``, k < this) tried at load time on a fixed layout."""
 
 
-def _sample_spawns(s: P.Scenario, layout: np.ndarray, rng: np.random.Generator) -> None:
-    from uavsim.spawn import sample_spawns  # the env's sampler; imported late, spawn imports this package
-
-    sample_spawns(s, layout, rng)
-
-
 def _blame(s: P.Scenario, obstacles_path: str, seed: int) -> str:
     """The path to name for a failed spawn draw on some obstacles: ``obstacles_path``, unless the
     draw of ``default_rng(seed)`` fails without any obstacle too (then the spawn settings)."""
     try:
-        _sample_spawns(s, np.zeros((0, 3)), np.random.default_rng(seed))
+        sample_spawns(s, np.zeros((0, 3)), np.random.default_rng(seed))
     except ScenarioError:
         return "episode.min_spawn_separation"
     return obstacles_path
@@ -45,7 +40,7 @@ def check_spawn_sampling(s: P.Scenario, layout: np.ndarray, draw_words: str, obs
     the path is ``episode.min_spawn_separation`` when it fails even without obstacles."""
     for seed in seeds:
         try:
-            _sample_spawns(s, layout, np.random.default_rng(seed))
+            sample_spawns(s, layout, np.random.default_rng(seed))
         except ScenarioError as exc:
             path = _blame(s, obstacles_path, seed)
             where = f" on {draw_words}" if draw_words else ""
@@ -81,7 +76,7 @@ def trial_episodes(s: P.Scenario, episodes: int, seed: int = 0) -> TrialReport:
             k = draw_layout(s, rng)
             layout, where = obstacles_array(s.layouts[k].obstacles), f"obstacle_layouts[{k}].obstacles"
         try:
-            _sample_spawns(s, layout if s.layouts else episode_obstacles(s, rng), rng)
+            sample_spawns(s, layout if s.layouts else episode_obstacles(s, rng), rng)
         except ScenarioError as exc:
             if not failures:
                 path, problem = exc.path or where, exc.problem

@@ -32,9 +32,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import chipmunk
-from .params import Scenario
-from .scenario import ScenarioError
+from uavsim import chipmunk
+from uavsim.params import Scenario
+
+from .errors import ScenarioError
 
 BATCH = 32
 """Candidates per rng draw; enough that a simple map almost always needs one draw."""
