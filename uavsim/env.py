@@ -243,13 +243,13 @@ class PursuitEnv(gym.Env):
         p, e = self._pursuer, self._evader
         d_last = math.hypot(e.x - p.x, e.y - p.y)  # before the move: the distance term (Eq. 11)
         collided = self._simulate(lambda_theta, lambda_v)
-        # what the pursuer senses at its new pose: the true ray distances, and the evader
-        ranges = self._lidar.scan(p.x, p.y, p.theta, p.clearance)
-        sight = line_of_sight(p.x, p.y, p.theta, e.x, e.y)
+        self._steps += 1
+        ranges, sight = self._sense()  # at the new pose
         obs = self._observe(sight, ranges)
-        outcome = self._outcome_of(collided, sight.distance)
-        terms = _reward.reward_terms(self._rp, outcome, d_last, sight.distance, sight.alpha, ranges,
-                                     self._r_cap, self._forward, p.v)
+        outcome = self._outcome_of(collided, sight.distance, self._steps)
+        terms = _reward.reward_terms(params=self._rp, outcome=outcome, d_last=d_last, d_now=sight.distance,
+                                     alpha=sight.alpha, lidar=ranges, lidar_range=self._r_cap,
+                                     forward_ray=self._forward, speed=p.v)
         reward = float(sum(terms.values()))
         if not math.isfinite(reward):
             self._refuse_non_finite_reward(terms)
@@ -277,7 +277,6 @@ class PursuitEnv(gym.Env):
         contact = self._world.step()
         p.moved()
         e.moved()
-        self._steps += 1
         # The swept check is skipped only when every obstacle surface is surely farther from
         # p' than the path's reach v' + radius.
         return contact or (p.clearance.may_be_within(p.v + self._pp.radius) and self._world.swept_hit(x0, y0, p.x, p.y))
@@ -287,8 +286,9 @@ class PursuitEnv(gym.Env):
         p, e = self._pursuer, self._evader
         return self._lidar.scan(p.x, p.y, p.theta, p.clearance), line_of_sight(p.x, p.y, p.theta, e.x, e.y)
 
-    def _outcome_of(self, collided: bool, distance: float) -> str | None:
-        """This step's outcome, by precedence: collision, out of bounds, capture, timeout."""
+    def _outcome_of(self, collided: bool, distance: float, steps: int) -> str | None:
+        """This step's outcome, by precedence: collision, out of bounds, capture, timeout
+        (``steps``: the steps taken in the episode, this one included)."""
         p = self._pursuer
         if collided:
             return "collision"
@@ -296,7 +296,7 @@ class PursuitEnv(gym.Env):
             return "out_of_bounds"
         if distance <= self._capture_radius:
             return "captured"
-        if self._steps >= self._max_steps:
+        if steps >= self._max_steps:
             return "timeout"
         return None
 
