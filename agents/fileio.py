@@ -97,6 +97,20 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     atomic_write(path, lambda f: f.write(text.encode()))
 
 
+def atomic_save_figure(figure: Any, path: str | os.PathLike, *, format: str | None = None, **savefig: Any) -> Path:
+    """A matplotlib figure saved as ``path`` atomically (``figure.savefig`` into the temp file);
+    the returned path. The format is ``format``, else the suffix's, as ``savefig(path)`` picks
+    it: a path without one gets matplotlib's default format (png) and its suffix."""
+    path = Path(path)
+    if format is None:
+        format = path.suffix[1:].lower()
+        if not format:
+            format = figure.canvas.get_default_filetype()
+            path = path.with_name(path.name.rstrip(".") + "." + format)
+    atomic_write(path, lambda f: figure.savefig(f, format=format, **savefig))
+    return path
+
+
 _NUMBER_LIST = re.compile(r"\[\n\s*(-?[0-9][0-9.eE+-]*(?:,\n\s*-?[0-9][0-9.eE+-]*)*)\n\s*\]")
 """An indented JSON list of numbers only, one per line (a JSON string never holds a raw newline,
 so nothing inside a string matches)."""

@@ -10,7 +10,8 @@ import pytest
 
 from uavsim.app.cli import main
 from uavsim.params import ArenaParams, Obstacle, PursuerParams, PursuerSpawn, Scenario
-from uavsim.app.plots.curves import METRICS_HEADER, RunDirError, load_metrics, plot_curves, preview_scenario, smooth
+from agents.metrics import METRICS_HEADER, MetricsError, read_metrics, trailing_mean
+from uavsim.app.plots.curves import plot_curves, preview_scenario
 
 import imageio.v3 as iio
 
@@ -198,18 +199,18 @@ def test_plot_errors(tmp_path, capsys):
     bad = write_run(tmp_path / "bad", "td3", header=("episode", "steps", "reward"))
     assert main(["plot", str(bad), "--out", str(tmp_path / "c.png")]) == 2
     assert "header must be exactly episode,steps,total_steps" in capsys.readouterr().err
-    with pytest.raises(RunDirError, match="not a directory"):
-        load_metrics(tmp_path / "nowhere")
+    with pytest.raises(MetricsError, match="not a directory"):
+        read_metrics(tmp_path / "nowhere")
 
 
 def test_metrics_parsing_and_smoothing(tmp_path):
     run = write_run(tmp_path / "r", "mptd3", n=30, config=False)
-    m = load_metrics(run)
+    m = read_metrics(run)
     assert m["episode"].tolist() == list(range(1, 31))
     assert np.isnan(m["critic_loss"][0]) and not np.isnan(m["critic_loss"][5])
     assert set(m["outcome"]) <= {"captured", "collision"}
-    assert np.allclose(smooth(np.array([1.0, 3.0, 5.0, 7.0]), 2), [1.0, 2.0, 4.0, 6.0])
-    assert np.allclose(smooth(np.array([np.nan, 2.0, 4.0]), 3), [np.nan, 2.0, 3.0], equal_nan=True)
+    assert np.allclose(trailing_mean(np.array([1.0, 3.0, 5.0, 7.0]), 2), [1.0, 2.0, 4.0, 6.0])
+    assert np.allclose(trailing_mean(np.array([np.nan, 2.0, 4.0]), 3), [np.nan, 2.0, 3.0], equal_nan=True)
     plot_curves([run], tmp_path / "one.png", window=5)  # a label from the dir name works too
     assert (tmp_path / "one.png").is_file()
 

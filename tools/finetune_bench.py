@@ -84,6 +84,7 @@ def _trained_minutes(run: Path) -> tuple[int, float]:
 
 def _write_map(out: Path, count: int, layout_seed: int) -> Path:
     sys.path.insert(0, str(ROOT))
+    from agents.fileio import atomic_write_text
     from uavsim.app.density.suite import SuiteSpec, draw_layout, layout_doc
 
     spec = SuiteSpec(layout_seed=layout_seed)
@@ -95,7 +96,7 @@ def _write_map(out: Path, count: int, layout_seed: int) -> Path:
         raise SystemExit(f"--layout-seed {layout_seed}: draws seed {layout.seed}, one of the held-out suite's")
     doc = layout_doc(layout.obstacles, spec, count, layout.seed)
     path = out / f"{doc['name']}.json"
-    path.write_text(json.dumps(doc, indent=2) + "\n")
+    atomic_write_text(path, json.dumps(doc, indent=2) + "\n")
     return path
 
 
@@ -155,7 +156,9 @@ def main(argv: list[str] | None = None) -> int:
         _run(args, out / "scratch.log", budget_s=a.scratch_minutes * 60)
         report["scratch"] = {"reached": _first_reaching(scratch, a.target), "trained": _trained_minutes(scratch)}
 
-    (out / "finetune-bench.json").write_text(json.dumps(report, indent=2) + "\n")
+    from agents.fileio import atomic_write_text
+
+    atomic_write_text(out / "finetune-bench.json", json.dumps(report, indent=2) + "\n")
     _print(report)
     return 0
 

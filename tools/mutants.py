@@ -447,9 +447,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nkilled {killed} / total {len(results)}" + (f" ({timeouts} timed out)" if timeouts else "")
           + f"  ({time.perf_counter() - t0:.0f} s, {source})")
     if args.json:
-        Path(args.json).write_text(json.dumps({"source": source, "tests": tests, "killed": killed,
-                                               "total": len(results), "timeouts": timeouts, "stale": [m.name for m in stale],
-                                               "results": results}, indent=2) + "\n")
+        from agents.fileio import atomic_write_text  # only now: the children import the copies' agents
+
+        atomic_write_text(args.json, json.dumps({"source": source, "tests": tests, "killed": killed,
+                                                 "total": len(results), "timeouts": timeouts, "stale": [m.name for m in stale],
+                                                 "results": results}, indent=2) + "\n")
     shutil.rmtree(work, ignore_errors=True)
     return 0 if killed == len(results) else 1
 

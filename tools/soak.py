@@ -28,6 +28,7 @@ import numpy as np
 import uavsim
 from uavsim.policies import pursuit_policy
 from agents.cpu import cpu_model  # torch-free
+from agents.fileio import atomic_write_text
 
 
 def rss_bytes() -> int:
@@ -124,9 +125,7 @@ def main(argv: list[str] | None = None) -> int:
           f"load average at the end {end[0]:.2f} {end[1]:.2f} {end[2]:.2f}")
     r["load_average_end"] = list(end)
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(r, f, indent=2)
-            f.write("\n")
+        atomic_write_text(args.json, json.dumps(r, indent=2) + "\n")
     ok = r["growth_mb"] <= args.max_growth_mb and r["all_finite"]
     print("PASS" if ok else f"FAIL (growth above {args.max_growth_mb} MB or a non-finite value)")
     return 0 if ok else 1

@@ -11,13 +11,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from agents.metrics import METRICS_HEADER, MetricsError, read_metrics  # noqa: F401 (re-exported)
+from agents.fileio import atomic_save_figure
+from agents.metrics import MetricsError, read_metrics, trailing_mean
 from uavsim.params import Scenario
-
-RunDirError = MetricsError
-"""A run directory that cannot be plotted (``agents.metrics.MetricsError``)."""
-load_metrics = read_metrics
-"""``RUN_DIR/metrics.csv`` as columns (``agents.metrics.read_metrics``, the one schema and reader)."""
 
 
 # ---------------------------------------------------------------------------- training curves
@@ -48,21 +44,6 @@ def _config_noise(config: dict) -> bool:
         if isinstance(holder, dict) and isinstance(holder.get("noise"), bool):
             return holder["noise"]
     return False
-
-
-def smooth(values: np.ndarray, window: int) -> np.ndarray:
-    """Trailing moving average over ``window`` points (fewer at the start), NaNs skipped."""
-    values = np.asarray(values, dtype=float)
-    if window <= 1 or values.size == 0:
-        return values.copy()
-    ok = ~np.isnan(values)
-    csum = np.concatenate([[0.0], np.cumsum(np.where(ok, values, 0.0))])
-    ccount = np.concatenate([[0], np.cumsum(ok)])
-    idx = np.arange(values.size)
-    lo = np.maximum(0, idx + 1 - window)
-    n = ccount[idx + 1] - ccount[lo]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(n > 0, (csum[idx + 1] - csum[lo]) / np.maximum(n, 1), np.nan)
 
 
 class EvalSeries(NamedTuple):
@@ -97,10 +78,10 @@ def plot_curves(run_dirs: list[str | Path], out: str | Path, window: int = 50) -
     (dotted; not in files written before that column existed) to the success panel.
     """
     if not run_dirs:
-        raise RunDirError("no run directories given")
+        raise MetricsError("no run directories given")
     if window < 1:
         raise ValueError(f"--window must be >= 1, got {window}")
-    runs = [(Path(d), load_metrics(d)) for d in run_dirs]
+    runs = [(Path(d), read_metrics(d)) for d in run_dirs]
     labels = [run_label(d) for d, _ in runs]
     counts = {lab: labels.count(lab) for lab in labels}
     for i, lab in enumerate(labels):  # two runs with the same config: tell them apart
@@ -122,7 +103,7 @@ def plot_curves(run_dirs: list[str | Path], out: str | Path, window: int = 50) -
         for ax, (col, _, _, scale) in zip(axes, panels):
             raw = m[col] * scale
             ax.plot(ep, raw, color=colour, alpha=0.22, lw=0.8)
-            ax.plot(ep, smooth(raw, window), color=colour, lw=2.0,
+            ax.plot(ep, trailing_mean(raw, window), color=colour, lw=2.0,
                     marker="o" if len(ep) <= 30 else None, ms=3,  # a short run stays visible
                     label=f"{label}  (n={len(ep)})" if ax is axes[0] else None)
         evals = eval_series(run_dir)
@@ -146,10 +127,7 @@ def plot_curves(run_dirs: list[str | Path], out: str | Path, window: int = 50) -
     axes[0].legend(loc="lower right", fontsize=9, framealpha=0.9)
     fig.suptitle(f"Training curves (bold: {window}-episode moving average; faint: per episode)",
                  fontsize=11)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    return out
+    return atomic_save_figure(fig, out)
 
 
 # ---------------------------------------------------------------------------- scenario preview
@@ -198,10 +176,7 @@ def preview_scenario(
     _draw_scale_panel(fig, ax, scenario, (left + ax_w + 0.02 * ax_w) / fig_w,
                       (bottom + 2 * scenario.lidar.range * ax_h / h + 0.12) / fig_h)
     ax.set_title(_preview_title(scenario, len(obstacles), note), fontsize=11)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)
-    return out
+    return atomic_save_figure(fig, out, dpi=dpi)
 
 
 _ZONE = "#e9d6cc"

@@ -50,12 +50,10 @@ def plot_density(rows: Sequence[dict[str, Any]], out: str | os.PathLike, *, titl
     """A 3 x 2 PNG: the capture rate beside the tracking rate, then collision, out of bounds and
     timeout (%) against density (%), one line per model, its 95 % interval over layouts shaded
     (``density_figure``); written atomically (0644)."""
-    from agents.fileio import atomic_write
+    from agents.fileio import atomic_save_figure
 
     fig = density_figure(rows, title=title, references=references)
-    out = Path(out)
-    atomic_write(out, lambda f: fig.savefig(f, format="png"))
-    return out
+    return atomic_save_figure(fig, out, format="png")
 
 
 def density_figure(rows: Sequence[dict[str, Any]], *, title: str = "", references: dict[str, float] | None = None):

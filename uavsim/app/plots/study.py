@@ -7,6 +7,7 @@ from typing import Iterable
 
 import numpy as np
 
+from agents.fileio import atomic_save_figure
 from uavsim.app.stats.runs import DEFAULT_REPS, LAST_EPISODES, TRACKING_PREFIX, find_run_dirs, group_arms
 from uavsim.app.stats.intervals import Estimate, Curve, learning_curves
 
@@ -35,7 +36,7 @@ def plot_learning_curves(curves: dict[str, Curve] | Iterable[str | os.PathLike],
     ax.grid(True, alpha=0.3)
     ax.legend(loc="lower right", fontsize=9, framealpha=0.9)
     ax.set_title("Learning curves: IQM over seeds, 95 % stratified-bootstrap band", fontsize=11)
-    return _save(fig, out)
+    return atomic_save_figure(fig, out)
 
 
 def plot_intervals(stats: dict[str, dict[str, dict[str, Estimate]]], out: str | os.PathLike) -> Path:
@@ -64,7 +65,7 @@ def plot_intervals(stats: dict[str, dict[str, dict[str, Estimate]]], out: str | 
             ax.set_title(task, fontsize=10)
             ax.grid(True, axis="x", alpha=0.3)
     fig.suptitle("Rates per arm: point estimate (black) and 95 % stratified-bootstrap interval", fontsize=11)
-    return _save(fig, out)
+    return atomic_save_figure(fig, out)
 
 
 def plot_improvement(poi: dict[str, dict[tuple[str, str], Estimate]], out: str | os.PathLike) -> Path:
@@ -91,11 +92,4 @@ def plot_improvement(poi: dict[str, dict[tuple[str, str], Estimate]], out: str |
         ax.set_title(task, fontsize=10)
         ax.grid(True, axis="x", alpha=0.3)
     axes[-1].set_xlabel("probability of improvement: point (black), 95 % interval (bar)")
-    return _save(fig, out)
-
-
-def _save(fig, out: str | os.PathLike) -> Path:
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    return out
+    return atomic_save_figure(fig, out)

@@ -64,7 +64,6 @@ from uavsim.app.plots.study import (  # noqa: F401  (re-exported: uavsim.app.sta
     plot_learning_curves,
     plot_intervals,
     plot_improvement,
-    _save,
 )
 
 
