@@ -11,6 +11,7 @@ import shutil
 import subprocess
 import sys
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +22,9 @@ from uavsim.app.zoo import catalog
 from uavsim.app.cli import main
 
 pytest.importorskip("torch")
+
+ROOT = Path(__file__).resolve().parents[1]
+"""The checkout (the study's trials, pyproject.toml)."""
 
 
 def test_models_lists_every_shipped_agent_with_its_card(capsys):
@@ -45,7 +49,7 @@ def test_models_lists_every_shipped_agent_with_its_card(capsys):
 def test_the_listed_rates_are_the_cards_eval_files():
     """Both rates of the default agent, against its trial's eval files (tracking = 1 - collision - exits)."""
     info = catalog.read_card("mptd3-simple")
-    trial = catalog.CHECKOUT_MODELS.parent / "runs" / "sweeps" / "study" / "mptd3-value-s0"
+    trial = ROOT / "runs" / "sweeps" / "study" / "mptd3-value-s0"
     expected = []
     for sc in ("simple", "complex"):
         e = json.loads((trial / f"eval-{sc}-s12345.json").read_text())
@@ -57,7 +61,7 @@ def test_the_listed_rates_are_the_cards_eval_files():
 
 def test_the_default_agent_is_the_value_clipping_arms_seed_0():
     """models/mptd3-simple is the actor of runs/sweeps/study/mptd3-value-s0's final checkpoint."""
-    trial = catalog.CHECKOUT_MODELS.parent / "runs" / "sweeps" / "study" / "mptd3-value-s0" / "checkpoint.pt"
+    trial = ROOT / "runs" / "sweeps" / "study" / "mptd3-value-s0" / "checkpoint.pt"
     shipped, final = agents.load_policy("mptd3-simple"), agents.load_policy(trial)
     np.testing.assert_array_equal(shipped(OBS), final(OBS))
     assert shipped.config["grad_clip_mode"] == "value"
@@ -79,7 +83,7 @@ def test_a_broken_aliases_file_hides_no_model(tmp_path, monkeypatch):
     (tmp_path / modelpath.ALIASES_FILE).write_text("[not an object")
     monkeypatch.setenv(catalog.MODEL_PATH_VAR, str(tmp_path))
     with pytest.warns(UserWarning, match="aliases.json: not a readable"):
-        assert modelpath.alias("mptd3-value-simple") == ("mptd3-simple", modelpath.aliases([catalog.CHECKOUT_MODELS])
+        assert modelpath.alias("mptd3-value-simple") == ("mptd3-simple", modelpath.aliases([catalog.SHIPPED_MODELS])
                                                           ["mptd3-value-simple"][1])
     assert catalog.find("td3-simple") is not None
 
@@ -121,7 +125,7 @@ def test_a_path_keeps_its_own_message(tmp_path, capsys):
 def test_model_path_variable_adds_folders(tmp_path, monkeypatch, capsys):
     mine = tmp_path / "zoo" / "my-agent"
     mine.mkdir(parents=True)
-    shutil.copy(catalog.CHECKOUT_MODELS / "td3-simple" / "actor.pt", mine / "actor.pt")
+    shutil.copy(catalog.SHIPPED_MODELS / "td3-simple" / "actor.pt", mine / "actor.pt")
     monkeypatch.setenv(catalog.MODEL_PATH_VAR, str(tmp_path / "zoo"))
     assert catalog.find("my-agent") == mine / "actor.pt"
     assert main(["models"]) == 0
@@ -129,7 +133,6 @@ def test_model_path_variable_adds_folders(tmp_path, monkeypatch, capsys):
 
 
 # ---------------------------------------------------------------------------- agents.load_policy by name
-ROOT = catalog.CHECKOUT_MODELS.parent
 OBS = np.random.default_rng(0).uniform(-1, 1, (16, 20)).astype(np.float32)
 
 
@@ -140,18 +143,18 @@ def _clean_env(**more) -> dict:
 
 def test_agents_load_policy_takes_a_name():
     by_name = agents.load_policy("mptd3-simple")
-    by_file = agents.load_policy(catalog.CHECKOUT_MODELS / "mptd3-simple" / "actor.pt")
+    by_file = agents.load_policy(catalog.SHIPPED_MODELS / "mptd3-simple" / "actor.pt")
     np.testing.assert_array_equal(by_name(OBS), by_file(OBS))
-    assert catalog.CHECKOUT_MODELS in modelpath.model_dirs()  # registered when uavsim.app.zoo.catalog was imported
+    assert catalog.SHIPPED_MODELS in modelpath.model_dirs()  # registered when uavsim.app.zoo.catalog was imported
 
 
 def test_the_model_path_comes_first(tmp_path, monkeypatch):
     shadow = tmp_path / "mptd3-simple"
     shadow.mkdir()
-    shutil.copy(catalog.CHECKOUT_MODELS / "td3-simple" / "actor.pt", shadow / "actor.pt")
+    shutil.copy(catalog.SHIPPED_MODELS / "td3-simple" / "actor.pt", shadow / "actor.pt")
     monkeypatch.setenv(catalog.MODEL_PATH_VAR, os.pathsep.join([str(tmp_path / "missing"), str(tmp_path)]))
     assert agents.load_policy("mptd3-simple").algo == "td3"
-    assert modelpath.model_dirs()[:3] == [tmp_path / "missing", tmp_path, catalog.CHECKOUT_MODELS]
+    assert modelpath.model_dirs()[:3] == [tmp_path / "missing", tmp_path, catalog.SHIPPED_MODELS]
 
 
 def test_a_file_of_that_name_is_a_file(tmp_path, monkeypatch):
@@ -168,14 +171,14 @@ def test_an_unknown_name_lists_the_names_and_the_folders(tmp_path, monkeypatch):
     message = str(info.value)
     assert message.startswith("mptd3-simpel: no such file, and no model of that name; did you mean 'mptd3-simple'?")
     assert "td3-simple" in message and "mptd3-kT30-walls-simple" in message
-    assert f"looked in: {tmp_path}, {catalog.CHECKOUT_MODELS}" in message
+    assert f"looked in: {tmp_path}, {catalog.SHIPPED_MODELS}" in message
     assert info.value.names == catalog.model_names() and tmp_path in info.value.dirs
 
 
 def test_agents_alone_finds_names_on_the_model_path_without_importing_uavsim(tmp_path):
     zoo = tmp_path / "zoo" / "my-agent"
     zoo.mkdir(parents=True)
-    shutil.copy(catalog.CHECKOUT_MODELS / "td3-simple" / "actor.pt", zoo / "actor.pt")
+    shutil.copy(catalog.SHIPPED_MODELS / "td3-simple" / "actor.pt", zoo / "actor.pt")
     code = ("import sys, agents\np = agents.load_policy('my-agent')\n"
             "print(p.algo, sorted(m for m in sys.modules if m.split('.')[0] == 'uavsim'))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=tmp_path,
@@ -197,7 +200,7 @@ def test_an_entry_point_adds_the_shipped_models_in_a_fresh_interpreter(tmp_path)
             "a = agents.load_policy('mptd3-simple'); b = agents.load_policy(sys.argv[1])\n"
             "import numpy as np\nx = np.ones((3, 20), np.float32)\n"
             "print(a.algo, bool((a(x) == b(x)).all()))\n")
-    path = str(catalog.CHECKOUT_MODELS / "mptd3-simple" / "actor.pt")
+    path = str(catalog.SHIPPED_MODELS / "mptd3-simple" / "actor.pt")
     env = _clean_env(PYTHONPATH=os.pathsep.join([str(tmp_path / "site"), str(ROOT)]))
     out = subprocess.run([sys.executable, "-c", code, path], capture_output=True, text=True, timeout=120,
                          cwd=tmp_path, env=env)

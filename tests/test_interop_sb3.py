@@ -19,6 +19,7 @@ import pytest
 
 import uavsim
 from uavsim.app.zoo import catalog as models
+from uavsim.scenario import SCENARIO_DIR
 from uavsim.app.zoo import sb3 as sb3_interop
 from uavsim.app.cli import main
 from test_watch import uavsim as watch_cli
@@ -203,7 +204,7 @@ def test_the_algorithm_is_read_from_the_zip(zips):
         assert sb3_interop.is_sb3_zip(path)
         assert sb3_interop.guess_algorithm(sb3_interop.read_data(path)) == cls
         assert models.load_policy(path).algo == f"sb3-{cls.lower()}"
-    assert not sb3_interop.is_sb3_zip(models.CHECKOUT_MODELS / "mptd3-simple" / "actor.pt")
+    assert not sb3_interop.is_sb3_zip(models.SHIPPED_MODELS / "mptd3-simple" / "actor.pt")
 
 
 def test_the_spaces_come_from_the_plain_json_fields(zips):
@@ -216,7 +217,7 @@ def test_the_spaces_come_from_the_plain_json_fields(zips):
 
 def test_a_model_of_another_lidar_is_refused_naming_the_file(tmp_path, capsys):
     five = tmp_path / "r5.json"
-    sc = json.loads((models.CHECKOUT_MODELS.parent / "scenarios" / "simple.json").read_text())
+    sc = json.loads((SCENARIO_DIR / "simple.json").read_text())
     sc.pop("$schema", None)
     sc["lidar"] = {**sc.get("lidar", {}), "n_rays": 5}
     five.write_text(json.dumps(sc))

@@ -112,9 +112,10 @@ def test_pyproject_lists_every_package_and_ships_the_bundled_maps():
     setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     found = {".".join(p.parent.relative_to(ROOT).parts) for pkg in ("uavsim", "agents")
              for p in (ROOT / pkg).rglob("__init__.py")}
-    assert found | {"uavsim.scenarios"} == set(setuptools["packages"])
+    assert found | {"uavsim.scenarios", "uavsim.models"} == set(setuptools["packages"])
     assert setuptools["package-dir"]["uavsim.scenarios"] == "scenarios"
     assert setuptools["package-data"]["uavsim.scenarios"] == ["*.json"] and list((ROOT / "scenarios").glob("*.json"))
+    assert setuptools["package-dir"]["uavsim.models"] == "models"  # the shipped agents (tests/test_wheel_install.py)
 
 
 def test_a_command_without_its_extra_says_what_to_install():

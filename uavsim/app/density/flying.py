@@ -154,12 +154,13 @@ def resolve_flyer(label: str) -> Flyer:
 
 
 def _portable(path) -> str:
-    """A policy file as results should record it: relative to the working directory or the
-    checkout when it lies inside one (so a committed benchmark names no machine's paths)."""
-    from uavsim.app.zoo.catalog import CHECKOUT_MODELS
+    """A policy file as results should record it: relative to the working directory, or to the
+    folder that holds the shipped models' folder (the checkout, or the installed package: a shipped
+    model reads ``models/NAME/actor.pt`` either way), so a committed benchmark names no machine's paths."""
+    from uavsim.app.zoo.catalog import SHIPPED_MODELS
 
     path = Path(path).resolve()
-    for base in (Path.cwd().resolve(), CHECKOUT_MODELS.parent.resolve()):
+    for base in (Path.cwd().resolve(), SHIPPED_MODELS.parent.resolve()):
         if path.is_relative_to(base):
             return path.relative_to(base).as_posix()
     return str(path)

@@ -2,10 +2,10 @@
 
 A model is a folder ``NAME/`` holding ``actor.pt`` (or a run's ``checkpoint.pt``) and a
 ``MODEL_CARD.md``. The lookup is ``agents.modelpath`` (one implementation, torch-free): the folders
-of ``UAVSIM_MODEL_PATH`` (``os.pathsep``-separated), then the checkout's ``models/``, which this
-module registers when imported (``agents.add_model_dir``) and which the ``agents.model_dirs`` entry
-point (``shipped_model_dirs``) declares, so ``agents.load_policy("mptd3-simple")`` works in a fresh
-interpreter too.
+of ``UAVSIM_MODEL_PATH`` (``os.pathsep``-separated), then the shipped models (``SHIPPED_MODELS``),
+which this module registers when imported (``agents.add_model_dir``) and which the
+``agents.model_dirs`` entry point (``shipped_model_dirs``) declares, so
+``agents.load_policy("mptd3-simple")`` works in a fresh interpreter too.
 
 A command's CHECKPOINT argument is resolved by ``resolve``: an existing file is used as given;
 otherwise a bare name (no directory part, no ``.pt``) is looked up as a model; an old name listed
@@ -14,66 +14,45 @@ fails with "did you mean", the list and the folders searched. ``load_policy`` be
 Stable-Baselines3 model zip (``uavsim.app.zoo.sb3``).
 """
 from __future__ import annotations
-from __future__ import annotations
 
 import os
 import re
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
 from agents import modelpath
 
-
 MODEL_PATH_VAR = modelpath.MODEL_PATH_VAR
-
-
-CHECKOUT_MODELS = Path(__file__).resolve().parents[3] / "models"
-
-
+SHIPPED_MODELS = Path(resources.files("uavsim.models"))
+"""The shipped agents' folder, the package ``uavsim.models``: the checkout's ``models/`` in a source
+or editable install, ``uavsim/models/`` in an installed wheel (pyproject.toml maps the one to the other)."""
 POLICY_FILES = modelpath.POLICY_FILES
 
-
 RECOMMENDED = "mptd3-kT30-walls-simple"
-
-
 """The agent recommended for maps a user draws: k_T = 30 and a lidar that sees the arena walls
 (its model card: no collision and no arena exit on simple-walls and complex-walls, 1000 test
-episodes each). Every command flies it with those settings (``runs.trained_settings``)."""
-
-
+episodes each). Every command flies it with those settings (``envs.trained_settings``)."""
 PAPERS = "mptd3-simple"
-
-
 """The paper's setting: MPTD3 on the simple map, k_T = 10, walls invisible to the lidar, the
 critic's gradient clipped element-wise by value (Sec. 4.3's wording, the default config): seed 0
 of the study's value-clipping arm (its card gives the arm over its seeds). The same with clipping
 by total norm is ``mptd3-norm-simple``."""
-
-
 NAMES_NOTE = ("The name mptd3-simple is the value-clipping agent (the default config; its old name "
               "mptd3-value-simple still works); the agent clipping by total norm is mptd3-norm-simple")
-
-
 """What ``uavsim models`` says about the two MPTD3 names a user may have typed before."""
 
 
 def shipped_model_dirs() -> list[Path]:
     """The folders of the agents shipped with uavsim (the ``agents.model_dirs`` entry point)."""
-    return [CHECKOUT_MODELS]
+    return [SHIPPED_MODELS]
 
 
-modelpath.add_model_dir(CHECKOUT_MODELS)
-
+modelpath.add_model_dir(SHIPPED_MODELS)
 
 model_dirs = modelpath.model_dirs
-
-
 model_names = modelpath.model_names
-
-
 find = modelpath.find_model
-
-
 looks_like_name = modelpath.looks_like_name
 
 
