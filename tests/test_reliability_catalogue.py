@@ -48,7 +48,7 @@ TIMEOUT = 120  # seconds: a hang fails the case (a case takes ~2-10 s: mostly im
 TINY = ["--no-progress", "--no-tensorboard", "--set", "hidden_sizes=[16,16]"]
 
 # --------------------------------------------------------------------------------------------
-# The table: (issue item, case, argv with {placeholders} for the prepared files, message fragment)
+# The table: (its item in docs/RELIABILITY.md, case, argv with {placeholders} for the prepared files, message fragment)
 # A fragment containing {file} asserts the message names the file (path-qualified).
 CLI_CASES = [
     ("1", "resume-without-checkpoint", ["train", "--resume", "{metrics_only}"],
