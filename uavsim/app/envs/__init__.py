@@ -42,8 +42,6 @@ PER_TEST_FIELDS = (("lidar", "noise"),)
 """Fields a test chooses for itself: not a difference of map content."""
 TRAINED_SECTIONS = ("lidar", "reward")
 """The scenario sections a trained agent is flown with from its own training map (point 3 above)."""
-CHECKOUT = Path(__file__).resolve().parents[3]
-"""The checkout: the shipped models' runs name their training map relative to it."""
 
 
 @dataclass(frozen=True)
@@ -154,13 +152,17 @@ def trained_settings(trained: dict[str, Any], tested: Any = None, *, given: dict
 
 def trained_map(trained: dict[str, Any]):
     """``trained_scenario`` with the run's recorded noise flag (runs that stored only the map's
-    name trained with noise given as a flag) and a relative map path also read from the checkout."""
+    name trained with noise given as a flag); a map a run names relative to the checkout it trained
+    in, ``scenarios/NAME.json``, is also read from the bundled maps (installed or not)."""
     from dataclasses import replace
+
+    from uavsim.scenario import SCENARIO_DIR
 
     sc = trained_scenario(trained)
     where = trained.get("scenario")
-    if sc is None and isinstance(where, str) and not Path(where).is_absolute():
-        sc = trained_scenario({"scenario": str(CHECKOUT / where)})
+    parts = Path(where).parts if isinstance(where, str) else ()
+    if sc is None and len(parts) > 1 and parts[0] == "scenarios":
+        sc = trained_scenario({"scenario": str(SCENARIO_DIR.joinpath(*parts[1:]))})
     if sc is not None and trained.get("noise") and not sc.lidar.noise:
         sc = replace(sc, lidar=replace(sc.lidar, noise=True))
     return sc
