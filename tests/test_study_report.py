@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from uavsim.app import sweep as sw
+from uavsim.app.sweep.spec import load_sweep
+from uavsim.app.sweep.trials import run_trial
 from research.study_report import TASKS, TRACKING_TASKS, study_md
 
 SPEC = {"name": "study", "episodes": 2, "checkpoint_every": 1, "tensorboard": False,
@@ -32,11 +33,11 @@ def _sweep(folder: Path, spec: dict, rates: dict) -> Path:
     torch.set_num_threads(1)
     folder.mkdir()
     (folder / "sweep.json").write_text(json.dumps(spec))
-    s = sw.load_sweep(folder / "sweep.json")
+    s = load_sweep(folder / "sweep.json")
     for t in s.trials:
         if t.name in rates:
-            sw.run_trial(t, folder / t.name, episodes=2, checkpoint_every=1, evaluate=s.evaluate,
-                         tensorboard=False, threads=None)
+            run_trial(t, folder / t.name, episodes=2, checkpoint_every=1, evaluate=s.evaluate,
+                      tensorboard=False, threads=None)
             for scenario, rate in zip(("simple", "complex"), rates[t.name]):
                 path = folder / t.name / f"eval-{scenario}-s12345.json"
                 data = json.loads(path.read_text())

@@ -12,7 +12,10 @@ from pathlib import Path
 
 import pytest
 
-from uavsim.app import sweep as sw
+from uavsim.app.sweep import runner
+from uavsim.app.sweep.model import SweepError, _load_scenario, agent_config
+from uavsim.app.sweep.spec import load_sweep
+from uavsim.app.sweep.trials import run_trial
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY_AGENT = {"learning_starts": 20, "batch_size": 8, "hidden_sizes": [16, 16]}
@@ -49,7 +52,7 @@ def test_trials_cross_arms_with_the_grid_seeds_first_and_are_named_by_their_sett
     spec = _spec(arms=[{"name": "td3", "algo": "td3"},
                        {"name": "mptd3-norm", "algo": "mptd3", "agent": {"grad_clip_mode": "norm"}}],
                  grid={"seed": [0, 1], "env": {"capture_radius": [5, 10]}})
-    s = sw.load_sweep(_write(tmp_path, spec))
+    s = load_sweep(_write(tmp_path, spec))
     assert [t.name for t in s.trials] == [
         "td3-capture_radius5-s0", "mptd3-norm-capture_radius5-s0", "td3-capture_radius10-s0",
         "mptd3-norm-capture_radius10-s0", "td3-capture_radius5-s1", "mptd3-norm-capture_radius5-s1",
@@ -61,8 +64,8 @@ def test_trials_cross_arms_with_the_grid_seeds_first_and_are_named_by_their_sett
 
 
 def test_without_arms_the_algo_names_the_trial(tmp_path):
-    s = sw.load_sweep(_write(tmp_path, _spec(grid={"algo": ["td3", "mptd3"], "seed": [0, 1, 2],
-                                                   "agent": {"batch_size": [8, 16]}})))
+    s = load_sweep(_write(tmp_path, _spec(grid={"algo": ["td3", "mptd3"], "seed": [0, 1, 2],
+                                                "agent": {"batch_size": [8, 16]}})))
     assert len(s.trials) == 12
     assert s.trials[0].name == "td3-batch_size8-s0" and s.trials[-1].name == "mptd3-batch_size16-s2"
     assert s.name == "t" and s.episodes == 3
@@ -71,7 +74,7 @@ def test_without_arms_the_algo_names_the_trial(tmp_path):
 def test_a_scenario_path_is_relative_to_the_sweep_file(tmp_path):
     (tmp_path / "maps").mkdir()
     (tmp_path / "maps" / "mine.json").write_text((ROOT / "scenarios" / "simple.json").read_text())
-    s = sw.load_sweep(_write(tmp_path, _spec(base={"scenario": "maps/mine.json", "agent": TINY_AGENT})))
+    s = load_sweep(_write(tmp_path, _spec(base={"scenario": "maps/mine.json", "agent": TINY_AGENT})))
     assert s.trials[0].scenario == str((tmp_path / "maps" / "mine.json").resolve())
 
 
@@ -108,36 +111,36 @@ def test_bad_sweep_files_name_the_file_and_the_json_path(tmp_path, change, messa
             spec.pop(key)
         else:
             spec[key] = value
-    with pytest.raises(sw.SweepError, match=message):
-        sw.load_sweep(_write(tmp_path, spec))
+    with pytest.raises(SweepError, match=message):
+        load_sweep(_write(tmp_path, spec))
 
 
 def test_unreadable_sweep_files(tmp_path):
-    with pytest.raises(sw.SweepError, match="missing.json: cannot read"):
-        sw.load_sweep(tmp_path / "missing.json")
+    with pytest.raises(SweepError, match="missing.json: cannot read"):
+        load_sweep(tmp_path / "missing.json")
     (tmp_path / "bad.json").write_text("{\n  'x': 1}")
-    with pytest.raises(sw.SweepError, match=r"bad.json:2:3: not valid JSON"):
-        sw.load_sweep(tmp_path / "bad.json")
+    with pytest.raises(SweepError, match=r"bad.json:2:3: not valid JSON"):
+        load_sweep(tmp_path / "bad.json")
 
 
 def test_the_shipped_sweep_files_are_valid():
     files = sorted((ROOT / "tools" / "sweeps").glob("*.json"))
     assert files, "tools/sweeps/*.json missing"
     for path in files:
-        s = sw.load_sweep(path)
+        s = load_sweep(path)
         assert s.trials, path
 
 
 def test_the_study_grid():
-    study = sw.load_sweep(ROOT / "tools" / "sweeps" / "study.json")
+    study = load_sweep(ROOT / "tools" / "sweeps" / "study.json")
     assert study.episodes == 2000 and {t.seed for t in study.trials} == {0, 1, 2}
     assert {t.arm for t in study.trials} >= {"td3", "mptd3-value", "mptd3-norm", "mptd3-value-fail"}
     assert all(t.scenario == "simple" for t in study.trials)
     fail = next(t for t in study.trials if t.arm == "mptd3-value-fail")
-    assert sw.agent_config(fail, sw._load_scenario(fail)).timeout_penalty == 10.0  # the simple map's k_T
-    extra = sw.load_sweep(ROOT / "tools" / "sweeps" / "study-extra.json")
+    assert agent_config(fail, _load_scenario(fail)).timeout_penalty == 10.0  # the simple map's k_T
+    extra = load_sweep(ROOT / "tools" / "sweeps" / "study-extra.json")
     walls = next(t for t in extra.trials if t.arm == "mptd3-value-walls")
-    assert sw._load_scenario(walls).lidar.detect_walls and sw._load_scenario(walls).reward.k_T == 10
+    assert _load_scenario(walls).lidar.detect_walls and _load_scenario(walls).reward.k_T == 10
 
 
 def test_importing_the_sweep_command_does_not_import_ray():
@@ -150,8 +153,8 @@ def test_importing_the_sweep_command_does_not_import_ray():
 
 def test_timeout_mode_fail_learns_minus_k_T_of_the_trials_scenario(tmp_path):
     spec = _spec(grid={"seed": [0]}, arms=[{"name": "fail", "agent": {"timeout_mode": "fail"}, "env": {"k_T": 7}}])
-    (t,) = sw.load_sweep(_write(tmp_path, spec)).trials
-    config = sw.agent_config(t, sw._load_scenario(t))
+    (t,) = load_sweep(_write(tmp_path, spec)).trials
+    config = agent_config(t, _load_scenario(t))
     assert (config.timeout_mode, config.timeout_penalty) == ("fail", 7.0)
 
 
@@ -177,19 +180,19 @@ def _episodes(run_dir: Path) -> list[int]:
 
 
 def test_a_trial_resumes_from_its_checkpoint_and_a_folder_without_one_starts_over(tmp_path, one_torch_thread):
-    s = sw.load_sweep(_write(tmp_path, _spec(grid={"seed": [0]})))
+    s = load_sweep(_write(tmp_path, _spec(grid={"seed": [0]})))
     (t,) = s.trials
     run_dir = tmp_path / "run"
     run_dir.mkdir()
     (run_dir / "metrics.csv").write_text("episode\n1\n")  # killed before its first checkpoint
     reported = []
-    sw.run_trial(t, run_dir, episodes=2, checkpoint_every=1, tensorboard=False, report=reported.append, threads=None)
+    run_trial(t, run_dir, episodes=2, checkpoint_every=1, tensorboard=False, report=reported.append, threads=None)
     assert _episodes(run_dir) == [1, 2] and [m["episode"] for m in reported] == [1, 2]
     config = json.loads((run_dir / "config.json").read_text())
     assert config["env_settings"] == {"max_steps": 40} and config["agent_config"]["batch_size"] == 8
     assert config["scenario"] == "simple" and config["scenario_dict"]["episode"]["max_steps"] == 40
-    final = sw.run_trial(t, run_dir, episodes=4, checkpoint_every=1, tensorboard=False, report=reported.append,
-                         threads=None)
+    final = run_trial(t, run_dir, episodes=4, checkpoint_every=1, tensorboard=False, report=reported.append,
+                      threads=None)
     assert _episodes(run_dir) == [1, 2, 3, 4] and [m["episode"] for m in reported] == [1, 2, 3, 4]
     assert final["episode"] == 4
 
@@ -198,10 +201,10 @@ def test_a_trials_env_settings_hold_in_its_tests(tmp_path, one_torch_thread):
     # an arm whose lidar sees the walls is tested with walls visible on each test map, as it trained
     spec = _spec(grid={"seed": [0]}, episodes=1, evaluate={"scenarios": ["simple", "complex"], "episodes": 2})
     spec["base"]["env"] = {"max_steps": 40, "detect_walls": True}
-    s = sw.load_sweep(_write(tmp_path, spec))
+    s = load_sweep(_write(tmp_path, spec))
     (t,) = s.trials
-    sw.run_trial(t, tmp_path / "run", episodes=1, checkpoint_every=1, evaluate=s.evaluate, tensorboard=False,
-                 threads=None)
+    run_trial(t, tmp_path / "run", episodes=1, checkpoint_every=1, evaluate=s.evaluate, tensorboard=False,
+              threads=None)
     for scenario in ("simple", "complex"):
         result = json.loads((tmp_path / "run" / f"eval-{scenario}-s12345.json").read_text())
         assert result["meta"]["env_settings"] == {"max_steps": 40, "detect_walls": True}
@@ -213,10 +216,10 @@ def test_a_finished_trial_copied_from_git_counts_as_finished_whatever_its_file_t
     from uavsim.app.sweep.summary import _trial_finished
 
     spec = _spec(grid={"seed": [0]}, episodes=2, evaluate={"scenarios": ["simple"], "episodes": 2})
-    s = sw.load_sweep(_write(tmp_path, spec))
+    s = load_sweep(_write(tmp_path, spec))
     (t,) = s.trials
     run_dir = tmp_path / "t" / t.name
-    sw.run_trial(t, run_dir, episodes=2, checkpoint_every=1, evaluate=s.evaluate, tensorboard=False, threads=None)
+    run_trial(t, run_dir, episodes=2, checkpoint_every=1, evaluate=s.evaluate, tensorboard=False, threads=None)
     assert _trial_finished(run_dir, s)
     ckpt = run_dir / "checkpoint.pt"
     os.utime(ckpt, ns=(1, 1))  # a checkout wrote the checkpoint before metrics.csv
@@ -266,11 +269,11 @@ def test_sweep_end_to_end_in_local_mode(tmp_path, monkeypatch, one_torch_thread)
 
 
 def test_only_selects_trials_by_name_and_names_an_unknown_one(tmp_path):
-    sweep = sw.load_sweep(_spec(grid={"algo": ["td3", "mptd3"], "seed": [0, 1]}))
-    assert [t.name for t in sw.runner.select_trials(sweep, ["mptd3-s1", "td3-s0"])] == ["td3-s0", "mptd3-s1"]
-    assert len(sw.runner.select_trials(sweep, None)) == 4
-    with pytest.raises(sw.SweepError, match=r"--only mptd3-s3: no such trial in sweep 't'; did you mean mptd3-s"):
-        sw.runner.select_trials(sweep, ["mptd3-s3"])
+    sweep = load_sweep(_spec(grid={"algo": ["td3", "mptd3"], "seed": [0, 1]}))
+    assert [t.name for t in runner.select_trials(sweep, ["mptd3-s1", "td3-s0"])] == ["td3-s0", "mptd3-s1"]
+    assert len(runner.select_trials(sweep, None)) == 4
+    with pytest.raises(SweepError, match=r"--only mptd3-s3: no such trial in sweep 't'; did you mean mptd3-s"):
+        runner.select_trials(sweep, ["mptd3-s3"])
 
 
 @needs_ray
