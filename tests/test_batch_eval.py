@@ -1,4 +1,4 @@
-"""Batched evaluation gives every episode exactly what the sequential path gives (same seeds)."""
+"""Batched evaluation gives every episode exactly what the sequential path (the same runner with one env) gives."""
 from __future__ import annotations
 
 import functools
@@ -41,9 +41,9 @@ class CountingPolicy:
 def test_batched_episodes_identical_to_sequential(policy, scenario, n_envs):
     make_env = functools.partial(gym.make, "uavsim/Pursuit-v0", scenario=scenario)
     seeds = range(100, 109)
-    sequential = be.run_sequential(policy, make_env(), seeds)
+    sequential = be.episode_records(policy, [make_env()], seeds)
     counting = CountingPolicy(policy)
-    batched = be.run_episodes(counting, make_env, seeds, n_envs=n_envs)
+    batched = be.evaluate_seeds(counting, make_env, seeds, n_envs=n_envs)
     assert batched == sequential  # outcome, success, steps, return, path length: bit for bit
     assert [r.seed for r in batched] == list(seeds)
     # one policy call per step for all live episodes, and episodes end at different steps
@@ -70,8 +70,8 @@ def test_generic_env_without_outcomes():
     def zero(obs):
         return np.zeros((len(obs), 1), np.float32)
 
-    records = be.run_episodes(zero, make_env, [0, 1, 2], n_envs=2)
-    assert records == be.run_sequential(zero, make_env(), [0, 1, 2])
+    records = be.evaluate_seeds(zero, make_env, [0, 1, 2], n_envs=2)
+    assert records == be.episode_records(zero, [make_env()], [0, 1, 2])
     assert all(r.outcome == "timeout" and r.steps == 30 and r.path_length is None for r in records)
     result = be.summarize(records, seed=0)
     assert result.timeout_rate == 1.0 and result.mean_path_length is None
@@ -82,5 +82,5 @@ def test_rejects_bad_arguments(policy):
     with pytest.raises(ValueError, match="episodes"):
         be.evaluate_batched(policy, make_env, episodes=0)
     with pytest.raises(ValueError, match="n_envs"):
-        be.run_episodes(policy, make_env, [0], n_envs=0)
-    assert be.run_episodes(policy, make_env, []) == []
+        be.evaluate_seeds(policy, make_env, [0], n_envs=0)
+    assert be.evaluate_seeds(policy, make_env, []) == []

@@ -11,7 +11,8 @@ import pytest
 
 import uavsim  # noqa: F401  (registers the env)
 from research import diagnose as dr
-from uavsim.app.evaluation.results import evaluate_policy
+from agents.rollout import batch_policy
+from uavsim.app.evaluation.batched import evaluate_sequential
 from uavsim.env import PursuitEnv
 from uavsim.policies import pure_pursuit
 from uavsim.scenario import load_scenario
@@ -126,11 +127,12 @@ def test_evader_trajectory_does_not_depend_on_the_pursuer():
     np.testing.assert_array_equal(np.array(a.evader[:n]), np.array(b.evader[:n]))
 
 
-def test_evaluation_pass_matches_evaluate_policy_episode_for_episode_counts():
+def test_evaluation_pass_matches_evaluate_sequential_episode_for_episode_counts():
     """Episode i of the tool is episode i of `uavsim evaluate`: same seeding, same outcomes/steps."""
     env = PursuitEnv("simple", max_steps=120)
     counts, kept = dr.evaluate(env, _steer_policy, episodes=6, seed=12345, keep=lambda ep: True)
-    result = evaluate_policy(_steer_policy, PursuitEnv("simple", max_steps=120), episodes=6, seed=12345)
+    result = evaluate_sequential(batch_policy(_steer_policy), PursuitEnv("simple", max_steps=120), episodes=6,
+                                 seed=12345)
     assert counts == result.outcomes
     assert sum(ep.steps for ep in kept) / 6 == pytest.approx(result.mean_steps)
     assert sum(sum(ep.rewards) for ep in kept) / 6 == pytest.approx(result.mean_return)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from uavsim.app import envs
-from uavsim.app.evaluation.batched import run_sequential
+from uavsim.app.evaluation.batched import episode_records
 from uavsim.app.cli import main
 from uavsim.app.density.suite import SuiteSpec, build_suite, layout_doc
 from uavsim.app.density.flying import episode_seeds, resolve_flyer
@@ -20,7 +20,7 @@ def _fly_sequential(doc, settings, policy_for, seeds):
     env = envs.make_env(envs.EnvChoice(envs.DEFAULT_ENV, doc, doc["name"], settings))
     try:
         policy = policy_for(env.unwrapped.scenario)
-        return run_sequential(policy, env, seeds)
+        return episode_records(policy, [env], seeds)
     finally:
         env.close()
 

@@ -4,9 +4,9 @@ Variants (each evaluates the same ``--episodes`` on ``--scenario`` with the ship
 
   sequential-torch   what `uavsim evaluate` ran before batching: one env, one episode after the
                      other, the torch actor (agents.load_policy) on one observation per step
-                     (uavsim.app.evaluation.results.evaluate_policy)
-  sequential-numpy   the same loop shape with the numpy actor (agents.numpy_policy), episode i
-                     seeded seed + i (uavsim.app.evaluation.batched.evaluate_sequential)
+                     (uavsim.app.evaluation.batched.evaluate_sequential, agents.rollout.batch_policy)
+  sequential-numpy   the same with the numpy actor (agents.numpy_policy), episode i seeded
+                     seed + i (uavsim.app.evaluation.batched.evaluate_sequential)
   batched            uavsim.app.evaluation.batched.evaluate_batched: --n-envs envs per process, one
                      actor call per step for all live episodes, in this process
   batched-workers    the same in --workers forked processes (0 = one per CPU)
@@ -82,9 +82,10 @@ def main(argv: list[str] | None = None) -> int:
         load_before = _load()
         t, c = time.perf_counter(), _cpu()
         if variant == "sequential-torch":
-            from uavsim.app.evaluation.results import evaluate_policy
+            from agents.rollout import batch_policy
 
-            result = evaluate_policy(torch_policy, make_env(), episodes=args.episodes, seed=args.seed)
+            result = batched.evaluate_sequential(batch_policy(torch_policy), make_env(), episodes=args.episodes,
+                                                 seed=args.seed)
         elif variant == "sequential-numpy":
             result = batched.evaluate_sequential(numpy_policy, make_env(), episodes=args.episodes, seed=args.seed)
         else:

@@ -195,7 +195,7 @@ def evaluate_suite(suite, flyers: Sequence[Flyer], episodes: int, *, episode_see
     from tqdm import tqdm
 
     from uavsim.app import envs
-    from uavsim.app.evaluation.batched import run_episodes
+    from uavsim.app.evaluation.batched import evaluate_seeds
     from uavsim.app.density.suite import layout_doc
 
     if not 1 <= episodes <= SLOT_STRIDE:
@@ -223,8 +223,8 @@ def evaluate_suite(suite, flyers: Sequence[Flyer], episodes: int, *, episode_see
                 finally:
                     env.close()
                 if not flyer.knows_map:
-                    records = run_episodes(policy, functools.partial(envs.make_env, choice), seeds,
-                                           n_envs=min(n_envs, episodes), workers=workers)
+                    records = evaluate_seeds(policy, functools.partial(envs.make_env, choice), seeds,
+                                             n_envs=min(n_envs, episodes), workers=workers)
                 out.append(_layout_result(flyer.label, suite, layout, records))
                 bar.update(1)
     return out

@@ -8,20 +8,21 @@
 
 Seeding: episode i is reset with ``seed + i``, whichever env runs it and whatever ran before it,
 so an episode's outcome, steps and return depend only on (policy, env settings, seed + i).
-``evaluate_sequential`` is the reference path with the same seeding: one env, one episode after
-another, the policy called on one observation at a time. For a policy whose batched rows equal
-its single-observation results bit for bit (``agents.numpy_policy.NumpyPolicy`` guarantees it;
+The episodes are stepped by ``agents.rollout.run_batched``; this module adds what the UAV env
+tells (the outcome, the pursuer's path length) and turns them into an ``EvaluationResult``.
+``evaluate_sequential`` is the same path with one env: the reference, one episode after another,
+the policy called on one observation at a time. For a policy whose batched rows equal its
+single-observation results bit for bit (``agents.numpy_policy.NumpyPolicy`` guarantees it;
 torch's batched matmul does not), both give identical episodes (tests/test_batch_eval.py).
 
-How: ``n_envs`` envs each run one episode at a time; every step stacks the observations of the
-live episodes, calls the policy once, steps each of those envs; an env whose episode ended
-starts the next unstarted episode (its own seed), and idles once none is left, so episodes end
-at different steps and the last ones run with a shrinking batch. ``workers`` > 1 splits the
-episodes into chunks run in forked worker processes (each with its own ``n_envs`` envs): the
-results are the same, the env stepping runs on several cores. Gymnasium's ``SyncVectorEnv``
-was the first choice; it does not fit here: it steps every sub-env each step (idle ones too),
-builds per-step vectorised info dicts the evaluator does not need, and its autoreset cannot
-give the k-th episode of a sub-env the seed of episode i. So each sub-env is reset by hand.
+``n_envs`` envs each run one episode at a time; an env whose episode ended starts the next
+unstarted episode (its own seed), and idles once none is left, so episodes end at different
+steps and the last ones run with a shrinking batch. ``workers`` > 1 splits the episodes into
+chunks run in forked worker processes (each with its own ``n_envs`` envs): the results are the
+same, the env stepping runs on several cores. Gymnasium's ``SyncVectorEnv`` does not fit: it
+steps every sub-env each step (idle ones too), builds per-step vectorised info dicts the
+evaluator does not need, and its autoreset cannot give the k-th episode of a sub-env the seed of
+episode i.
 
 torch-free: the policy is any callable (N, obs_dim) -> (N, act_dim).
 """
@@ -30,16 +31,12 @@ from __future__ import annotations
 import math
 import os
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Iterable, Sequence
 
-import numpy as np
-
+from agents.rollout import BatchPolicy, Episode, Transition, run_batched
+from uavsim.app.evaluation.results import OUTCOME_LETTERS, EvaluationResult, tracking_rate
 from uavsim.params import OUTCOMES
-
-BatchPolicy = Callable[[np.ndarray], np.ndarray]
-"""(N, obs_dim) float32 observations -> (N, act_dim) actions in env units."""
-
 
 @dataclass(frozen=True)
 class EpisodeRecord:
@@ -59,86 +56,70 @@ class EpisodeRecord:
     """Summed pursuer step lengths; None where info has no "pursuer"."""
 
 
-class _Episode:
-    """A running episode's accumulators (the same sums, in the same order, as the sequential path)."""
-
-    __slots__ = ("index", "seed", "steps", "ret", "path", "last_xy")
-
-    def __init__(self, index: int, seed: int, info: dict[str, Any]) -> None:
-        self.index, self.seed, self.steps, self.ret = index, seed, 0, 0.0
-        self.last_xy = _xy(info)
-        self.path: float | None = 0.0 if self.last_xy is not None else None
-
-    def step(self, reward: float, info: dict[str, Any]) -> None:
-        self.steps += 1
-        self.ret += float(reward)
-        if self.path is not None:
-            xy = _xy(info)
-            if xy is None:
-                self.path = None
-            else:
-                self.path += math.hypot(xy[0] - self.last_xy[0], xy[1] - self.last_xy[1])
-                self.last_xy = xy
-
-    def finish(self, info: dict[str, Any], terminated: bool) -> EpisodeRecord:
-        outcome = str(info.get("outcome") or ("terminated" if terminated else "timeout"))
-        success = bool(info.get("is_success", outcome == "captured"))
-        return EpisodeRecord(self.index, self.seed, outcome, success, self.steps, self.ret, self.path)
-
-
-def _xy(info: dict[str, Any]) -> tuple[float, float] | None:
+def pursuer_xy(info: dict[str, Any]) -> tuple[float, float] | None:
+    """The pursuer's position from ``info["pursuer"] = (x, y, v, theta)``; None where info has none."""
     pursuer = info.get("pursuer")
     if pursuer is None:
         return None
     return float(pursuer[0]), float(pursuer[1])
 
 
+class _PathLengths:
+    """Runner hooks summing each episode's pursuer step lengths |p_t - p_(t-1)| in step order
+    (None once an info lacks ``info["pursuer"]``)."""
+
+    def __init__(self) -> None:
+        self.total: dict[int, float | None] = {}
+        self._last: dict[int, tuple[float, float] | None] = {}
+
+    def on_reset(self, ep: Episode) -> None:
+        xy = self._last[ep.index] = pursuer_xy(ep.reset_info)
+        self.total[ep.index] = 0.0 if xy is not None else None
+
+    def on_step(self, ep: Episode, t: Transition) -> None:
+        if self.total[ep.index] is None:
+            return
+        xy, last = pursuer_xy(t.info), self._last[ep.index]
+        if xy is None:
+            self.total[ep.index] = None
+        else:
+            self.total[ep.index] += math.hypot(xy[0] - last[0], xy[1] - last[1])
+            self._last[ep.index] = xy
+
+
+def record_of(ep: Episode, path_length: float | None) -> EpisodeRecord:
+    """A finished ``agents.rollout.Episode`` as the evaluation records it."""
+    outcome = ep.outcome
+    success = bool(ep.info.get("is_success", outcome == "captured"))
+    return EpisodeRecord(ep.index, ep.seed, outcome, success, ep.steps, ep.episode_return, path_length)
+
+
+def episode_records(policy: BatchPolicy, envs: Sequence[Any], seeds: Iterable[int], *, with_info: bool = False,
+                    on_reset: Callable[[Episode], None] | None = None,
+                    on_done: Callable[[EpisodeRecord], None] | None = None) -> list[EpisodeRecord]:
+    """The episodes of ``seeds`` on ``envs`` (reused), stepped by ``agents.rollout.run_batched``
+    (episode i reset with ``seeds[i]``, one policy call per step for all live episodes), as
+    records in seed order. One env: the sequential reference, the same records. ``on_reset``
+    runs after each reset (the planner reads the new map there), ``on_done`` per record."""
+    paths = _PathLengths()
+
+    def reset(ep: Episode) -> None:
+        if on_reset is not None:
+            on_reset(ep)
+        paths.on_reset(ep)
+
+    def end(ep: Episode) -> None:
+        if on_done is not None:
+            on_done(record_of(ep, paths.total[ep.index]))
+
+    eps = run_batched(envs, policy, seeds, with_info=with_info, on_reset=reset, on_step=paths.on_step, on_end=end)
+    return [record_of(ep, paths.total[ep.index]) for ep in eps]
+
+
 def _bar(total: int, progress: bool, desc: str | None):
     from tqdm import tqdm
 
     return tqdm(total=total, unit="ep", desc=desc, dynamic_ncols=True, disable=not progress)
-
-
-def _run_chunk(policy: BatchPolicy, envs: list[Any], jobs: Sequence[tuple[int, int]],
-               on_done: Callable[[EpisodeRecord], None] | None = None) -> list[EpisodeRecord]:
-    """Run the episodes ``jobs`` = [(index, seed), ...] on ``envs`` (reused); records in job order."""
-    envs = envs[:max(1, min(len(envs), len(jobs)))]
-    pending = iter(jobs)
-    running: list[_Episode | None] = [None] * len(envs)
-    obs: list[np.ndarray | None] = [None] * len(envs)
-    done: list[EpisodeRecord] = []
-
-    def start(slot: int) -> None:
-        job = next(pending, None)
-        if job is None:
-            running[slot] = obs[slot] = None
-            return
-        index, seed = job
-        o, info = envs[slot].reset(seed=seed)
-        running[slot], obs[slot] = _Episode(index, seed, info), o
-
-    for slot in range(len(envs)):
-        start(slot)
-    live = [s for s in range(len(envs)) if running[s] is not None]
-    while live:
-        actions = np.asarray(policy(np.stack([obs[s] for s in live])))
-        ended = False
-        for j, slot in enumerate(live):
-            o, reward, terminated, truncated, info = envs[slot].step(actions[j])
-            ep = running[slot]
-            ep.step(reward, info)
-            obs[slot] = o
-            if terminated or truncated:
-                record = ep.finish(info, terminated)
-                done.append(record)
-                if on_done is not None:
-                    on_done(record)
-                start(slot)
-                ended = True
-        if ended:
-            live = [s for s in range(len(envs)) if running[s] is not None]
-    order = {index: k for k, (index, _) in enumerate(jobs)}
-    return sorted(done, key=lambda r: order[r.index])
 
 
 _WORKER: dict[str, Any] = {}
@@ -150,16 +131,19 @@ def _init_worker(policy: BatchPolicy, make_env: Callable[[], Any], n_envs: int) 
     _WORKER.update(policy=policy, make_env=make_env, n_envs=n_envs, envs=[])
 
 
-def _worker(jobs: Sequence[tuple[int, int]]) -> list[EpisodeRecord]:
+def _worker(chunk: tuple[int, Sequence[int]]) -> list[EpisodeRecord]:
+    """The records of one chunk (its first episode's index, its seeds), indexed in the whole evaluation."""
+    first, seeds = chunk
     envs = _WORKER["envs"]
-    while len(envs) < min(_WORKER["n_envs"], len(jobs)):
+    while len(envs) < min(_WORKER["n_envs"], len(seeds)):
         envs.append(_WORKER["make_env"]())
-    return _run_chunk(_WORKER["policy"], envs, jobs)
+    return [replace(r, index=first + r.index) for r in episode_records(_WORKER["policy"], envs, seeds)]
 
 
-def run_episodes(policy: BatchPolicy, make_env: Callable[[], Any], seeds: Iterable[int], *, n_envs: int = 32,
-                 workers: int = 1, progress: bool = False, desc: str | None = None) -> list[EpisodeRecord]:
-    """One episode per seed (episode i reset with ``seeds[i]``), ``n_envs`` at a time per process.
+def evaluate_seeds(policy: BatchPolicy, make_env: Callable[[], Any], seeds: Iterable[int], *, n_envs: int = 32,
+                   workers: int = 1, progress: bool = False, desc: str | None = None) -> list[EpisodeRecord]:
+    """``episode_records`` of one episode per seed (episode i reset with ``seeds[i]``) on envs
+    of ``make_env``, ``n_envs`` at a time per process.
 
     ``policy``: batch callable (N, obs_dim) -> (N, act_dim); ``make_env``: zero-argument env
     factory (picklable when ``workers`` > 1, e.g. ``functools.partial(gym.make, ...)``).
@@ -172,17 +156,16 @@ def run_episodes(policy: BatchPolicy, make_env: Callable[[], Any], seeds: Iterab
         return []
     if n_envs < 1:
         raise ValueError(f"n_envs: must be >= 1, got {n_envs}")
-    jobs = list(enumerate(seeds))
     workers = (os.cpu_count() or 1) if workers == 0 else workers
     if not getattr(policy, "fork_safe", True):  # a torch policy (an SB3 model): this process only
         workers = 1
-    workers = max(1, min(workers, math.ceil(len(jobs) / n_envs)))
-    bar = _bar(len(jobs), progress, desc)
+    workers = max(1, min(workers, math.ceil(len(seeds) / n_envs)))
+    bar = _bar(len(seeds), progress, desc)
     try:
         if workers == 1:
-            envs = [make_env() for _ in range(min(n_envs, len(jobs)))]
+            envs = [make_env() for _ in range(min(n_envs, len(seeds)))]
             try:
-                return _run_chunk(policy, envs, jobs, on_done=lambda _r: bar.update(1))
+                return episode_records(policy, envs, seeds, on_done=lambda _r: bar.update(1))
             finally:
                 for env in envs:
                     env.close()
@@ -190,8 +173,8 @@ def run_episodes(policy: BatchPolicy, make_env: Callable[[], Any], seeds: Iterab
 
         # chunks of up to 4 * n_envs episodes, several per worker, so that the bar moves and the
         # cores stay busy; each worker builds its envs once
-        size = max(1, min(n_envs * 4, math.ceil(len(jobs) / (workers * 4))))
-        chunks = [jobs[i:i + size] for i in range(0, len(jobs), size)]
+        size = max(1, min(n_envs * 4, math.ceil(len(seeds) / (workers * 4))))
+        chunks = [(i, seeds[i:i + size]) for i in range(0, len(seeds), size)]
         records: list[EpisodeRecord] = []
         context = multiprocessing.get_context("fork")
         with context.Pool(workers, initializer=_init_worker, initargs=(policy, make_env, n_envs)) as pool:
@@ -203,10 +186,8 @@ def run_episodes(policy: BatchPolicy, make_env: Callable[[], Any], seeds: Iterab
         bar.close()
 
 
-def summarize(records: Sequence[EpisodeRecord], seed: int, meta: dict[str, Any] | None = None):
+def summarize(records: Sequence[EpisodeRecord], seed: int, meta: dict[str, Any] | None = None) -> EvaluationResult:
     """The ``EvaluationResult`` of finished episodes (sums taken in episode order)."""
-    from uavsim.app.evaluation.results import OUTCOME_LETTERS, EvaluationResult, tracking_rate
-
     n = len(records)
     if n < 1:
         raise ValueError("no episodes to summarize")
@@ -230,33 +211,21 @@ def summarize(records: Sequence[EpisodeRecord], seed: int, meta: dict[str, Any] 
 
 def evaluate_batched(policy: BatchPolicy, make_env: Callable[[], Any], episodes: int = 1000, seed: int = 0, *,
                      n_envs: int = 32, workers: int = 1, progress: bool = False,
-                     meta: dict[str, Any] | None = None):
+                     meta: dict[str, Any] | None = None) -> EvaluationResult:
     """Evaluate ``episodes`` episodes (episode i reset with ``seed + i``) -> ``EvaluationResult``."""
     if episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {episodes}")
-    records = run_episodes(policy, make_env, range(seed, seed + episodes), n_envs=n_envs, workers=workers,
-                           progress=progress, desc="evaluate")
+    records = evaluate_seeds(policy, make_env, range(seed, seed + episodes), n_envs=n_envs, workers=workers,
+                             progress=progress, desc="evaluate")
     return summarize(records, seed, meta)
 
 
-def run_sequential(policy: BatchPolicy, env: Any, seeds: Iterable[int]) -> list[EpisodeRecord]:
-    """The reference path: one env, one episode after another, ``policy`` on (1, obs_dim) at a time."""
-    records = []
-    for index, s in enumerate(seeds):
-        obs, info = env.reset(seed=int(s))
-        ep = _Episode(index, int(s), info)
-        terminated = truncated = False
-        while not (terminated or truncated):
-            action = np.asarray(policy(np.asarray(obs)[None]))[0]
-            obs, reward, terminated, truncated, info = env.step(action)
-            ep.step(reward, info)
-        records.append(ep.finish(info, terminated))
-    return records
-
-
-def evaluate_sequential(policy: BatchPolicy, env: Any, episodes: int = 1000, seed: int = 0,
-                        meta: dict[str, Any] | None = None):
-    """``evaluate_batched``'s result computed one episode and one observation at a time."""
+def evaluate_sequential(policy: BatchPolicy, env: Any, episodes: int = 1000, seed: int = 0, *,
+                        progress: bool = False, meta: dict[str, Any] | None = None) -> EvaluationResult:
+    """The reference path: ``evaluate_batched`` with one env (``env``), the episodes one after
+    another, the policy called on one observation at a time (a (1, obs_dim) batch)."""
     if episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {episodes}")
-    return summarize(run_sequential(policy, env, range(seed, seed + episodes)), seed, meta)
+    with _bar(episodes, progress, "evaluate") as bar:
+        records = episode_records(policy, [env], range(seed, seed + episodes), on_done=lambda _r: bar.update(1))
+    return summarize(records, seed, meta)

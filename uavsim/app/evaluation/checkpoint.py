@@ -11,14 +11,19 @@ from agents.cpu import set_threads
 from agents.fileio import atomic_write_json
 from uavsim.app.envs import kwargs as envkw
 from uavsim.app import envs
-from uavsim.app.evaluation.results import (SEEDING, check_overwrite, evaluate_policy, numpy_actor, result_settings, settings_name)
+from uavsim.app.evaluation.results import SEEDING, check_overwrite, numpy_actor, result_settings, settings_name
 
 
-def _evaluate_batched(policy, choice, episodes: int, seed: int, workers: int, progress: bool, meta: dict):
+def _evaluate(policy, choice, env, episodes: int, seed: int, workers: int, progress: bool, meta: dict,
+              sequential: bool):
+    """The batched evaluation on envs of ``choice``, or with ``sequential`` its one-env reference on ``env``."""
     import functools
 
-    from uavsim.app.evaluation.batched import evaluate_batched
+    from uavsim.app.evaluation.batched import evaluate_batched, evaluate_sequential
 
+    if sequential:
+        return evaluate_sequential(policy, env, episodes, seed, progress=progress,
+                                   meta={"seeding": SEEDING, **meta, "evaluator": "sequential"})
     if workers < 0:
         raise ValueError(f"--workers: must be >= 0, got {workers}")
     return evaluate_batched(policy, functools.partial(envs.make_env, choice), episodes, seed, workers=workers,
@@ -86,12 +91,7 @@ def evaluate_checkpoint(checkpoint: str | os.PathLike, *, scenario: str | None =
         out = Path(out) if out else settings_name(envs.default_result_path("eval", checkpoint, label, seed), settings)
         if not overwrite:
             check_overwrite(out, settings, checkpoint)
-        actor = numpy_actor(policy)
-        if sequential:
-            result = evaluate_policy(actor, env, episodes=episodes, seed=seed, progress=progress,
-                                     meta={**meta, "evaluator": "sequential"})
-        else:
-            result = _evaluate_batched(actor, choice, episodes, seed, workers, progress, meta)
+        result = _evaluate(numpy_actor(policy), choice, env, episodes, seed, workers, progress, meta, sequential)
     finally:
         env.close()
     result.meta.update(extra_meta or {})
@@ -109,8 +109,7 @@ def evaluate_scripted(policy: str, *, scenario: str | None = None, episodes: int
     always one episode after another, ``uavsim.app.evaluation.planner``). The same protocol (episode
     i reset with ``seed + i``), result JSON and default name (``results/eval-POLICY-MAP-sSEED-...``);
     ``meta["policy"]`` names it and ``meta["checkpoint"]`` is None. The map defaults to simple."""
-    import numpy as np
-
+    from agents.rollout import batch_policy
     from uavsim.app.evaluation.planner import PLANNER, evaluate_planner
     from uavsim.app.envs import RESULTS_DIR
     from uavsim.policies import pursuit_policy
@@ -136,14 +135,9 @@ def evaluate_scripted(policy: str, *, scenario: str | None = None, episodes: int
         if policy == PLANNER:
             result = evaluate_planner(env, episodes, seed, progress=progress,
                                       meta={"seeding": SEEDING, **meta, "evaluator": "sequential"})
-        elif sequential:
-            act = pursuit_policy(env.unwrapped.scenario)
-            result = evaluate_policy(act, env, episodes=episodes, seed=seed, progress=progress,
-                                     meta={**meta, "evaluator": "sequential"})
         else:
-            single = pursuit_policy(env.unwrapped.scenario)
-            result = _evaluate_batched(lambda obs: np.stack([single(o) for o in obs]), choice, episodes, seed,
-                                       workers, progress, meta)
+            result = _evaluate(batch_policy(pursuit_policy(env.unwrapped.scenario)), choice, env, episodes, seed,
+                               workers, progress, meta, sequential)
     finally:
         env.close()
     atomic_write_json(out, result.to_dict())

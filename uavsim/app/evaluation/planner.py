@@ -45,25 +45,15 @@ class EnvPlanner:
 
 def run_planner(env: Any, seeds: Iterable[int], *, on_done: Callable[[Any], None] | None = None) -> list:
     """One ``PlannerPolicy`` episode per seed on ``env``, one after another (episode k reset with
-    the k-th seed) -> ``EpisodeRecord`` per episode, in order (outcome, steps, return, path
-    length summed as the batched evaluator sums them)."""
-    from uavsim.app.evaluation.batched import _Episode
+    the k-th seed) -> ``EpisodeRecord`` per episode, in order: the evaluator's own records
+    (``batched.episode_records`` with one env), the planner reading each new map at its reset."""
+    from uavsim.app.evaluation.batched import episode_records
     from uavsim.planner import PlannerPolicy
 
     planner = PlannerPolicy(env.unwrapped.scenario)
-    records = []
-    for index, seed in enumerate(seeds):
-        _obs, info = env.reset(seed=int(seed))
-        planner.reset(env.unwrapped.obstacles)
-        ep = _Episode(index, int(seed), info)
-        terminated = truncated = False
-        while not (terminated or truncated):
-            _obs, reward, terminated, truncated, info = env.step(planner.act(info))
-            ep.step(reward, info)
-        records.append(ep.finish(info, terminated))
-        if on_done is not None:
-            on_done(records[-1])
-    return records
+    return episode_records(lambda _obs, infos: np.stack([planner.act(info) for info in infos]), [env], seeds,
+                           with_info=True, on_reset=lambda _ep: planner.reset(env.unwrapped.obstacles),
+                           on_done=on_done)
 
 
 def evaluate_planner(env: Any, episodes: int, seed: int, *, progress: bool = False,

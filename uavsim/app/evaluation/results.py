@@ -1,19 +1,15 @@
-"""Evaluate a deterministic policy on the pursuit env: outcome rates, mean steps, path length.
+"""An evaluation's result: outcome rates, mean steps, path length; its rates and its result file.
 
-This module knows the UAV env's outcomes (``info["outcome"]``) and the pursuer's pose
-(``info["pursuer"] = (x, y, v, theta)``); it also runs on any Gymnasium env, where an episode
-without ``info["outcome"]`` counts as "timeout" when truncated and "terminated" otherwise, and
-the path length is None. No torch here: the policy is any callable obs -> action.
-``uavsim evaluate`` runs ``uavsim.app.evaluation.batched`` (many episodes at once); ``evaluate_policy``
-is its sequential reference, with the same protocol (``SEEDING``).
+It knows the UAV env's outcomes (``info["outcome"]``); on any other Gymnasium env an episode
+without one counts as "timeout" when truncated and "terminated" otherwise, and the path length
+is None. ``uavsim.app.evaluation.batched`` runs the episodes (``evaluate_batched``, and its
+one-env reference ``evaluate_sequential``, both with the protocol ``SEEDING``) and summarizes
+them into an ``EvaluationResult``.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
-from typing import Any, Callable
-
-import numpy as np
+from typing import Any
 
 from uavsim.params import OUTCOMES
 
@@ -90,32 +86,6 @@ SEEDING = "per-episode seed+i"
 episode's outcome depends only on (policy, env settings, seed + i), whichever path ran it."""
 
 
-def evaluate_policy(policy: Callable[[np.ndarray], np.ndarray], env, episodes: int = 1000, seed: int = 0,
-                    progress: bool = False, meta: dict[str, Any] | None = None) -> EvaluationResult:
-    """The sequential reference path: one episode after another on ``env``, stepped by
-    ``agents.rollout``, episode i reset with ``seed + i`` (``SEEDING``). It gives the numbers of
-    ``uavsim.app.evaluation.batched.evaluate_batched`` for a policy whose batched rows equal its single
-    calls (``agents.numpy_policy.NumpyPolicy``)."""
-    from agents.rollout import run_episode
-    from uavsim.app.evaluation.batched import EpisodeRecord, summarize
-
-    if episodes < 1:
-        raise ValueError(f"--episodes: must be >= 1, got {episodes}")
-    indices = range(episodes)
-    if progress:
-        from tqdm import tqdm
-
-        indices = tqdm(indices, unit="ep", dynamic_ncols=True)
-    records = []
-    for i in indices:
-        path = _PathLength()
-        ep = run_episode(env, policy, seed=seed + i, index=i, on_reset=path.reset, on_step=path.step)
-        success = bool(ep.info.get("is_success", ep.outcome == "captured"))
-        records.append(EpisodeRecord(i, seed + i, ep.outcome, success, ep.steps, ep.episode_return,
-                                     path.total if path.known else None))
-    return summarize(records, seed, {"seeding": SEEDING, **(meta or {})})
-
-
 def numpy_actor(policy):
     """``agents.load_policy``'s policy as ``agents.numpy_policy.NumpyPolicy``, whose batched rows
     equal its single calls, so the batched and the sequential path (and the diagnosis) fly the
@@ -126,32 +96,6 @@ def numpy_actor(policy):
         return NumpyPolicy.from_policy(policy)
     except (AttributeError, TypeError, ValueError):
         return policy
-
-
-class _PathLength:
-    """Sums one episode's pursuer step lengths from ``info["pursuer"]`` (None once an info lacks it)."""
-
-    def __init__(self) -> None:
-        self.total, self.known, self._last = 0.0, True, None
-
-    def reset(self, obs, info: dict[str, Any]) -> None:
-        self._last = _xy(info)
-        self.known = self._last is not None
-
-    def step(self, t) -> None:
-        xy = _xy(t.info) if self.known else None
-        if xy is None:
-            self.known = False
-            return
-        self.total += math.hypot(xy[0] - self._last[0], xy[1] - self._last[1])
-        self._last = xy
-
-
-def _xy(info: dict[str, Any]) -> tuple[float, float] | None:
-    pursuer = info.get("pursuer")
-    if pursuer is None:
-        return None
-    return float(pursuer[0]), float(pursuer[1])
 
 
 def _pct(x: float) -> str:
@@ -240,10 +184,3 @@ def check_overwrite(path, settings: dict[str, Any], checkpoint: Any = None, *, f
     if diffs:
         raise ValueError(f"{path}: holds a result of other settings ({'; '.join(diffs)}); give another --out, "
                          f"or {flag} to replace it")
-
-
-def write_json(path, data: dict[str, Any]) -> None:
-    """Deprecated alias of ``agents.fileio.atomic_write_json`` (the one atomic writer)."""
-    from agents.fileio import atomic_write_json
-
-    atomic_write_json(path, data)
