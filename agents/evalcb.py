@@ -42,7 +42,7 @@ import numpy as np
 from agents.callbacks import Callback
 from agents.checkpoint import save_actor
 from agents.fileio import atomic_write_bytes, atomic_write_text, fsync_directory
-from agents.rollout import run_episode
+from agents.rollout import batch_policy, run_batched
 
 EVALUATIONS_FILE = "evaluations.csv"
 BEST_FILE = "best.pt"
@@ -152,16 +152,13 @@ def deterministic_policy(agent: Any) -> Callable[[np.ndarray], np.ndarray]:
 
 def evaluate_agent(agent: Any, env: Any, episodes: int, seed: int,
                    stop: Callable[[], bool] | None = None) -> list[Any] | None:
-    """``episodes`` deterministic episodes (``agents.rollout.Episode``), episode i reset with
-    ``seed + i``; None when ``stop()`` cut one short."""
-    policy = deterministic_policy(agent)
-    out = []
-    for i in range(episodes):
-        ep = run_episode(env, policy, seed=seed + i, index=i, stop=stop)
-        if not ep.done:
-            return None
-        out.append(ep)
-    return out
+    """``episodes`` deterministic episodes (``agents.rollout.Episode``) on ``env``, episode i
+    reset with ``seed + i`` (``run_batched`` with one env, the policy called on one observation
+    at a time); None when ``stop()`` cut one short."""
+    eps = run_batched([env], batch_policy(deterministic_policy(agent)), range(seed, seed + episodes), stop=stop)
+    if len(eps) < episodes or not all(ep.done for ep in eps):
+        return None
+    return eps
 
 
 def tracking_rate(episodes: list[Any]) -> float:
