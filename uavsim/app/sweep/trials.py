@@ -11,6 +11,7 @@ from typing import Any, Callable, Iterable
 
 import gymnasium as gym
 
+from agents.rollout import outcome_of
 from uavsim.app.sweep.model import DEFAULT_ENV_ID, SUCCESS_WINDOW, SweepError, Trial, trial_settings, agent_config
 
 
@@ -52,10 +53,9 @@ class EpisodeReporter(gym.Wrapper):
             self.episode += 1
             success = bool(info.get("is_success", False))
             self._recent = (self._recent + [int(success)])[-SUCCESS_WINDOW:]
-            outcome = info.get("outcome") or ("terminated" if terminated else "timeout")
             self._report({"episode": self.episode, "return": self._return, "steps": self._steps,
                           "success": int(success), "success_rate": sum(self._recent) / len(self._recent),
-                          "outcome": str(outcome)})
+                          "outcome": outcome_of(info, terminated, truncated)})
         return obs, reward, terminated, truncated, info
 
 
