@@ -1,6 +1,5 @@
 """uavsim sweep: the sweep file's validation and trials, one trial without Ray, and whole sweeps on
 Ray Tune in local mode (end to end; killed mid-sweep and resumed)."""
-import argparse
 import csv
 import json
 import os
@@ -144,8 +143,8 @@ def test_the_study_grid():
 
 
 def test_importing_the_sweep_command_does_not_import_ray():
-    code = ("import sys, argparse; import uavsim.app.commands.sweep as c, uavsim.app.sweep, uavsim.app.stats.report; "
-            "p = argparse.ArgumentParser(); c.register(p.add_subparsers()); "
+    code = ("import sys; import uavsim.app.sweep, uavsim.app.stats.report; from uavsim.app.cli import build_parser; "
+            "build_parser(); "
             "print(sorted(m for m in ('ray', 'rliable', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.strip() == "[]"
@@ -230,12 +229,9 @@ def test_a_finished_trial_copied_from_git_counts_as_finished_whatever_its_file_t
 
 # --------------------------------------------------------------------------- whole sweeps on Ray Tune
 def _run_cli(argv):
-    parser = argparse.ArgumentParser(prog="uavsim")
-    from uavsim.app.commands import sweep as sweep_cmd
+    from uavsim.app.cli import main
 
-    sweep_cmd.register(parser.add_subparsers())
-    args = parser.parse_args(["sweep", *argv])
-    return args.func(args)
+    return main(["sweep", *argv])
 
 
 @needs_ray

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from uavsim.app.stats.report import DEFAULT_REPS
 
@@ -123,14 +122,9 @@ def _need_ray() -> None:
 
 
 def _report(args: argparse.Namespace) -> int:
-    try:
-        import rliable  # noqa: F401
-    except ImportError as exc:
-        raise ValueError(f"rliable is not installed ({exc}); install the extra: pip install -e .[sweep]") from None
-    from uavsim.app.stats.report import default_report_dir, write_report
+    from uavsim.app.stats.report import sweep_report
 
-    out = Path(args.out) if args.out else default_report_dir(args.report)
-    write_report(args.report, out, reps=args.reps, window=args.window)
+    out = sweep_report(args.report, args.out, reps=args.reps, window=args.window)
     print((out / "report.md").read_text())
     print(f"written {out}/report.md, stats.json and figures", file=sys.stderr)
     return 0

@@ -152,3 +152,14 @@ def format_report(result: dict[str, Any], figures: list[Path], paths: list) -> s
 def default_report_dir(paths: list[str | os.PathLike]) -> Path:
     """``DIR/report`` for one folder given, else ``runs/sweeps/report``."""
     return Path(paths[0]) / "report" if len(paths) == 1 else Path("runs") / "sweeps" / "report"
+
+
+def sweep_report(paths: list[str | os.PathLike], out: str | os.PathLike | None = None, *, reps: int = DEFAULT_REPS,
+                 window: int = LAST_EPISODES) -> Path:
+    """``uavsim sweep --report``: ``write_report`` into ``out`` (default ``default_report_dir``);
+    ``ValueError`` when rliable (the ``sweep`` extra) is not installed."""
+    try:
+        import rliable  # noqa: F401
+    except ImportError as exc:
+        raise ValueError(f"rliable is not installed ({exc}); install the extra: pip install -e .[sweep]") from None
+    return write_report(paths, Path(out) if out else default_report_dir(paths), reps=reps, window=window)
