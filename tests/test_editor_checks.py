@@ -152,8 +152,9 @@ def test_a_generated_layout_overlaps_on_purpose_and_is_not_warned_about(capsys):
 
 
 def test_the_editor_and_the_command_sample_as_many_resets():
-    from uavsim.app.commands import scenario as scenario_cmd
+    from uavsim.app.cli import build_parser
     from uavsim.app.editor import checks as editor_checks
     from uavsim.scenario import checks
 
-    assert scenario_cmd.CHECK_EPISODES == editor_checks.CHECK_EPISODES == checks.CHECK_EPISODES == 200
+    default = build_parser().parse_args(["scenario", "check", "simple"]).episodes
+    assert default == editor_checks.CHECK_EPISODES == checks.CHECK_EPISODES == 200
