@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import functools
+import math
 
 import gymnasium as gym
 import numpy as np
@@ -51,6 +52,33 @@ def test_batched_episodes_identical_to_sequential(policy, scenario, n_envs):
     assert sum(counting.sizes) == sum(r.steps for r in sequential)
     assert len(set(r.steps for r in sequential)) > 1
     assert len(set(counting.sizes)) > 1
+
+
+def test_the_one_env_reference_is_a_plain_loop(policy):
+    """The reference path against a loop written out here: one observation per policy call, the
+    return and the path length summed in step order."""
+    seeds = range(200, 206)
+    expected = []
+    env = gym.make("uavsim/Pursuit-v0", scenario="complex")
+    for i, s in enumerate(seeds):
+        obs, info = env.reset(seed=s)
+        last, path, ret, steps, done = info["pursuer"][:2], 0.0, 0.0, 0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(policy(obs))
+            ret += float(reward)
+            steps += 1
+            path += math.hypot(info["pursuer"][0] - last[0], info["pursuer"][1] - last[1])
+            last, done = info["pursuer"][:2], terminated or truncated
+        expected.append(be.EpisodeRecord(i, s, info["outcome"], bool(info["is_success"]), steps, ret, path))
+    assert be.episode_records(policy, [gym.make("uavsim/Pursuit-v0", scenario="complex")], seeds) == expected
+    assert len({r.outcome for r in expected}) > 1 or len({r.steps for r in expected}) > 1
+
+
+def test_workers_give_the_records_of_one_env_with_their_indices(policy):
+    make_env = functools.partial(gym.make, "uavsim/Pursuit-v0", scenario="simple")
+    seeds = range(30, 41)
+    assert be.evaluate_seeds(policy, make_env, seeds, n_envs=2, workers=2) == be.episode_records(policy, [make_env()],
+                                                                                                   seeds)
 
 
 def test_evaluate_batched_equals_evaluate_sequential_and_workers(policy):

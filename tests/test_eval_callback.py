@@ -1,6 +1,5 @@
 """Evaluation during training (agents.evalcb): its own seeded env, the best actor kept, resume."""
 import csv
-import shutil
 
 import numpy as np
 import pytest
@@ -382,3 +381,36 @@ def test_plot_reads_old_new_and_migrated_evaluations(tmp_path):
     assert np.isnan(mixed.tracking[:3]).all() and mixed.tracking[3] == 100.0 * new.tracking_rate
     plot_curves([run], tmp_path / "mixed.png")
     assert (tmp_path / "old.png").stat().st_size > 0 and (tmp_path / "mixed.png").stat().st_size > 0
+
+
+def test_training_time_evaluation_flies_the_episodes_uavsim_evaluate_flies(tmp_path):
+    """The same actor on the same seeds: the callback's test episodes are the batched evaluator's,
+    episode for episode (outcome, steps, return bit for bit), and so are its rates."""
+    import functools
+
+    import gymnasium as gym
+
+    import uavsim  # noqa: F401  (registers the env)
+    from agents.checkpoint import load_checkpoint
+    from agents.evalcb import evaluate_agent
+    from uavsim.app.evaluation.batched import evaluate_seeds, summarize
+    from uavsim.app.evaluation.results import numpy_actor
+
+    checkpoint = "runs/repro/td3-s0/checkpoint.pt"  # committed with the reproduction
+    agent, _ = load_checkpoint(checkpoint, load_replay=False)
+    make = functools.partial(gym.make, "uavsim/Pursuit-v0", scenario="complex")
+    seeds = range(12345, 12357)
+    eps = evaluate_agent(agent, make(), len(seeds), seeds[0])
+    records = evaluate_seeds(numpy_actor(load_policy(checkpoint)), make, seeds, n_envs=4)
+    assert [(e.outcome, e.steps, e.episode_return, e.success) for e in eps] == \
+        [(r.outcome, r.steps, r.ret, r.success) for r in records]
+    assert len({e.steps for e in eps}) > 1
+    cb = EvalCallback(EvalSpec(every=1, episodes=len(seeds), make_env=make, seed=seeds[0]), agent, tmp_path, run={},
+                      first_episode=0, resumed=False)
+    row = cb.evaluate(1, 0)
+    cb.close()
+    result = summarize(records, seeds[0])
+    assert (row.success_rate, row.tracking_rate, row.mean_steps) == \
+        (result.success_rate, result.tracking_rate, result.mean_steps)
+    # the means of the same returns: numpy's pairwise mean here, math.fsum there
+    assert row.mean_return == pytest.approx(result.mean_return, rel=1e-12, abs=0)
