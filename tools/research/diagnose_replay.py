@@ -123,49 +123,63 @@ class Episode:
         return len(self.actions)
 
 
+def _recording(index: int, rng: dict | None, obs: np.ndarray, info: dict) -> Episode:
+    """An ``Episode`` holding its state at (obs, info), to be extended step by step (``_record``)."""
+    return Episode(index=index, rng=rng or {}, outcome="running", obs=[obs], pursuer=[info["pursuer"]],
+                   evader=[info["evader"]], lidar=[np.asarray(info["lidar"])])
+
+
+def _record(ep: Episode, t: rollout.Transition) -> None:
+    """One step of the runner into ``ep``."""
+    ep.actions.append(t.action)
+    ep.rewards.append(float(t.reward))
+    ep.terms.append(dict(t.info["reward_terms"]))
+    ep.obs.append(t.next_obs)
+    ep.pursuer.append(t.info["pursuer"])
+    ep.evader.append(t.info["evader"])
+    ep.lidar.append(np.asarray(t.info["lidar"]))
+
+
 def run_episode(env, controller: Callable[[np.ndarray, dict], np.ndarray], obs: np.ndarray, info: dict,
                 index: int = -1, rng: dict | None = None, max_steps: int | None = None) -> Episode:
     """Step ``controller(obs, info) -> action`` from (obs, info) until the episode ends (or
     ``max_steps`` steps), recording everything ``Episode`` holds (``agents.rollout`` steps it)."""
-    ep = Episode(index=index, rng=rng or {}, outcome="running", obs=[obs], pursuer=[info["pursuer"]],
-                 evader=[info["evader"]], lidar=[np.asarray(info["lidar"])])
-
-    def record(t) -> None:
-        ep.actions.append(t.action)
-        ep.rewards.append(float(t.reward))
-        ep.terms.append(dict(t.info["reward_terms"]))
-        ep.obs.append(t.next_obs)
-        ep.pursuer.append(t.info["pursuer"])
-        ep.evader.append(t.info["evader"])
-        ep.lidar.append(np.asarray(t.info["lidar"]))
-
+    ep = _recording(index, rng, obs, info)
     ran = rollout.run_episode(env, lambda o, i: np.asarray(controller(o, i)), start=(obs, info), max_steps=max_steps,
-                              on_step=record, with_info=True)
-    ep.outcome = ran.info.get("outcome") or ("terminated" if ran.done else "running")
+                              on_step=lambda t: _record(ep, t), with_info=True)
+    ep.outcome = ran.outcome
     return ep
 
 
 def evaluate(env, policy: Policy, episodes: int, seed: int, keep: Callable[[Episode], bool],
              progress: bool = False) -> tuple[dict[str, int], list[Episode]]:
-    """The evaluation pass (seeded as ``uavsim.app.evaluation.results.evaluate_policy``): outcome counts and
-    the recorded episodes for which ``keep(episode)`` is true."""
+    """The evaluation pass, ``uavsim evaluate``'s episodes (``agents.rollout.run_batched`` on
+    ``env``, episode i reset with ``seed + i``): outcome counts and the recorded episodes for
+    which ``keep(episode)`` is true."""
+    from tqdm import tqdm
+
     from uavsim.params import OUTCOMES
 
     counts: Counter[str] = Counter({o: 0 for o in OUTCOMES})
     kept: list[Episode] = []
-    iterator = range(episodes)
-    if progress:
-        from tqdm import tqdm
+    recording: dict[int, Episode] = {}
+    bar = tqdm(total=episodes, unit="ep", desc="evaluate", dynamic_ncols=True, file=sys.stderr, disable=not progress)
 
-        iterator = tqdm(iterator, unit="ep", desc="evaluate", dynamic_ncols=True, file=sys.stderr)
-    for i in iterator:  # episode i reset with seed + i (uavsim.app.evaluation.results.SEEDING)
-        state = seeded_rng_state(seed + i)
-        obs, info = env.reset(seed=seed + i)
-        ep = run_episode(env, lambda o, _info: policy(o), obs, info, index=i, rng=state)
+    def on_reset(run: rollout.Episode) -> None:
+        recording[run.index] = _recording(run.index, seeded_rng_state(run.seed), run.reset_obs, run.reset_info)
+
+    def on_end(run: rollout.Episode) -> None:
+        ep = recording.pop(run.index)
+        ep.outcome = run.outcome
         counts[ep.outcome] += 1
         if keep(ep):
             ep.obstacles = np.array(env.unwrapped.obstacles, copy=True)
             kept.append(ep)
+        bar.update(1)
+
+    with bar:
+        rollout.run_batched([env], rollout.batch_policy(policy), range(seed, seed + episodes), on_reset=on_reset,
+                            on_step=lambda run, t: _record(recording[run.index], t), on_end=on_end)
     return dict(counts), kept
 
 
