@@ -140,7 +140,7 @@ def test_errors_and_warnings_match_between_the_command_and_the_editor(tmp_path, 
 
 def test_a_generated_layout_overlaps_on_purpose_and_is_not_warned_about(capsys):
     from uavsim.scenario import load_scenario
-    from uavsim.scenario.checks import check_map, circle_findings
+    from uavsim.scenario.mapcheck import check_map, circle_findings
 
     s = load_scenario("generated-1000")  # allow_overlap true: its drawn circles overlap by design
     assert s.generator.allow_overlap
@@ -154,7 +154,7 @@ def test_a_generated_layout_overlaps_on_purpose_and_is_not_warned_about(capsys):
 def test_the_editor_and_the_command_sample_as_many_resets():
     from uavsim.app.cli import build_parser
     from uavsim.app.editor import checks as editor_checks
-    from uavsim.scenario import checks
+    from uavsim.scenario import mapcheck
 
     default = build_parser().parse_args(["scenario", "check", "simple"]).episodes
-    assert default == editor_checks.CHECK_EPISODES == checks.CHECK_EPISODES == 200
+    assert default == editor_checks.CHECK_EPISODES == mapcheck.CHECK_EPISODES == 200

@@ -18,7 +18,7 @@ from uavsim.scenario import (
     scenario_to_dict,
     varies_per_episode,
 )
-from uavsim.scenario.family import family_document
+from uavsim.scenario.loading import family_document
 
 A = [{"x": 50, "y": 50, "radius": 10}]
 B = [{"x": 200, "y": 100, "radius": 20}, {"x": 100, "y": 220, "radius": 15}]

@@ -14,27 +14,26 @@ arena, reward terms that could overflow, obstacles outside the arena, fixed spaw
 obstacles, impossible spawn separation, maps where no valid spawn exists (a free-space grid
 search), and spawns the env's sampler cannot find (trial draws).
 
-One module per concern: ``reading`` (sources -> plain JSON), ``messages`` (the schema and its
-errors in words), ``overrides`` (``make(..., key=value)``), ``build`` (JSON <-> dataclasses),
-``checks``, ``feasibility`` and ``sampling`` (what the schema cannot check; trial resets),
-``generator`` (obstacle draws) and ``spawn`` (start positions): the last two are the env's
-samplers at every reset, and the trial resets use them.
+One module per concern: ``loading`` (``load_scenario``, map families), ``reading`` (sources ->
+plain JSON), ``messages`` (the schema and its errors in words), ``overrides`` (``make(...,
+key=value)``), ``build`` (JSON <-> dataclasses), ``checks``, ``feasibility`` and ``sampling``
+(what the schema cannot check; trial resets), ``generator`` (obstacle draws) and ``spawn``
+(start positions): the last two are the env's samplers at every reset, and the trial resets use
+them. ``mapcheck`` is a map's whole check as ``uavsim scenario check`` and the editor report it.
 """
 from __future__ import annotations
 
-from typing import Any
-
-from uavsim import params as P
 from uavsim.geometry import obstacles_array  # re-exported: callers import it from here too
 
-from .build import SECTIONS, build, scenario_hash, scenario_to_dict
+from .build import SECTIONS, scenario_hash, scenario_to_dict
 from .checks import PER_EPISODE_TEST_DRAWS
 from .errors import ScenarioError
 from .feasibility import FEASIBILITY_GRID, free_space_extremes, free_space_grid
 from .generator import MAX_CANDIDATES_PER_OBSTACLE, draw_obstacles, episode_obstacles, varies_per_episode
-from .messages import SCHEMA_PATH, check_document, scenario_schema
-from .overrides import EXTRA_OVERRIDES, apply_overrides, call_label
-from .reading import SCENARIO_DIR, bundled_scenarios, read_source
+from .loading import load_scenario
+from .messages import SCHEMA_PATH, scenario_schema
+from .overrides import EXTRA_OVERRIDES
+from .reading import SCENARIO_DIR, bundled_scenarios
 
 __all__ = [
     "EXTRA_OVERRIDES",
@@ -58,29 +57,3 @@ __all__ = [
     "varies_per_episode",
 ]
 
-
-def load_scenario(source: Any = "simple", **overrides: Any) -> P.Scenario:
-    """Load, validate and build a scenario.
-
-    ``source`` is a bundled name (``"simple"``, ``"complex"``, ``"generated-1000"``), a path to
-    a JSON file, a dict in the JSON layout, or a ``Scenario`` (re-validated, then overridden);
-    a list of those is a map family (``uavsim.scenario.family``: one layout drawn per episode).
-    ``overrides`` are the flat names of ``uavsim.params.OVERRIDES`` (``capture_radius=3``,
-    ``noise=True``...) plus ``obstacles`` (list of ``(x, y, r)``, dicts or an (N, 3) array),
-    ``generator`` (dict as the JSON ``obstacle_generator``, or None), ``pursuer_spawn`` and
-    ``evader_spawn`` (dicts as in the JSON, or None to randomise). ``obstacles`` replaces a
-    generator and ``generator`` replaces fixed obstacles.
-
-    Raises ``ScenarioError`` (a ``ValueError``) naming the source, the JSON path (or the
-    keyword) and the problem.
-    """
-    if isinstance(source, (list, tuple)):  # several maps: a family, one layout per episode
-        from .family import family_document
-
-        source = family_document(source) if len(source) != 1 else source[0]
-    data, label, origin = read_source(source)
-    check_document(data, label)
-    if overrides:
-        data = apply_overrides(data, overrides)
-        label = f"{label} with {call_label(overrides)}"
-    return build(data, label, origin)

@@ -3,7 +3,7 @@
 Prints ``OK  path (name: N obstacles)`` or ``ERROR path: message`` for each file, then one
 indented line for each further finding: ``  also: ...`` (another error) and ``  warning: ...``
 (overlapping circles, which the simulator accepts), and exits 1 if any file has an error. The
-findings are ``uavsim.scenario.checks.check_map``'s, the ones the map editor shows too. Besides
+findings are ``uavsim.scenario.mapcheck.check_map``'s, the ones the map editor shows too. Besides
 the load-time checks it samples episodes' obstacle layouts and spawns as the env draws them at
 reset (``--episodes``, default 200; it stops early after 20 failures), and reports the estimated
 failure rate of a per-episode generator: any failure is an error, since a training run stops at
@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 CHECK_EPISODES = 200
-"""Resets sampled per file by default to estimate a failure rate (``checks.CHECK_EPISODES``)."""
+"""Resets sampled per file by default to estimate a failure rate (``mapcheck.CHECK_EPISODES``)."""
 
 
 def register(groups) -> None:
@@ -57,7 +57,7 @@ def _episodes(text: str) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    from uavsim.scenario.checks import check_map
+    from uavsim.scenario.mapcheck import check_map
 
     failed = False
     for file in args.files:

@@ -1,6 +1,6 @@
 """Live validation of the map being edited: ``uavsim scenario check``'s findings, word for word.
 
-``validate(doc, state)`` runs ``uavsim.scenario.checks.check_map`` on the document as it would be
+``validate(doc, state)`` runs ``uavsim.scenario.mapcheck.check_map`` on the document as it would be
 saved, the function behind ``uavsim scenario check``: the loader, the sampled resets, every circle
 past a wall (errors, each with its JSON path, not just the first one the loader stops at) and every
 pair of overlapping circles (warnings: the simulator accepts overlaps, but a user drawing circles
@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from uavsim import params as P
-from uavsim.scenario.checks import CHECK_EPISODES, Finding, check_map, circle_findings
+from uavsim.scenario.mapcheck import CHECK_EPISODES, Finding, check_map, circle_findings
 
 from . import io
 from . import model as M

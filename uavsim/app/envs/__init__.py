@@ -3,7 +3,7 @@ reproduce and diagnose all build their env here, so a scenario field means the s
 
 How the env of a command is resolved (docs/MODEL.md, "Runs"):
 
-1. The map: the ``--scenario`` given (several maps: one family, ``uavsim.scenario.family``); else, for a trained agent, the map content it trained on
+1. The map: the ``--scenario`` given (several maps: one family, ``uavsim.scenario.loading``); else, for a trained agent, the map content it trained on
    (the scenario dict its run stored; for runs older than that, its scenario name); else
    ``simple``. Every field of the map file is used as written.
 2. Settings (``--noise``, ``--max-steps``, ...): a flag overrides the map's field only when it is
@@ -91,7 +91,7 @@ def choose_env(*, env_id: str | None = None, scenario: Any = None, settings: dic
         if len(scenario) == 1:
             scenario = scenario[0]
         else:
-            from uavsim.scenario.family import family_document
+            from uavsim.scenario.loading import family_document
 
             scenario = family_document(scenario)
     if scenario is not None:

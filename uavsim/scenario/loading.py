@@ -1,16 +1,50 @@
-"""A map family from several map files: one scenario whose ``obstacle_layouts`` are the files'
-obstacles, every other field shared (``uavsim train --scenario a.json b.json``)."""
+"""``load_scenario``: a source (a bundled name, a file, a dict, a ``Scenario``) -> a checked
+``Scenario``; and a map family from several sources (``family_document``): one scenario whose
+``obstacle_layouts`` are the maps' obstacles, every other field shared (``uavsim train --scenario
+a.json b.json``). One module, as each loads through the other (each map of a family is loaded
+on its own first).
+"""
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any, Sequence
 
-from .build import scenario_to_dict
+from uavsim import params as P
+
+from .build import build, scenario_to_dict
 from .errors import ScenarioError
+from .messages import check_document
+from .overrides import apply_overrides, call_label
+from .reading import read_source
 
 OWN_FIELDS = ("name", "description", "obstacles", "obstacle_generator", "obstacle_layouts")
 """What each map of a family keeps for itself; every other field must agree across the maps."""
 MAX_MAPS = 1000
+
+
+def load_scenario(source: Any = "simple", **overrides: Any) -> P.Scenario:
+    """Load, validate and build a scenario.
+
+    ``source`` is a bundled name (``"simple"``, ``"complex"``, ``"generated-1000"``), a path to
+    a JSON file, a dict in the JSON layout, or a ``Scenario`` (re-validated, then overridden);
+    a list of those is a map family (``family_document``: one layout drawn per episode).
+    ``overrides`` are the flat names of ``uavsim.params.OVERRIDES`` (``capture_radius=3``,
+    ``noise=True``...) plus ``obstacles`` (list of ``(x, y, r)``, dicts or an (N, 3) array),
+    ``generator`` (dict as the JSON ``obstacle_generator``, or None), ``pursuer_spawn`` and
+    ``evader_spawn`` (dicts as in the JSON, or None to randomise). ``obstacles`` replaces a
+    generator and ``generator`` replaces fixed obstacles.
+
+    Raises ``ScenarioError`` (a ``ValueError``) naming the source, the JSON path (or the
+    keyword) and the problem.
+    """
+    if isinstance(source, (list, tuple)):  # several maps: a family, one layout per episode
+        source = family_document(source) if len(source) != 1 else source[0]
+    data, label, origin = read_source(source)
+    check_document(data, label)
+    if overrides:
+        data = apply_overrides(data, overrides)
+        label = f"{label} with {call_label(overrides)}"
+    return build(data, label, origin)
 
 
 def family_document(sources: Sequence[Any]) -> dict[str, Any]:
@@ -22,8 +56,6 @@ def family_document(sources: Sequence[Any]) -> dict[str, Any]:
     to the first map's: a family shares one observation and one reward. Errors name the map and
     the field.
     """
-    from . import load_scenario
-
     if not sources:
         raise ScenarioError("--scenario", "", "a map family needs at least one map")
     if len(sources) > MAX_MAPS:
