@@ -123,3 +123,172 @@ def test_a_command_without_its_extra_says_what_to_install():
             "sys.exit(main(['train', '--episodes', '1', '--no-progress']))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert out.returncode == 2 and "pip install 'uavsim[train]'" in out.stderr, out.stderr
+
+
+# ---------------------------------------------------------------- the project's own import graph
+PROJECT_PACKAGES = ("uavsim", "agents")
+
+
+def project_modules() -> dict[str, Path]:
+    """Dotted name -> file of every module of uavsim/ and agents/ (a package by its __init__)."""
+    found = {}
+    for package in PROJECT_PACKAGES:
+        for f in sources(package):
+            parts = f.relative_to(ROOT).with_suffix("").parts
+            found[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = f
+    return found
+
+
+def _type_checking_only(tree: ast.AST) -> set[int]:
+    """The ids of nodes under ``if TYPE_CHECKING:``: never run, so no import at run time."""
+    skipped = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            skipped |= {id(n) for stmt in node.body for n in ast.walk(stmt)}
+    return skipped
+
+
+def project_imports(name: str, path: Path, modules: dict[str, Path]) -> list[tuple[str, list[str], int, str | None]]:
+    """(imported project module, the names taken from it, line, the local name bound to the
+    module by ``from pkg import submodule [as local]``) for every import in module ``name``, at
+    module level or inside a function alike; ``from pkg.mod import x`` takes ``x`` from ``pkg.mod``."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    skipped = _type_checking_only(tree)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = []
+    for node in ast.walk(tree):
+        if id(node) in skipped:
+            continue
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                parts = alias.name.split(".")
+                prefixes = [".".join(parts[:k]) for k in range(len(parts), 0, -1)]
+                target = next((p for p in prefixes if p in modules), None)
+                if target is not None:
+                    found.append((target, [], node.lineno, None))
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[:len(package.split(".")) - (node.level - 1)]
+                source = ".".join(base + ([node.module] if node.module else []))
+            else:
+                source = node.module or ""
+            if source not in modules:
+                continue
+            taken = []
+            for alias in node.names:
+                if f"{source}.{alias.name}" in modules:
+                    found.append((f"{source}.{alias.name}", [], node.lineno, alias.asname or alias.name))
+                else:
+                    taken.append(alias.name)
+            if taken:
+                found.append((source, taken, node.lineno, None))
+    return found
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the project modules importing it runs: the ones it names, and the packages above
+    them that it is not inside itself (importing ``a.b.c`` from outside ``a.b`` runs ``a/b/__init__``)."""
+    modules = project_modules()
+    graph: dict[str, set[str]] = {name: set() for name in modules}
+    for name, path in modules.items():
+        for target, _, _, _ in project_imports(name, path, modules):
+            parts = target.split(".")
+            for k in range(1, len(parts) + 1):
+                above = ".".join(parts[:k])
+                inside = name == above or name.startswith(above + ".")
+                if above in modules and above != name and (k == len(parts) or not inside):
+                    graph[name].add(above)
+    return graph
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The shortest cycle through each module that lies on one (breadth-first search back to it),
+    each cycle once, starting at its smallest module."""
+    cycles = set()
+    for start in sorted(graph):
+        paths = {start: [start]}
+        frontier = [start]
+        back = None
+        while frontier and back is None:
+            nxt = []
+            for v in frontier:
+                if start in graph[v]:
+                    back = paths[v]
+                    break
+                for w in sorted(graph[v]):
+                    if w not in paths:
+                        paths[w] = paths[v] + [w]
+                        nxt.append(w)
+            frontier = nxt
+        if back is not None:
+            k = back.index(min(back))
+            cycles.add(tuple(back[k:] + back[:k]))
+    return [[*c, c[0]] for c in sorted(cycles)]
+
+
+def test_no_import_cycles_in_the_project():
+    """No two modules of uavsim/ and agents/ import each other, directly or round a circle, counting
+    the imports inside functions too (a lazy import dodges the error, not the circle) and the
+    package ``__init__`` an import from outside a package runs."""
+    cycles = [" -> ".join(c) for c in import_cycles(import_graph())]
+    assert not cycles, "import cycles:\n" + "\n".join(cycles)
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def test_no_module_takes_a_private_name_from_another():
+    """A name with a leading underscore belongs to its module: another module of the project
+    neither imports it (``from x import _y``) nor reaches it (``x._y`` with ``x`` an imported module)."""
+    modules = project_modules()
+    bad = []
+    for name, path in modules.items():
+        where = path.relative_to(ROOT)
+        bound: dict[str, str] = {}  # local name -> the module it stands for
+        for target, taken, line, local in project_imports(name, path, modules):
+            bad += [f"{where}:{line} imports {n} from {target}" for n in taken if _is_private(n)]
+            if _is_private(target.rpartition(".")[2]):
+                bad.append(f"{where}:{line} imports the private module {target}")
+            if local is not None:
+                bound[local] = target
+        tree = ast.parse(path.read_text(), filename=str(path))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                for alias in node.names:
+                    top = alias.name.split(".")[0]
+                    bound[alias.asname or top] = alias.name if alias.asname else top
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.Attribute) or not _is_private(node.attr):
+                continue
+            chain, base = [], node.value
+            while isinstance(base, ast.Attribute):
+                chain.append(base.attr)
+                base = base.value
+            if not isinstance(base, ast.Name) or base.id not in bound:
+                continue
+            dotted = ".".join([bound[base.id], *reversed(chain)])
+            if dotted in modules and dotted != name:
+                bad.append(f"{where}:{node.lineno} reaches {dotted}.{node.attr}")
+    assert not bad, "private names used across modules:\n" + "\n".join(sorted(set(bad)))
+
+
+def test_only_the_dispatcher_imports_the_command_modules():
+    """Commands are thin, over services; nothing but ``uavsim.app.cli`` imports ``uavsim.app.commands``
+    (the library, the tools and the research scripts use the services)."""
+    commands = "uavsim.app.commands"
+    modules = project_modules()
+    files = [f for package in ("uavsim", "agents", "tools") for f in sources(package)]
+    bad = []
+    for f in files:
+        if f == ROOT / "uavsim" / "app" / "cli.py":
+            continue
+        tree = ast.parse(f.read_text(), filename=str(f))
+        name = ".".join(f.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+        hits = [(t, line) for t, _, line, _ in project_imports(name, f, modules)
+                if t == commands or t.startswith(commands + ".")]
+        hits += [(n.value, n.lineno) for n in ast.walk(tree) if isinstance(n, ast.Constant)
+                 and isinstance(n.value, str) and n.value.startswith(commands + ".")]
+        bad += [f"{f.relative_to(ROOT)}:{line} imports {t}" for t, line in hits
+                if not f.is_relative_to(ROOT / "uavsim" / "app" / "commands") or t != commands]
+    assert not bad, "\n".join(sorted(set(bad)))
