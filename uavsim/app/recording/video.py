@@ -38,10 +38,12 @@ def gif_frame(frame: np.ndarray):
 
 
 def write_gif(path: Path, frames: list, durations_ms: list[float]) -> None:
-    """Save quantised frames as a looping GIF; ``durations_ms`` per frame (GIF: 10 ms steps)."""
+    """Save quantised frames as a looping GIF, atomically; ``durations_ms`` per frame (GIF: 10 ms steps)."""
+    from agents.fileio import atomic_write
+
     durations = [max(20, int(round(d / 10.0)) * 10) for d in durations_ms]
-    frames[0].save(path, format="GIF", save_all=True, append_images=frames[1:],
-                   duration=durations, loop=0)
+    atomic_write(path, lambda f: frames[0].save(f, format="GIF", save_all=True, append_images=frames[1:],
+                                                duration=durations, loop=0))
 
 
 def png_paths(out: Path, episodes: int) -> list[Path]:
@@ -154,6 +156,7 @@ def _record_episodes(env, policy, name: str, out: Path, episodes: int, seed: int
     frame of each episode held for ``hold`` seconds and saved as a PNG."""
     import imageio.v3 as iio
 
+    from agents.fileio import atomic_write
     from agents.rollout import run_episodes
 
     frame_ms = 1000.0 / fps
@@ -185,7 +188,7 @@ def _record_episodes(env, policy, name: str, out: Path, episodes: int, seed: int
         for ep in run_episodes(env, policy, episodes, seed=seed, before_reset=before_reset,
                                on_reset=on_reset, on_step=on_step):
             sink.hold(last[0], frame_ms, hold_frames)
-            iio.imwrite(pngs[ep.index], last[0])
+            atomic_write(pngs[ep.index], lambda f: iio.imwrite(f, last[0], extension=pngs[ep.index].suffix))
             results.append((ep.index + 1, ep.info.get("outcome"), ep.steps, ep.episode_return))
             bar.update(1)
         sink.finish()
