@@ -8,7 +8,7 @@ episode ends (the resets are inside the timing). Each env is timed ``--repeats``
 interleaved round-robin so that load drifts hit all of them alike. Times are the CPU time of
 this thread (``time.thread_time``), which other processes on a shared machine barely disturb;
 the median wall time is shown beside it. The table also gives the mean episode length and how
-much of a step goes to ``uavsim.spawn.sample_spawns`` at the resets (diagnostic only), and the
+much of a step goes to ``uavsim.scenario.spawn.sample_spawns`` at the resets (diagnostic only), and the
 CPU model and load average. Targets: a step on simple costs at most 2.5x a Pendulum-v1 step,
 and a step on generated-1000 at most 1.8x a step on simple. Prints FAIL and exits 1 if one is
 missed. ``UAVSIM_FAST=0`` measures the plain path (no caches, public Pymunk API only).

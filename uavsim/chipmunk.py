@@ -354,7 +354,7 @@ def build_grid(obstacles: np.ndarray, c: float, lo: np.ndarray, hi: np.ndarray):
     ``r + c + margin`` of it; a candidate lands in cell ``int(xy * inv_h)`` (coordinates are
     >= c >= 0 and the grid has a spare row and column past ``hi``). ``margin`` (1e-6 of the
     coordinates' scale) dwarfs the rounding in the cell index and the distance test, so every
-    obstacle left out of a cell passes ``d2 >= (r + c) ** 2`` there (see ``uavsim.spawn``).
+    obstacle left out of a cell passes ``d2 >= (r + c) ** 2`` there (see ``uavsim.scenario.spawn``).
     """
     if not (len(obstacles) and c >= 0 and np.all(np.isfinite(obstacles)) and np.all(np.isfinite(hi))
             and np.all(hi >= lo)):
@@ -396,7 +396,7 @@ def build_grid(obstacles: np.ndarray, c: float, lo: np.ndarray, hi: np.ndarray):
 
 def sample_in_order(grid, sep2, p_fixed, e_fixed, rng, low, high, batch: int, max_batches: int,
                     evader_batches: int):
-    """The candidate stream and decisions of ``uavsim.spawn``'s all-obstacles sampler, each
+    """The candidate stream and decisions of ``uavsim.scenario.spawn``'s all-obstacles sampler, each
     candidate tested on its own (Python floats: the same IEEE operations) against its grid
     cell's obstacles only, and only until the spawns are found. None when out of batches."""
     cells, inv_h, ny = grid
