@@ -10,7 +10,7 @@ import gymnasium as gym
 import pytest
 
 import uavsim
-from research import reproduce
+from research import experiments, layout, reproduce
 from uavsim.app import envs
 from uavsim.app.cli import main
 from uavsim.scenario import load_scenario, scenario_hash, scenario_to_dict
@@ -116,9 +116,9 @@ def test_every_field_reaches_every_entry_point(every_field, built, tmp_path, cap
 
 def test_reproduce_builds_its_envs_the_same_way(every_field, built, tmp_path, monkeypatch):
     for name, sub in (("RUNS", "runs"), ("RESULTS", "results"), ("MODELS", "models")):
-        monkeypatch.setattr(reproduce, name, tmp_path / sub)
-    monkeypatch.setattr(reproduce, "EXPERIMENTS", {
-        "x": reproduce.Experiment("td3", scenario=str(every_field), test_maps=(("m", str(every_field)),))})
+        monkeypatch.setattr(layout, name, tmp_path / sub)
+    monkeypatch.setitem(experiments.EXPERIMENTS, "x",
+                        experiments.Experiment("td3", scenario=str(every_field), test_maps=(("m", str(every_field)),)))
     assert reproduce.train("x", episodes=1, seed=0, threads=1, progress=False) == 0
     want = scenario_hash(load_scenario(every_field))
     assert built == [want]

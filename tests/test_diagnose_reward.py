@@ -1,5 +1,6 @@
-"""research.diagnose (behind tools/diagnose_reward.py): the pieces its measurement rests on, each against an expectation
-worked out independently (by hand, in closed form, or by the env's own evaluation loop)."""
+"""research.diagnose and research.diagnose_replay (behind tools/diagnose_reward.py): the pieces its
+measurement rests on, each against an expectation worked out independently (by hand, in closed form,
+or by the env's own evaluation loop)."""
 from __future__ import annotations
 
 import json
@@ -11,6 +12,7 @@ import pytest
 
 import uavsim  # noqa: F401  (registers the env)
 from research import diagnose as dr
+from research import diagnose_replay as replay
 from agents.rollout import batch_policy
 from uavsim.app.evaluation.batched import evaluate_sequential
 from uavsim.env import PursuitEnv
@@ -33,11 +35,11 @@ def _empty_env(pursuer_spawn, evader_spawn, **overrides) -> PursuitEnv:
 # ----------------------------------------------------------------------------- returns
 def test_discounted_return_by_hand():
     # 1 + 0.5*2 + 0.25*3 = 2.75; bootstrap: + 0.5^3 * 4 = 0.5
-    assert dr.discounted_return([1.0, 2.0, 3.0], 0.5) == pytest.approx(2.75, abs=1e-12)
-    assert dr.discounted_return([1.0, 2.0, 3.0], 0.5, bootstrap=4.0) == pytest.approx(3.25, abs=1e-12)
-    assert dr.discounted_return([], 0.9, bootstrap=2.0) == pytest.approx(2.0)
+    assert replay.discounted_return([1.0, 2.0, 3.0], 0.5) == pytest.approx(2.75, abs=1e-12)
+    assert replay.discounted_return([1.0, 2.0, 3.0], 0.5, bootstrap=4.0) == pytest.approx(3.25, abs=1e-12)
+    assert replay.discounted_return([], 0.9, bootstrap=2.0) == pytest.approx(2.0)
     # the README's capture estimate: 20 steps of 0.25 then k_T = 10 at gamma 0.99 (docs/RESULTS.md)
-    g = dr.discounted_return([0.25] * 20, 0.99) + 0.99 ** 20 * 10
+    g = replay.discounted_return([0.25] * 20, 0.99) + 0.99 ** 20 * 10
     assert g == pytest.approx(0.25 * (1 - 0.99 ** 20) / 0.01 + 10 * 0.99 ** 20, abs=1e-9)
 
 
@@ -45,17 +47,17 @@ def test_k_T_rescaling_of_the_terminal_term_by_hand():
     # three steps of shaping 0.1, 0.2, 0.3 and a capture bonus of 10 on the last step
     rewards = [0.1, 0.2, 10.3]
     terminal = [0.0, 0.0, 10.0]
-    scaled = dr.rescale_terminal(rewards, terminal, 30.0 / 10.0)
+    scaled = replay.rescale_terminal(rewards, terminal, 30.0 / 10.0)
     np.testing.assert_allclose(scaled, [0.1, 0.2, 30.3], atol=1e-12)
     # G at k_T = 30 with gamma 0.9: 0.1 + 0.9*0.2 + 0.81*30.3 = 24.823
-    assert dr.discounted_return(scaled, 0.9) == pytest.approx(24.823, abs=1e-9)
+    assert replay.discounted_return(scaled, 0.9) == pytest.approx(24.823, abs=1e-9)
     # a collision's -k_T scales the same way; factor 1 changes nothing
-    np.testing.assert_allclose(dr.rescale_terminal([-9.8], [-10.0], 2.0), [-19.8], atol=1e-12)
-    np.testing.assert_array_equal(dr.rescale_terminal(rewards, terminal, 1.0), rewards)
+    np.testing.assert_allclose(replay.rescale_terminal([-9.8], [-10.0], 2.0), [-19.8], atol=1e-12)
+    np.testing.assert_array_equal(replay.rescale_terminal(rewards, terminal, 1.0), rewards)
 
 
 def test_branch_returns_bootstrap_only_on_timeout():
-    ep = dr.Episode(index=0, rng={}, outcome="timeout", obs=[np.zeros(20)] * 3, rewards=[1.0, 1.0],
+    ep = replay.Episode(index=0, rng={}, outcome="timeout", obs=[np.zeros(20)] * 3, rewards=[1.0, 1.0],
                     terms=[{"terminal": 0.0}, {"terminal": 0.0}], actions=[np.zeros(2)] * 2)
     out = dr.branch_returns(ep, 0.5, lambda o: np.zeros(2), lambda o, a: 8.0, [1.0, 3.0])
     assert out["G"] == pytest.approx(1 + 0.5 + 0.25 * 8)  # truncated: bootstrapped with minQ = 8
@@ -99,7 +101,7 @@ def test_pure_pursuit_capture_time_matches_the_closed_form(evader_vx, expected):
     assert env.scenario.pursuer.dv_max == 0.5 and env.scenario.pursuer.v_max == 2.0
     assert env.scenario.episode.capture_radius == 5.0
     obs, info = env.reset(seed=0)
-    ep = dr.run_episode(env, lambda _o, i: _chase(i["pursuer"], i["evader"]), obs, info)
+    ep = replay.run_episode(env, lambda _o, i: _chase(i["pursuer"], i["evader"]), obs, info)
     assert ep.outcome == "captured"
     assert ep.steps == expected
     gap_before = 50.5 + evader_vx * (expected - 1) - _covered(expected - 1)
@@ -117,7 +119,7 @@ def test_evader_trajectory_does_not_depend_on_the_pursuer():
                        lambda _o, _i: np.array([1.0, -0.5]) if _i["pursuer"][2] > 0.5 else np.array([1.0, 1.0])):
         env = PursuitEnv("complex")
         obs, info = env.reset(seed=7)
-        runs.append(dr.run_episode(env, controller, obs, info, max_steps=300))
+        runs.append(replay.run_episode(env, controller, obs, info, max_steps=300))
     a, b = runs
     n = min(len(a.evader), len(b.evader))
     assert n > 200, "the comparison must cover a long stretch"
@@ -130,7 +132,7 @@ def test_evader_trajectory_does_not_depend_on_the_pursuer():
 def test_evaluation_pass_matches_evaluate_sequential_episode_for_episode_counts():
     """Episode i of the tool is episode i of `uavsim evaluate`: same seeding, same outcomes/steps."""
     env = PursuitEnv("simple", max_steps=120)
-    counts, kept = dr.evaluate(env, _steer_policy, episodes=6, seed=12345, keep=lambda ep: True)
+    counts, kept = replay.evaluate(env, _steer_policy, episodes=6, seed=12345, keep=lambda ep: True)
     result = evaluate_sequential(batch_policy(_steer_policy), PursuitEnv("simple", max_steps=120), episodes=6,
                                  seed=12345)
     assert counts == result.outcomes
@@ -140,32 +142,32 @@ def test_evaluation_pass_matches_evaluate_sequential_episode_for_episode_counts(
 
 def test_replay_to_the_branch_step_is_bit_exact():
     env = PursuitEnv("simple", max_steps=120)
-    _, kept = dr.evaluate(env, _steer_policy, episodes=4, seed=12345, keep=lambda ep: ep.steps > 60)
+    _, kept = replay.evaluate(env, _steer_policy, episodes=4, seed=12345, keep=lambda ep: ep.steps > 60)
     assert len(kept) >= 2 and kept[0].index != kept[-1].index
     for ep in kept[::-1]:  # out of order: each replay must stand on its saved RNG state alone
-        obs, info = dr.replay_to(env, ep, 60)
+        obs, info = replay.replay_to(env, ep, 60)
         np.testing.assert_array_equal(obs, ep.obs[60])
         assert info["pursuer"] == ep.pursuer[60] and info["evader"] == ep.evader[60]
         assert info["lidar"].tolist() == ep.lidar[60].tolist()
     # and the check can fail: one action nudged by 1e-4 is noticed
     ep = kept[0]
     ep.actions[10] = ep.actions[10] + np.float32(1e-4)
-    with pytest.raises(dr.ReplayMismatch):
-        dr.replay_to(env, ep, 60)
+    with pytest.raises(replay.ReplayMismatch):
+        replay.replay_to(env, ep, 60)
 
 
 # ----------------------------------------------------------------------------- exits geometry
 def test_exit_geometry_by_hand():
     obstacles = np.array([[10.0, 10.0, 3.0], [50.0, 0.0, 5.0]])
-    assert dr.nearest_obstacle_surface(14.0, 13.0, obstacles) == pytest.approx(2.0)  # |(4, 3)| - 3
-    assert dr.nearest_obstacle_surface(0.0, 0.0, np.zeros((0, 3))) == math.inf
-    assert dr.nearest_obstacle(52.0, 8.0, obstacles)[1] == 1
-    assert dr.wall_gap((278.0, 110.0, 12.0), 300, 300) == pytest.approx(10.0)  # complex.json's right-edge circle
+    assert replay.nearest_obstacle_surface(14.0, 13.0, obstacles) == pytest.approx(2.0)  # |(4, 3)| - 3
+    assert replay.nearest_obstacle_surface(0.0, 0.0, np.zeros((0, 3))) == math.inf
+    assert replay.nearest_obstacle(52.0, 8.0, obstacles)[1] == 1
+    assert replay.wall_gap((278.0, 110.0, 12.0), 300, 300) == pytest.approx(10.0)  # complex.json's right-edge circle
     # just beyond the left edge, heading 30 degrees off the outward normal -x: 60 degrees to the wall
-    assert dr.crossing_angle_deg(-0.5, 150.0, math.pi + math.radians(30), 300, 300) == pytest.approx(60.0)
+    assert replay.crossing_angle_deg(-0.5, 150.0, math.pi + math.radians(30), 300, 300) == pytest.approx(60.0)
     # beyond the top edge heading almost along it (+x, 3 degrees up): 3 degrees
-    assert dr.crossing_angle_deg(100.0, 300.2, math.radians(3), 300, 300) == pytest.approx(3.0)
-    assert dr.crossing_angle_deg(100.0, 100.0, 0.0, 300, 300) is None
+    assert replay.crossing_angle_deg(100.0, 300.2, math.radians(3), 300, 300) == pytest.approx(3.0)
+    assert replay.crossing_angle_deg(100.0, 100.0, 0.0, 300, 300) is None
 
 
 # ----------------------------------------------------------------------------- end to end

@@ -8,7 +8,8 @@ import pytest
 
 from uavsim.app.sweep.spec import load_sweep
 from uavsim.app.sweep.trials import run_trial
-from research.study_report import TASKS, TRACKING_TASKS, study_md
+from research.study_report import study_md
+from uavsim.app.sweep.arms import TASKS, TRACKING_TASKS
 
 SPEC = {"name": "study", "episodes": 2, "checkpoint_every": 1, "tensorboard": False,
         "base": {"scenario": "simple", "env": {"max_steps": 30},
@@ -135,7 +136,7 @@ def test_learning_curves_of_the_finished_trials_are_drawn_and_shown(study, tmp_p
 
 
 def test_paper_figures_as_fractions():
-    from research.study_report import paper_threshold
+    from uavsim.app.sweep.arms import paper_threshold
 
     assert paper_threshold("> 99 %") == 0.99 and paper_threshold("99.8 %") == 0.998
     assert paper_threshold("> 94 %") == 0.94 and paper_threshold("–") is None
@@ -210,7 +211,7 @@ def test_how_each_arms_failed_tests_end_is_the_mean_over_its_seeds(study):
 def test_arm_cell_reads_one_seed_several_seeds_and_no_rliable():
     from types import SimpleNamespace
 
-    from research.study_report import arm_cell
+    from uavsim.app.sweep.arms import arm_cell
 
     est = {"iqm": SimpleNamespace(point=0.964, low=0.939, high=0.988)}
     assert arm_cell(est, [0.939, 0.988]) == "96.4 % [93.9, 98.8]"
@@ -240,9 +241,9 @@ def test_optional_arms_join_the_study_without_moving_its_figures(study, extra):
 
 
 def test_the_curves_read_every_folders_finished_trials_main_study_first(study, extra, tmp_path):
-    from research.study_report import _done_dirs, study_curves
+    from research.study_report import finished_dirs, study_curves
 
-    assert [d.name for d in _done_dirs([study, extra])] == [
+    assert [d.name for d in finished_dirs([study, extra])] == [
         "td3-s0", "mptd3-value-s0", "td3-s1", "mptd3-value-s1", "mptd3-value-fail-s0"]
-    assert [d.parent for d in _done_dirs([study, extra])][-1] == extra and _done_dirs(study)[0].parent == study
+    assert [d.parent for d in finished_dirs([study, extra])][-1] == extra and finished_dirs(study)[0].parent == study
     assert study_curves([tmp_path / "none", extra], tmp_path / "x.png") is None  # no main study, no curves

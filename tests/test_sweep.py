@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from uavsim.app.sweep import runner
-from uavsim.app.sweep.model import SweepError, _load_scenario, agent_config
+from uavsim.app.sweep.model import SweepError, trial_scenario, agent_config
 from uavsim.app.sweep.spec import load_sweep
 from uavsim.app.sweep.trials import run_trial
 
@@ -136,10 +136,10 @@ def test_the_study_grid():
     assert {t.arm for t in study.trials} >= {"td3", "mptd3-value", "mptd3-norm", "mptd3-value-fail"}
     assert all(t.scenario == "simple" for t in study.trials)
     fail = next(t for t in study.trials if t.arm == "mptd3-value-fail")
-    assert agent_config(fail, _load_scenario(fail)).timeout_penalty == 10.0  # the simple map's k_T
+    assert agent_config(fail, trial_scenario(fail)).timeout_penalty == 10.0  # the simple map's k_T
     extra = load_sweep(ROOT / "tools" / "sweeps" / "study-extra.json")
     walls = next(t for t in extra.trials if t.arm == "mptd3-value-walls")
-    assert _load_scenario(walls).lidar.detect_walls and _load_scenario(walls).reward.k_T == 10
+    assert trial_scenario(walls).lidar.detect_walls and trial_scenario(walls).reward.k_T == 10
 
 
 def test_importing_the_sweep_command_does_not_import_ray():
@@ -153,7 +153,7 @@ def test_importing_the_sweep_command_does_not_import_ray():
 def test_timeout_mode_fail_learns_minus_k_T_of_the_trials_scenario(tmp_path):
     spec = _spec(grid={"seed": [0]}, arms=[{"name": "fail", "agent": {"timeout_mode": "fail"}, "env": {"k_T": 7}}])
     (t,) = load_sweep(_write(tmp_path, spec)).trials
-    config = agent_config(t, _load_scenario(t))
+    config = agent_config(t, trial_scenario(t))
     assert (config.timeout_mode, config.timeout_penalty) == ("fail", 7.0)
 
 
@@ -212,19 +212,19 @@ def test_a_trials_env_settings_hold_in_its_tests(tmp_path, one_torch_thread):
 
 
 def test_a_finished_trial_copied_from_git_counts_as_finished_whatever_its_file_times(tmp_path, one_torch_thread):
-    from uavsim.app.sweep.summary import _trial_finished
+    from uavsim.app.sweep.summary import trial_finished
 
     spec = _spec(grid={"seed": [0]}, episodes=2, evaluate={"scenarios": ["simple"], "episodes": 2})
     s = load_sweep(_write(tmp_path, spec))
     (t,) = s.trials
     run_dir = tmp_path / "t" / t.name
     run_trial(t, run_dir, episodes=2, checkpoint_every=1, evaluate=s.evaluate, tensorboard=False, threads=None)
-    assert _trial_finished(run_dir, s)
+    assert trial_finished(run_dir, s)
     ckpt = run_dir / "checkpoint.pt"
     os.utime(ckpt, ns=(1, 1))  # a checkout wrote the checkpoint before metrics.csv
-    assert _trial_finished(run_dir, s)
+    assert trial_finished(run_dir, s)
     (run_dir / "eval-simple-s12345.json").unlink()  # not tested yet: the checkpoint's age decides again
-    assert not _trial_finished(run_dir, s)
+    assert not trial_finished(run_dir, s)
 
 
 # --------------------------------------------------------------------------- whole sweeps on Ray Tune

@@ -2,14 +2,16 @@
 
     python tools/diagnose_reward.py CHECKPOINT [--scenario simple] [--episodes 1000] [--exits] [--out FILE.json]
 
-The method and the logic are ``tools/research/diagnose.py``; this script only runs it from a checkout.
+The method and the logic are ``tools/research/diagnose.py``.
 """
 import sys
-from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent))  # the checkout's uavsim and agents, installed or not
-sys.path.insert(0, str(HERE))  # tools/: the research package
+from research.layout import NotACheckout, find_checkout  # tools/research, beside this script
+
+try:
+    sys.path.insert(0, str(find_checkout()))  # run inside a checkout: its uavsim and agents, installed or not
+except NotACheckout:
+    pass  # elsewhere: the installed uavsim
 
 from research.diagnose import main  # noqa: E402
 

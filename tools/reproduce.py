@@ -2,14 +2,16 @@
 
     python tools/reproduce.py --help               # the parts (train, evaluate, diagnose, export, report, all, status, verify)
 
-The logic is ``tools/research/reproduce.py``; this script only runs it from a checkout.
+Run it inside the checkout (its root or a folder in it); the logic is ``tools/research/reproduce.py``.
 """
 import sys
-from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent))  # the checkout's uavsim and agents, installed or not
-sys.path.insert(0, str(HERE))  # tools/: the research package
+from research.layout import NotACheckout, find_checkout  # tools/research, beside this script
+
+try:
+    sys.path.insert(0, str(find_checkout()))  # the checkout's uavsim and agents, installed or not
+except NotACheckout as exc:
+    sys.exit(f"reproduce.py: error: {exc}")
 
 from research.reproduce import main  # noqa: E402
 

@@ -46,7 +46,7 @@ sys.path.insert(0, str(ROOT))
 
 from uavsim.app.sweep.model import SPEC_FILE  # noqa: E402
 from uavsim.app.sweep.spec import load_sweep  # noqa: E402
-from uavsim.app.sweep.summary import _trial_finished, write_summary  # noqa: E402
+from uavsim.app.sweep.summary import trial_finished, write_summary  # noqa: E402
 
 SWEEP_FILES = (SPEC_FILE, "launch.json")
 TRIAL_FILES = ("config.json", "metrics.csv", "checkpoint.pt")
@@ -58,7 +58,7 @@ def trial_state(folder: Path) -> dict[str, str]:
     out = {}
     for t in sweep.trials:
         run_dir = folder / t.name
-        if _trial_finished(run_dir, sweep):
+        if trial_finished(run_dir, sweep):
             out[t.name] = "done"
         elif (run_dir / "metrics.csv").exists():
             out[t.name] = "partial"

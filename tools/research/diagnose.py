@@ -1,60 +1,17 @@
-"""Measure findings 1 and 2 of docs/RESULTS.md: does the reward pay more for following the
-evader than for capturing it, and does the pursuer leave the arena without any lidar cue?
+"""Why an agent times out or leaves the arena (findings 1 and 2 of docs/RESULTS.md): does the
+reward pay more for following the evader than for capturing it, and does the pursuer leave the
+arena without any lidar cue?
 
-    python tools/diagnose_reward.py CHECKPOINT [--scenario simple] [--episodes 1000] [--seed 12345]
-                                    [--branch-step 250] [--k-T 10 20 30] [--exits] [--out FILE.json]
+Each timed-out test episode (seeded as ``uavsim evaluate``) is replayed bit for bit to a branch
+step and run on twice: by the policy (follow) and by a plain pure-pursuit controller (chase).
+Their returns, as the trainer's target computes them (the critic's bootstrap at a timeout), are
+compared, also under other terminal rewards k_T; ``--exits`` describes where each out-of-bounds
+episode ended. docs/RESULTS.md gives the method beside its tables ("Why the timeouts", "Where
+they leave the arena"); every replay is checked against the recording, and
+tests/test_diagnose_reward.py checks the premises (a seeded env replays, the evader ignores the
+pursuer).
 
-Method
-------
-1. **Evaluate.** The deterministic policy pi of CHECKPOINT (a training ``checkpoint.pt``; its
-   critics are needed) runs N test episodes seeded exactly as ``uavsim evaluate --seed SEED``
-   (episode i reset with SEED + i, ``uavsim.app.evaluation.results.SEEDING``) with the same numpy actor,
-   so episode i here is episode i there. Before each reset the state of ``np_random`` is saved,
-   which is all an episode's randomness (obstacles of a per-episode generator, noise seed,
-   spawns, evader redraws).
-2. **Branch the timeouts.** For each timed-out episode the env is put back into that saved RNG
-   state, reset, and the recorded actions are replayed up to step B; the observation and the
-   pursuer's and evader's states at B must equal the recorded ones bit for bit (checked, the
-   tool stops otherwise). From that state s_B two branches run to the end of the episode:
-
-   - **follow**: pi continues to the time limit T (re-simulated, and checked to be the recorded
-     tail of the episode, action for action);
-   - **chase**: ``uavsim.policies.pure_pursuit``: turn as far as Eq. 7 allows (|d theta| <= dtheta_max) towards
-     the evader's current position, full throttle (lambda_v = +1). No lead, no obstacle
-     avoidance, no lidar: the simplest chase one can check by hand.
-
-   Each branch's return from s_B is the trainer's target unrolled (agents/td3.py: the bootstrap
-   is masked by ``terminated`` only, a timeout is a truncation):
-   ``G = sum_k gamma^k r_(B+k) + gamma^K minQ(s_end, pi(s_end))`` when the branch ends by
-   timeout, without the bootstrap term when it terminates (capture, collision, out of bounds).
-   minQ is the smaller of the checkpoint's two *online* critics (no target-smoothing noise).
-3. **Compare.** The share of branch states where chase captures and how fast, both returns, the
-   critic's minQ(s_B, .) for both first actions, its minQ one step before a chase capture (for
-   the capturing action and for pi's action there, and whether pi's action would have captured
-   too: the chase is replayed to that state and pi steps once), and the share of states where G_chase > G_follow, recomputed for other terminal rewards k_T:
-   the terminal term of every step (``info["reward_terms"]["terminal"]``) is scaled by
-   k_T / k_T(scenario), everything else stays, **including the critic's bootstrap** (the critic
-   was trained with the scenario's k_T) and **the policy** (a policy trained with another k_T
-   would behave differently; this is the value of the *same* two behaviours under another k_T).
-4. **Exits** (``--exits``, meant for ``--scenario complex``): for the episodes that end
-   ``out_of_bounds``, at the exit step: the pursuer's distance to the nearest obstacle surface,
-   whether it is within the lidar's range r_cap (if not, no ray could have seen anything) and that
-   obstacle's gap to the nearest wall (a squeeze between obstacle and wall?), whether
-   every ray of the last observation read r_cap (the policy saw nothing), the crossing angle (the
-   angle between the heading and the wall crossed), the pursuer's speed, the evader's distance and
-   its distance to the nearest wall.
-
-Assumptions (each checked, see tests/test_diagnose_reward.py):
-- the env is deterministic given the ``np_random`` state at reset and the actions (docs/MODEL.md:
-  "the same seed and the same actions give the same episode"); checked per branch state;
-- the evader's trajectory does not depend on the pursuer (Eq. 8, 9, docs/MODEL.md: it reacts to walls and
-  obstacles only, and its draws come from ``np_random`` whatever the pursuer does), so the chase
-  branch meets the same evader as the original episode; checked on every chase step (the
-  largest deviation is reported, it must be 0);
-- the policy is deterministic (no exploration noise), so "follow" is the recorded tail.
-
-Output: a JSON file (atomic: temp file + os.replace) with the summary and one record per branch
-state / exit, and a readable summary on stdout. Torch runs on one thread (the box is shared).
+    python tools/diagnose_reward.py CHECKPOINT [--scenario simple] [--episodes 1000] [--exits] [--out FILE.json]
 """
 from __future__ import annotations
 
@@ -68,11 +25,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from research.diagnose_replay import (CHASE_DESCRIPTION, Episode, MinQ, Policy, ReplayMismatch,  # noqa: F401
-                                        crossing_angle_deg, discounted_return, evaluate, fraction,
-                                        nearest_obstacle, nearest_obstacle_surface,
-                                        replay_actions, replay_to, rescale_terminal, run_episode, stats,
-                                        wall_gap)
+from research.diagnose_replay import (CHASE_DESCRIPTION, Episode, MinQ, Policy, ReplayMismatch, crossing_angle_deg,
+                                      discounted_return, evaluate, fraction, nearest_obstacle, replay_actions,
+                                      replay_to, rescale_terminal, run_episode, stats, wall_gap)
 from agents.fileio import atomic_write_json
 from uavsim.app.evaluation.results import SEEDING, numpy_actor
 from uavsim.policies import PursuitPolicy, pure_pursuit
@@ -220,7 +175,8 @@ def critic_min_q(agent) -> MinQ:
 
 def diagnose(env, policy: Policy, min_q: MinQ, *, gamma: float, episodes: int, seed: int, branch_step: int,
              k_T_values: Sequence[float] = DEFAULT_K_T, exits: bool = False, progress: bool = False) -> dict[str, Any]:
-    """The whole measurement (steps 1-4 of the module docstring) as a JSON-ready dict."""
+    """The whole measurement as a JSON-ready dict: the evaluation's outcome counts, both branches of
+    every timeout at ``branch_step`` and their summary, and with ``exits`` the out-of-bounds exits."""
     sc = env.unwrapped.scenario
     max_steps = int(sc.episode.max_steps)
     if not 0 <= branch_step < max_steps:

@@ -44,13 +44,3 @@ EXPERIMENTS: dict[str, Experiment] = {
 PAPER_EXPERIMENTS = [n for n, e in EXPERIMENTS.items() if e.ablation is None]
 GIF_EPISODES = 3
 """Consecutive episodes per GIF, as they come (no picking of seeds or outcomes)."""
-
-# The paper's reported test success rates (docs/MODEL.md, last section); None = not reported.
-PAPER = {
-    ("td3", "simple", False): "> 97 %",
-    ("mptd3", "simple", False): "> 99 %",
-    ("mptd3-noise", "simple", True): "99.8 %",
-    ("td3", "complex", False): "> 94 %",
-    ("mptd3", "complex", False): "> 98 %",
-    ("mptd3-noise", "complex", True): "> 98 %",
-}

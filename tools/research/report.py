@@ -1,17 +1,17 @@
-"""The text ``tools/reproduce.py`` writes: model cards and docs/RESULTS.md, from the run
-directories and result files ``research.reproduce`` keeps (read through its module-level paths).
-"""
+"""The text ``tools/reproduce.py`` writes: the reproduction's model cards and docs/RESULTS.md,
+from the run folders and result files of ``research.layout``."""
 from __future__ import annotations
 
+import csv
 import json
 import platform
 from pathlib import Path
 
-from research import reproduce as R
-
-
-def pct(x: float | None) -> str:
-    return "—" if x is None else f"{100 * x:.1f} %"
+from research import layout as L
+from research.experiments import EXPERIMENTS, GIF_EPISODES, PAPER_EXPERIMENTS
+from uavsim.app.sweep.arms import PAPER
+from uavsim.app.zoo import cards
+from uavsim.app.zoo.cards import pct, training_summary
 
 
 def _trained_on(exp) -> str:
@@ -29,77 +29,27 @@ def _clipping(config: dict) -> str:
     return ""
 
 
-def shipped_as_line(folder: Path) -> str:
-    """A card's line naming the agent's folder and the old names that still lead to it
-    (``agents.modelpath``'s aliases.json beside it)."""
-    from agents.modelpath import aliases
-
-    old = [(o, why) for o, (new, why) in aliases([folder.parent]).items() if new == folder.name]
-    line = f"Shipped as `{folder.name}`: `uavsim evaluate {folder.name}`, `agents.load_policy(\"{folder.name}\")`."
-    for name, why in old:
-        line += f" The old name `{name}` still works, deprecated" + (f" ({why})." if why else ".")
-    return line
-
-
-def model_card(name: str, seed: int, config: dict, summary: dict, evals: dict) -> str:
-    exp = R.EXPERIMENTS[name]
+def experiment_card(name: str, seed: int, config: dict, summary: dict, evals: dict) -> str:
+    """The MODEL_CARD.md of an experiment's shipped agent (``cards.model_card``): its title, the
+    reproduction's command and the run's training and tests."""
+    exp = EXPERIMENTS[name]
     algo, noise = exp.algo, exp.noise
     scenario = exp.scenario if exp.scenario.endswith(".json") else f"scenarios/{exp.scenario}.json"
     said = [s for s in (_clipping(config), f"ablation: {exp.ablation}" if exp.ablation else "") if s]
-    lines = [
-        f"# {algo.upper()} pursuer, trained on {_trained_on(exp)}{' with lidar noise' if noise else ''}"
-        + (f" — {'; '.join(said)}" if said else ""),
-        "",
-        "Actor network only (20 -> 400 -> 300 -> 2, ReLU, tanh), as written by `agents.export_actor`;",
-        "load it with `agents.load_policy(\"actor.pt\")` or pass it to `uavsim evaluate` / `uavsim record`.",
-        "",
-        shipped_as_line(R.model_dir(name)),
-        "",
-        "## Training",
+    title = (f"{algo.upper()} pursuer, trained on {_trained_on(exp)}{' with lidar noise' if noise else ''}"
+             + (f" — {'; '.join(said)}" if said else ""))
+    about = ["Actor network only (20 -> 400 -> 300 -> 2, ReLU, tanh), as written by `agents.export_actor`;",
+             "load it with `agents.load_policy(\"actor.pt\")` or pass it to `uavsim evaluate` / `uavsim record`."]
+    training = [
         f"- command: `python tools/reproduce.py train {name} --seed {seed}` "
         f"(= `uavsim train --algo {algo} --scenario {exp.scenario}{' --noise' if noise else ''} --seed {seed}"
         + "".join(f" --set {item}" for item in exp.agent) + "`)",
         f"- scenario: `{scenario}`; lidar noise: {'on (sigma 0.05)' if noise else 'off'}",
         f"- seed: {seed}; episodes: {summary['episodes']}; env steps: {summary['total_steps']:,}",
         f"- wall-clock: {summary['wall_time_s'] / 60:.1f} min on a 2-core CPU ({platform.processor() or platform.machine()})",
-        f"- final training success rate (last 100 episodes): {pct(summary['final_success_rate'])}",
     ]
-    lines += milestone_lines(summary)
-    lines += ["", "## Agent config", "```json", json.dumps(config.get("agent_config", {}), indent=2), "```", ""]
-    lines += evaluation_lines(evals, R.EVAL_SEED, empty="(not evaluated yet)")
-    return "\n".join(lines) + "\n"
-
-
-def milestone_lines(summary: dict) -> list[str]:
-    """A card's "reached 90 % / 95 % training success" lines (``reproduce._training_summary``)."""
-    return [f"- reached {level} training success: " + (
-        "not reached" if m is None else
-        f"episode {m['episode']}, {m['total_steps']:,} env steps, {m['wall_time_s'] / 60:.1f} min")
-        for level, m in summary["milestones"].items()]
-
-
-RATES_NOTE = ("capture rate: the share of test episodes that end captured; tracking rate: 1 - collision - out of "
-              "bounds, the episodes that end captured or still tracking at the time limit (the paper's own reading "
-              "of success: its Sec. 5.1 ends a turn only by collision, border crossing or the time limit)")
-
-
-def evaluation_lines(evals: dict, eval_seed: int, empty: str) -> list[str]:
-    """A card's evaluation section: one row per test (label -> an eval file's dict), in order,
-    with both rates (``RATES_NOTE``)."""
-    from uavsim.app.evaluation.results import rates_of
-
-    lines = [f"## Evaluation (deterministic policy; test episode i reset with seed {eval_seed} + i)", "",
-             f"{RATES_NOTE[0].upper()}{RATES_NOTE[1:]}.", "",
-             "| map | episodes | capture rate | tracking rate | collision | out of bounds | timeout | mean steps | mean path |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for label, e in evals.items():
-        capture, tracking = rates_of(e)
-        lines.append(f"| {label} | {e['episodes']} | {pct(capture)} | {pct(tracking)} | {pct(e['collision_rate'])} | "
-                     f"{pct(e['out_of_bounds_rate'])} | {pct(e['timeout_rate'])} | {e['mean_steps']:.1f} | "
-                     f"{e['mean_path_length']:.1f} |")
-    if not evals:
-        lines.append(f"| {empty} | | | | | | | | |")
-    return lines
+    return cards.model_card(title, about, training, summary=summary, config=config, evals=evals,
+                            eval_seed=L.EVAL_SEED, empty="(not evaluated yet)", shipped_as=L.model_dir(name))
 
 
 CURVES = (
@@ -117,12 +67,12 @@ agent), flown by name."""
 def _eval_rows(names: list[str], seed: int, paper_column: bool) -> list[str]:
     rows = []
     for name in names:
-        for label, scenario, noise in R.eval_grid(name):
-            p = R._eval_path(name, seed, label, noise)
+        for label, scenario, noise in L.eval_grid(name):
+            p = L.eval_path(name, seed, label, noise)
             if not p.exists():
                 continue
             e = json.loads(p.read_text())
-            paper = f" {R.PAPER.get((name, label, noise), '—')} |" if paper_column else ""
+            paper = f" {PAPER.get((name, label, noise), '—')} |" if paper_column else ""
             rows.append(f"| {name} | {Path(scenario).stem} | {'yes' if noise else 'no'} | **{pct(e['success_rate'])}** |{paper} "
                         f"{pct(e['collision_rate'])} | {pct(e['out_of_bounds_rate'])} | {pct(e['timeout_rate'])} | "
                         f"{e['mean_steps']:.1f} | {e.get('meta', {}).get('trained_episodes', '?')} |")
@@ -136,8 +86,8 @@ def _med(summary: dict, key: str, spec: str = ".1f") -> str:
 
 def _diagnose_md(trained: list[str], seed: int) -> list[str]:
     """The tables of tools/diagnose_reward.py's results (RESULTS.md's findings 1 and 2 cite them)."""
-    found = [(n, Path(dict(R.EXPERIMENTS[n].test_maps)[label]).stem, json.loads(R._diagnose_path(n, seed, label).read_text()))
-             for n in trained for label, _ in R.DIAGNOSE_MAPS if R._diagnose_path(n, seed, label).exists()]
+    found = [(n, Path(dict(EXPERIMENTS[n].test_maps)[label]).stem, json.loads(L.diagnose_path(n, seed, label).read_text()))
+             for n in trained for label, _ in L.DIAGNOSE_MAPS if L.diagnose_path(n, seed, label).exists()]
     if not found:
         return []
     lines = ["### Why the timeouts: following vs chasing (tools/diagnose_reward.py)", "",
@@ -176,10 +126,10 @@ def _diagnose_md(trained: list[str], seed: int) -> list[str]:
 def _study_lines() -> list[str]:
     from research.study_report import study_md
 
-    figure = R.RESULTS / f"{R.STUDY_CURVES}.png"
-    folders = R.study_folders()
-    return study_md(folders, shown=[R._rel(f) for f in folders],
-                    figure=f"results/{figure.name}" if figure.exists() else None) if R.STUDY.exists() else []
+    figure = L.RESULTS / f"{L.STUDY_CURVES}.png"
+    folders = L.study_folders()
+    return study_md(folders, shown=[L.rel(f) for f in folders],
+                    figure=f"results/{figure.name}" if figure.exists() else None) if L.STUDY.exists() else []
 
 
 VERIFY_FILE = "verify.json"
@@ -258,6 +208,23 @@ def cpu_paragraph(results: Path) -> list[str]:
     return lines
 
 
+PHASE = 250
+"""Episodes per block in the training-phase table of RESULTS.md."""
+
+
+def phases(metrics: Path) -> list[dict]:
+    """Outcome counts and the mean length of captured episodes per block of PHASE episodes."""
+    rows = list(csv.DictReader(metrics.open()))
+    blocks = []
+    for lo in range(0, len(rows), PHASE):
+        block = rows[lo:lo + PHASE]
+        caps = [int(r["steps"]) for r in block if r["outcome"] == "captured"]
+        count = {o: sum(r["outcome"] == o for r in block) for o in ("timeout", "out_of_bounds", "collision")}
+        blocks.append({"first": lo + 1, "last": lo + len(block), "success": len(caps) / len(block),
+                       "capture_steps": sum(caps) / len(caps) if caps else float("nan"), **count})
+    return blocks
+
+
 def results_md(seed: int, trained: list[str]) -> str:
     head = "| agent (trained on simple) | test map | noise | ours |"
     ablation_head = "| agent (trained on the map named above) | test map | noise | ours |"
@@ -266,26 +233,26 @@ def results_md(seed: int, trained: list[str]) -> str:
              "Made by `python tools/reproduce.py report` from the runs in `runs/repro/` and the evaluation",
              "files in `docs/results/`. Every number below is measured; nothing is copied from the paper",
              "except the column labelled *paper*. Each agent is the last checkpoint of its run (no checkpoint",
-             f"picking), tested once for 1000 episodes with the deterministic policy, test episode i reset with seed {R.EVAL_SEED} + i.", "",
-             *cpu_paragraph(R.RESULTS),
+             f"picking), tested once for 1000 episodes with the deterministic policy, test episode i reset with seed {L.EVAL_SEED} + i.", "",
+             *cpu_paragraph(L.RESULTS),
              *_study_lines(),
              "## Test success rates (the paper's experiments, one seed per row)", "",
              head + " paper |" + tail, "|---" * 10 + "|"]
-    lines += _eval_rows([n for n in trained if n in R.PAPER_EXPERIMENTS], seed, paper_column=True)
-    ablations = [n for n in trained if n not in R.PAPER_EXPERIMENTS]
+    lines += _eval_rows([n for n in trained if n in PAPER_EXPERIMENTS], seed, paper_column=True)
+    ablations = [n for n in trained if n not in PAPER_EXPERIMENTS]
     if ablations:
         lines += ["", "## Beyond the paper: ablations", "",
                   "Same algorithm, hyperparameters and seed as the `mptd3` row; each changes its training scenario",
                   "file only. Not the paper's setting, so they are kept out of the table above.", ""]
-        lines += [f"- `{n}`: {R.EXPERIMENTS[n].ablation}; trained on `{R.EXPERIMENTS[n].scenario}`, tested on "
-                  + ", ".join(f"`{sc}`" for _, sc in R.EXPERIMENTS[n].test_maps) for n in ablations]
+        lines += [f"- `{n}`: {EXPERIMENTS[n].ablation}; trained on `{EXPERIMENTS[n].scenario}`, tested on "
+                  + ", ".join(f"`{sc}`" for _, sc in EXPERIMENTS[n].test_maps) for n in ablations]
         lines += ["", ablation_head + tail, "|---" * 9 + "|"]
         lines += _eval_rows(ablations, seed, paper_column=False)
     lines += ["", "## Training", "",
               "| run | episodes | env steps | wall-clock | final success (last 100) | 90 % reached | 95 % reached |",
               "|---|---|---|---|---|---|---|"]
     for name in trained:
-        s = R._training_summary(R.run_dir(name, seed))
+        s = training_summary(L.run_dir(name, seed))
 
         def ms(m):
             return "not reached" if m is None else (
@@ -295,28 +262,28 @@ def results_md(seed: int, trained: list[str]) -> str:
                      f"{pct(s['final_success_rate'])} | {ms(s['milestones']['90%'])} | {ms(s['milestones']['95%'])} |")
     lines += ["", "Wall-clock is the trainer's own clock (cumulative across resumes) on this project's 2-core CPU",
               "machine, shared by two or more runs at a time; treat it as an upper bound.", "",
-              "### Training outcomes by phase (blocks of %d episodes)" % R.PHASE, "",
+              "### Training outcomes by phase (blocks of %d episodes)" % PHASE, "",
               "| run | episodes | success | mean steps of captures | timeout | out of bounds | collision |",
               "|---|---|---|---|---|---|---|"]
     for name in trained:
-        for block in R._phases(R.run_dir(name, seed) / "metrics.csv"):
+        for block in phases(L.run_dir(name, seed) / "metrics.csv"):
             lines.append(f"| {name} | {block['first']}–{block['last']} | {pct(block['success'])} | "
                          f"{block['capture_steps']:.0f} | {block['timeout']} | {block['out_of_bounds']} | "
                          f"{block['collision']} |")
     lines.append("")
     lines += _diagnose_md(trained, seed)
     for group, _, title in CURVES:
-        if (R.RESULTS / f"{group}.png").exists():
+        if (L.RESULTS / f"{group}.png").exists():
             lines += [f"### {title}", "", f"![{title}](results/{group}.png)", ""]
     for scenario in ("simple", "complex"):
-        gif = R.RESULTS / f"flight-{GIF_AGENT}-{scenario}.gif"
+        gif = L.RESULTS / f"flight-{GIF_AGENT}-{scenario}.gif"
         if gif.exists():
             lines += [f"### {GIF_AGENT.upper()} in the {scenario} map", "",
-                      f"The shipped `{GIF_MODEL}`: {R.GIF_EPISODES} consecutive episodes from seed 7, as they came "
+                      f"The shipped `{GIF_MODEL}`: {GIF_EPISODES} consecutive episodes from seed 7, as they came "
                       "(the HUD names each outcome; "
                       f"final frames with the whole path: `{gif.stem}_ep*.png`).", "",
                       f"![{gif.stem}](results/{gif.name})", ""]
-    notes = R.RESULTS / "NOTES.md"
+    notes = L.RESULTS / "NOTES.md"
     if notes.exists():
         lines += [notes.read_text()]
     return "\n".join(lines) + "\n"

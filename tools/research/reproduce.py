@@ -1,33 +1,14 @@
-"""Reproduce the MPTD3 paper's experiments (Sec. 5) and write docs/RESULTS.md.
+"""Reproduce the MPTD3 paper's experiments (Sec. 5) and write docs/RESULTS.md, in the uavsim
+checkout that holds the current folder (its root or a folder in it): the runs, results and
+models it reads and writes are that checkout's runs/repro, docs/results and models/.
 
-The paper's protocol, with its hyperparameters (Table 1, the defaults of agents.config):
-
-* train TD3 and MPTD3 on the simple map without noise, and MPTD3 on the simple map with
-  lidar noise (Sec. 5.1, 5.2), 2000 episodes each;
-* evaluate each deterministic policy for 1000 episodes on the simple and on the complex map
-  (Sec. 5.3: no retraining), with and without noise;
-* report success rates beside the paper's, training curves, GIFs of tracking flights, and
-  env steps / wall-clock time to reach 90 % and 95 % training success.
-
-It runs in parts, one training run per invocation, and every part resumes or skips what is
-done, so an interrupted reproduction continues where it stopped::
-
-    python tools/reproduce.py train mptd3          # or td3, mptd3-noise; resumes if interrupted
-    python tools/reproduce.py evaluate             # 1000 episodes x {simple, complex} x {noise, none}
-    python tools/reproduce.py diagnose             # why the failures happen (research.diagnose)
-    python tools/reproduce.py export               # actors + model cards -> models/
-    python tools/reproduce.py report               # docs/RESULTS.md, curves, GIFs
-    python tools/reproduce.py all                  # everything above, in order
-    python tools/reproduce.py status               # what is done
-    python tools/reproduce.py verify [FILES]       # re-run committed tests: which episodes differ today
-
-Beyond the paper, two ablations test what docs/RESULTS.md found, each a change in the training
-scenario file only (``train mptd3-kT30``, ``train mptd3-kT30-walls``; not part of ``all``).
-
-Runs live in runs/repro/NAME-sSEED (one uavsim train run directory each). git keeps each run's
-config.json, metrics.csv and final checkpoint.pt (weights, critics included), not its replay
-file (about 25 MB): a run interrupted on this machine resumes; to extend a finished run elsewhere,
-train it again from its seed.
+The paper's protocol, with its hyperparameters (Table 1, the defaults of agents.config): train
+TD3 and MPTD3 on the simple map without noise, and MPTD3 with lidar noise, 2000 episodes each;
+test each deterministic policy for 1000 episodes on the simple and the complex map, with and
+without noise; report the rates beside the paper's, training curves, GIFs, and the steps and
+time to 90 % and 95 % training success. Two ablations change the training scenario file only
+(not part of ``all``). One training run per invocation; every part resumes or skips what is
+done. git keeps each run's config.json, metrics.csv and final checkpoint.pt, not its replay file.
 """
 from __future__ import annotations
 
@@ -41,29 +22,11 @@ from pathlib import Path
 
 from agents.fileio import atomic_write_json as write_json
 from agents.fileio import atomic_write_text as write_text
+from research import layout as L
+from research.experiments import EXPERIMENTS, GIF_EPISODES, PAPER_EXPERIMENTS
+from research.report import CURVES, GIF_AGENT, GIF_MODEL, experiment_card, results_md
 from uavsim.app.evaluation.results import SEEDING
-from research.experiments import (  # noqa: F401
-    EXPERIMENTS, GIF_EPISODES, PAPER, PAPER_EXPERIMENTS, WALL_MAPS, Experiment,
-)
-
-ROOT = Path(__file__).resolve().parents[2]
-RUNS = ROOT / "runs" / "repro"
-RESULTS = ROOT / "docs" / "results"
-MODELS = ROOT / "models"
-STUDY = ROOT / "runs" / "sweeps" / "study"
-"""The study's committed sweep folder: TD3 and MPTD3's clipping readings over seeds
-(tools/sweeps/study.json; docs/SWEEPS.md)."""
-STUDY_EXTRA = ROOT / "runs" / "sweeps" / "study-extra"
-"""The study's optional arms (``tools/sweeps/study-extra.json``), reported with it."""
-STUDY_CURVES = "curves-study"
-"""Its learning curves' picture in RESULTS (docs/results/curves-study.png)."""
-EVAL_SEED = 12345
-"""Seed of the first evaluation episode: disjoint from the training seeds (0...)."""
-
-
-def study_folders() -> list[Path]:
-    """The study's sweep folders that exist: the main one first, then the optional arms'."""
-    return [f for f in (STUDY, STUDY_EXTRA) if f.exists()]
+from uavsim.app.zoo.cards import pct, training_summary
 
 
 def _log(command: str) -> None:
@@ -71,22 +34,9 @@ def _log(command: str) -> None:
     print(f"$ {command}", flush=True)
 
 
-def run_dir(name: str, seed: int) -> Path:
-    return RUNS / f"{name}-s{seed}"
-
-
-def _rel(path: Path) -> str:
-    """A path as the commands and result files record it: relative to the checkout."""
-    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
-
-
-def model_dir(name: str) -> Path:
-    return MODELS / (EXPERIMENTS[name].model or f"{name}-simple")
-
-
 def policy_file(name: str, seed: int) -> Path | None:
     """The run's checkpoint, or else the actor exported from it to models/ (same weights)."""
-    for path in (run_dir(name, seed) / "checkpoint.pt", model_dir(name) / "actor.pt"):
+    for path in (L.run_dir(name, seed) / "checkpoint.pt", L.model_dir(name) / "actor.pt"):
         if path.exists():
             return path
     return None
@@ -96,20 +46,20 @@ def train(name: str, episodes: int, seed: int, threads: int, progress: bool) -> 
     from uavsim.app.training.runs import resume_run, train_run
 
     exp = EXPERIMENTS[name]
-    out = run_dir(name, seed)
+    out = L.run_dir(name, seed)
     if (out / "checkpoint.pt").exists():
         done = _episodes_done(out)
         if done >= episodes:
             print(f"{out}: already trained ({done} episodes)")
             return 0
-        _log(f"uavsim train --resume {_rel(out)} --episodes {episodes} --threads {threads}")
-        result, _ = resume_run(_rel(out), episodes=episodes, progress=progress, threads=threads)
+        _log(f"uavsim train --resume {L.rel(out)} --episodes {episodes} --threads {threads}")
+        result, _ = resume_run(L.rel(out), episodes=episodes, progress=progress, threads=threads)
     else:
         sets = "".join(f" --set {item}" for item in exp.agent)
         _log(f"uavsim train --algo {exp.algo} --scenario {exp.scenario} --episodes {episodes} --seed {seed} "
-             f"--out {_rel(out)} --threads {threads}{' --noise' if exp.noise else ''}{sets}")
+             f"--out {L.rel(out)} --threads {threads}{' --noise' if exp.noise else ''}{sets}")
         result, _ = train_run(algo=exp.algo, scenario=exp.scenario, noise=True if exp.noise else None,
-                              episodes=episodes, seed=seed, out=_rel(out), progress=progress, threads=threads,
+                              episodes=episodes, seed=seed, out=L.rel(out), progress=progress, threads=threads,
                               overrides=list(exp.agent))
     print(f"{'interrupted' if result.interrupted else 'done'}: {result.episodes} episodes, {result.total_steps} "
           f"steps, success rate (last 100) {result.success_rate:.2%}", file=sys.stderr)
@@ -124,37 +74,28 @@ def _episodes_done(out: Path) -> int:
         return sum(1 for _ in csv.DictReader(f))
 
 
-def _eval_path(name: str, seed: int, label: str, noise: bool) -> Path:
-    return RESULTS / f"eval-{name}-s{seed}-{label}{'-noise' if noise else ''}.json"
-
-
-def eval_grid(name: str) -> list[tuple[str, str, bool]]:
-    """(map label, scenario, noise) of every test of an experiment: each test map, noise off and on."""
-    return [(label, scenario, noise) for label, scenario in EXPERIMENTS[name].test_maps for noise in (False, True)]
-
-
 def evaluate(names: list[str], seed: int, episodes: int, threads: int, force: bool) -> int:
     from uavsim.app.evaluation.checkpoint import evaluate_checkpoint
 
-    RESULTS.mkdir(parents=True, exist_ok=True)
+    L.RESULTS.mkdir(parents=True, exist_ok=True)
     for name in names:
         ckpt = policy_file(name, seed)
-        if ckpt is None or _episodes_done(run_dir(name, seed)) == 0:
-            print(f"{name}: not trained yet ({run_dir(name, seed)} has no checkpoint), skipped")
+        if ckpt is None or _episodes_done(L.run_dir(name, seed)) == 0:
+            print(f"{name}: not trained yet ({L.run_dir(name, seed)} has no checkpoint), skipped")
             continue
-        trained = _episodes_done(run_dir(name, seed))
-        for label, scenario, noise in eval_grid(name):
-            out = _eval_path(name, seed, label, noise)
+        trained = _episodes_done(L.run_dir(name, seed))
+        for label, scenario, noise in L.eval_grid(name):
+            out = L.eval_path(name, seed, label, noise)
             if out.exists() and not force:
                 done = json.loads(out.read_text())
                 if _current(done.get("meta", {}), done.get("episodes"), episodes, trained):
                     continue  # this test of this agent is done; a longer-trained agent is tested anew
-            _log(f"uavsim evaluate {_rel(ckpt)} --scenario {scenario} --episodes {episodes} --seed {EVAL_SEED} "
-                 f"--out {_rel(out)} --threads {threads} {'--noise' if noise else '--no-noise'}")
+            _log(f"uavsim evaluate {L.rel(ckpt)} --scenario {scenario} --episodes {episodes} --seed {L.EVAL_SEED} "
+                 f"--out {L.rel(out)} --threads {threads} {'--noise' if noise else '--no-noise'}")
             t0 = time.perf_counter()
             # noise explicit, both ways: the default is "as trained"
-            ev = evaluate_checkpoint(_rel(ckpt), scenario=scenario, episodes=episodes, noise=noise, seed=EVAL_SEED,
-                                     out=_rel(out), threads=threads)
+            ev = evaluate_checkpoint(L.rel(ckpt), scenario=scenario, episodes=episodes, noise=noise, seed=L.EVAL_SEED,
+                                     out=L.rel(out), threads=threads)
             data = ev.result.to_dict()
             data["meta"]["wall_clock_s"] = round(time.perf_counter() - t0, 1)
             data["meta"]["trained_episodes"] = trained
@@ -168,94 +109,41 @@ def _current(meta: dict, done_episodes, episodes: int, trained: int) -> bool:
     return done_episodes == episodes and meta.get("trained_episodes") == trained and meta.get("seeding") == SEEDING
 
 
-DIAGNOSE_MAPS = (("simple", False), ("complex", True))
-"""(map, exits too) of tools/diagnose_reward.py runs: timeouts dominate on simple, exits on complex."""
-
-
-def _diagnose_path(name: str, seed: int, label: str) -> Path:
-    return RESULTS / f"diagnose-{name}-s{seed}-{label}.json"
-
-
 def diagnose(names: list[str], seed: int, episodes: int, threads: int, force: bool, progress: bool = True) -> int:
     """Counterfactuals at the failures of each agent (``research.diagnose``: why it times out,
     where it leaves the arena), on the test episodes of the evaluation (same seed)."""
     from research.diagnose import diagnose_checkpoint
 
     for name in names:
-        ckpt = run_dir(name, seed) / "checkpoint.pt"  # the critics are needed: an exported actor will not do
+        ckpt = L.run_dir(name, seed) / "checkpoint.pt"  # the critics are needed: an exported actor will not do
         if not ckpt.exists():
             print(f"{name}: no training checkpoint ({ckpt} missing), skipped")
             continue
-        trained = _episodes_done(run_dir(name, seed))
+        trained = _episodes_done(L.run_dir(name, seed))
         for label, scenario in EXPERIMENTS[name].test_maps:
-            exits = dict(DIAGNOSE_MAPS).get(label)
+            exits = dict(L.DIAGNOSE_MAPS).get(label)
             if exits is None:
                 continue
-            out = _diagnose_path(name, seed, label)
+            out = L.diagnose_path(name, seed, label)
             if out.exists() and not force:
                 meta = json.loads(out.read_text())["meta"]
                 if _current(meta, meta.get("episodes"), episodes, trained):
                     continue  # this agent is diagnosed; a longer-trained one is diagnosed anew
-            _log(f"python tools/diagnose_reward.py {_rel(ckpt)} --scenario {scenario} --no-noise --episodes {episodes} "
-                 f"--seed {EVAL_SEED} --out {_rel(out)} --threads {threads}{' --exits' if exits else ''}")
-            diagnose_checkpoint(_rel(ckpt), scenario=scenario, noise=False, episodes=episodes, seed=EVAL_SEED,
+            _log(f"python tools/diagnose_reward.py {L.rel(ckpt)} --scenario {scenario} --no-noise --episodes {episodes} "
+                 f"--seed {L.EVAL_SEED} --out {L.rel(out)} --threads {threads}{' --exits' if exits else ''}")
+            diagnose_checkpoint(L.rel(ckpt), scenario=scenario, noise=False, episodes=episodes, seed=L.EVAL_SEED,
                                 exits=exits, out=out, threads=threads, progress=progress,
-                                extra_meta={"checkpoint": _rel(ckpt), "trained_episodes": trained})
+                                extra_meta={"checkpoint": L.rel(ckpt), "trained_episodes": trained})
     return 0
-
-
-def _milestones(metrics: Path, levels=(0.90, 0.95)) -> dict[float, dict | None]:
-    """First episode at which the moving (last-100) training success rate reached each level."""
-    found: dict[float, dict | None] = {lv: None for lv in levels}
-    with metrics.open() as f:
-        for row in csv.DictReader(f):
-            ep, rate = int(row["episode"]), float(row["success_rate"])
-            for lv in levels:
-                if found[lv] is None and ep >= 100 and rate >= lv:
-                    found[lv] = {"episode": ep, "total_steps": int(row["total_steps"]),
-                                 "wall_time_s": float(row["wall_time"])}
-    return found
-
-
-PHASE = 250
-"""Episodes per block in the training-phase table of RESULTS.md."""
-
-
-def _phases(metrics: Path) -> list[dict]:
-    """Outcome counts and the mean length of captured episodes per block of PHASE episodes."""
-    rows = list(csv.DictReader(metrics.open()))
-    blocks = []
-    for lo in range(0, len(rows), PHASE):
-        block = rows[lo:lo + PHASE]
-        caps = [int(r["steps"]) for r in block if r["outcome"] == "captured"]
-        count = {o: sum(r["outcome"] == o for r in block) for o in ("timeout", "out_of_bounds", "collision")}
-        blocks.append({"first": lo + 1, "last": lo + len(block), "success": len(caps) / len(block),
-                       "capture_steps": sum(caps) / len(caps) if caps else float("nan"), **count})
-    return blocks
-
-
-def _training_summary(out: Path) -> dict:
-    metrics = out / "metrics.csv"
-    rows = list(csv.DictReader(metrics.open()))
-    last = rows[-1] if rows else {}
-    return {
-        "episodes": len(rows),
-        "total_steps": int(last.get("total_steps", 0) or 0),
-        "wall_time_s": float(last.get("wall_time", 0) or 0),
-        "final_success_rate": float(last.get("success_rate", 0) or 0),
-        "milestones": {f"{int(k * 100)}%": v for k, v in _milestones(metrics).items()},
-    }
 
 
 def export(names: list[str], seed: int) -> int:
     import agents
 
-    from research.report import model_card
-
     for name in names:
-        out = run_dir(name, seed)
+        out = L.run_dir(name, seed)
         ckpt = out / "checkpoint.pt"
-        dest = model_dir(name)
+        dest = L.model_dir(name)
         if ckpt.exists():
             dest.mkdir(parents=True, exist_ok=True)
             agents.export_actor(ckpt, dest / "actor.pt")
@@ -263,13 +151,13 @@ def export(names: list[str], seed: int) -> int:
             print(f"{name}: not trained yet, skipped")
             continue
         config = json.loads((out / "config.json").read_text())
-        summary = _training_summary(out)
+        summary = training_summary(out)
         evals = {}
-        for label, scenario, noise in eval_grid(name):
-            p = _eval_path(name, seed, label, noise)
+        for label, scenario, noise in L.eval_grid(name):
+            p = L.eval_path(name, seed, label, noise)
             if p.exists():
                 evals[f"{Path(scenario).stem}{' + noise' if noise else ''}"] = json.loads(p.read_text())
-        write_text(dest / "MODEL_CARD.md", model_card(name, seed, config, summary, evals))
+        write_text(dest / "MODEL_CARD.md", experiment_card(name, seed, config, summary, evals))
         print(f"exported {dest / 'actor.pt'} and MODEL_CARD.md")
     return 0
 
@@ -277,49 +165,46 @@ def export(names: list[str], seed: int) -> int:
 def report(seed: int, gifs: bool) -> int:
     from uavsim.app.plots.curves import plot_curves
     from uavsim.app.recording.video import record
-    from research.report import CURVES, GIF_AGENT, GIF_MODEL, results_md
 
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    trained = [n for n in EXPERIMENTS if (run_dir(n, seed) / "metrics.csv").exists()]
+    L.RESULTS.mkdir(parents=True, exist_ok=True)
+    trained = [n for n in EXPERIMENTS if (L.run_dir(n, seed) / "metrics.csv").exists()]
     if not trained:
         print("nothing trained yet")
         return 1
     for group, names, _ in CURVES:  # training curves like Figs. 6, 7 and 9, 10
         names = [n for n in names if n in trained]
         if len(names) > 1:
-            dirs, png = [_rel(run_dir(n, seed)) for n in names], _rel(RESULTS / f"{group}.png")
+            dirs, png = [L.rel(L.run_dir(n, seed)) for n in names], L.rel(L.RESULTS / f"{group}.png")
             _log(f"uavsim plot {' '.join(dirs)} --out {png}")
             plot_curves(dirs, png)
-    if STUDY.exists():  # the study's arms: IQM over seeds with bands
+    if L.STUDY.exists():  # the study's arms: IQM over seeds with bands
         from research.study_report import study_curves
 
-        png = RESULTS / f"{STUDY_CURVES}.png"
-        if study_curves(study_folders(), png):
-            print(f"study curves (IQM over seeds, 95 % bands): {_rel(png)}")
-    if gifs and (MODELS / GIF_MODEL).is_dir():
+        png = L.RESULTS / f"{L.STUDY_CURVES}.png"
+        if study_curves(L.study_folders(), png):
+            print(f"study curves (IQM over seeds, 95 % bands): {L.rel(png)}")
+    if gifs and (L.MODELS / GIF_MODEL).is_dir():
         policy = GIF_MODEL
         for scenario in ("simple", "complex"):
-            gif = _rel(RESULTS / f"flight-{GIF_AGENT}-{scenario}.gif")
+            gif = L.rel(L.RESULTS / f"flight-{GIF_AGENT}-{scenario}.gif")
             _log(f"uavsim record {policy} --scenario {scenario} --out {gif} --episodes {GIF_EPISODES} --seed 7 --size 400")
             record(policy, scenario=scenario, out=gif, episodes=GIF_EPISODES, seed=7, size=400)
-    write_text(RESULTS.parent / "RESULTS.md", results_md(seed, trained))
-    print(f"written {_rel(RESULTS.parent / 'RESULTS.md')}")
+    write_text(L.RESULTS.parent / "RESULTS.md", results_md(seed, trained))
+    print(f"written {L.rel(L.RESULTS.parent / 'RESULTS.md')}")
     return 0
 
 
 def status(seed: int) -> int:
-    from research.report import pct
-
     for name in EXPERIMENTS:
-        out = run_dir(name, seed)
+        out = L.run_dir(name, seed)
         if (out / "metrics.csv").exists():
-            s = _training_summary(out)
+            s = training_summary(out)
             print(f"{name:16s} {s['episodes']:5d} episodes  {s['total_steps']:9,d} steps  "
                   f"{s['wall_time_s'] / 60:6.1f} min  success(last100) {pct(s['final_success_rate'])}")
         else:
             print(f"{name:16s} not started")
-        for label, _, noise in eval_grid(name):
-            p = _eval_path(name, seed, label, noise)
+        for label, _, noise in L.eval_grid(name):
+            p = L.eval_path(name, seed, label, noise)
             if p.exists():
                 e = json.loads(p.read_text())
                 print(f"    eval {label:8s} noise={'on ' if noise else 'off'} {pct(e['success_rate'])}"
@@ -367,13 +252,18 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_intermixed_args(argv)  # options between the part and its names too
+    try:
+        root = L.find_checkout()
+    except L.NotACheckout as exc:
+        print(f"reproduce.py: error: {exc}", file=sys.stderr)
+        return 2
     if args.part == "verify":
         from uavsim.app.evaluation.verify import verify
 
         files = [str(Path(f).resolve()) for f in args.names]  # named from the caller's folder
-        os.chdir(ROOT)
+        os.chdir(root)
         try:
-            return verify([_rel(Path(f)) for f in files], ROOT, episodes=args.episodes, write=args.write,
+            return verify([L.rel(Path(f)) for f in files], root, episodes=args.episodes, write=args.write,
                           workers=args.workers, threads=args.threads,
                           summary=Path(args.summary) if args.summary else None)
         except ValueError as exc:
@@ -387,7 +277,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"unknown experiment {n!r}; choose from {', '.join(EXPERIMENTS)}")
     if args.part == "train" and len(names) != 1 and args.names:
         parser.error("train takes one experiment per invocation")
-    os.chdir(ROOT)
+    os.chdir(root)
     try:
         return run_part(args.part, names, args)
     except ValueError as exc:  # a checkpoint, scenario or config that cannot be used

@@ -14,86 +14,18 @@ the per-trial table and says what is missing.
 """
 from __future__ import annotations
 
-import json
-import re
 from pathlib import Path
 from typing import Any, Sequence
 
-from uavsim.app.stats.runs import tracking_task
-from uavsim.app.evaluation.results import rates_of
-from research.experiments import PAPER
+from uavsim.app.sweep.arms import (MIN_SEEDS, READINGS, TASKS, TRACKING_TASKS, arm_cell, arm_settings, capture,
+                                   finished_trials, improvement_order, interval_against, load_eval, paper_figure,
+                                   paper_threshold, tracking)
+from uavsim.app.sweep.summary import metric_rows
+from uavsim.app.zoo.cards import pct
 
-TASKS = (("simple", "test:simple-s12345"), ("complex", "test:complex-s12345"))
-"""(map, task) of the capture rates."""
-TRACKING_TASKS = tuple((scenario, tracking_task(task)) for scenario, task in TASKS)
-"""(map, task) of the tracking rates."""
-READINGS = (("capture", TASKS), ("tracking", TRACKING_TASKS))
-"""The two readings of the paper's success rate, each with its tasks."""
-MIN_SEEDS = 3
-"""Seeds per arm before an arm's figures count as a result (fewer: provisional)."""
 LOITER = 0.05
 """A mean share of simple tests timing out at or above which the tracking verdict names an arm
 apart: its tracking rate is then largely following without a capture."""
-
-
-def _pct(x: float | None) -> str:
-    return "–" if x is None else f"{100 * x:.1f} %"
-
-
-def arm_evals(folder: Path, trials: list, scenario: str, seed: int) -> list[dict[str, Any]]:
-    """The test files of ``trials`` on ``scenario`` (those that have one), in the trials' order."""
-    return [e for t in trials if (e := _eval(folder / t.name, scenario, seed))]
-
-
-def capture(e: dict[str, Any]) -> float:
-    """An eval file's capture rate."""
-    return rates_of(e)[0]
-
-
-def tracking(e: dict[str, Any]) -> float:
-    """An eval file's tracking rate, from its outcome counts (older files too)."""
-    return rates_of(e)[1]
-
-
-def arm_cell(est: dict | None, rates: list[float], *, bold: bool = False) -> str:
-    """One arm's test rate on one map, for a table cell: the IQM over its seeds with the 95 %
-    interval; with one seed the rate alone (no interval); without rliable (``est`` None) the plain
-    mean of ``rates``, the seeds' own rates. Shared by RESULTS' study table and a shipped card."""
-    if est is None:
-        return f"mean {_pct(sum(rates) / len(rates))}" if rates else "–"
-    i = est["iqm"]
-    if len(rates) == 1:
-        return f"{100 * i.point:.1f} % (one seed)"
-    point = f"**{100 * i.point:.1f} %**" if bold else f"{100 * i.point:.1f} %"
-    return f"{point} [{100 * i.low:.1f}, {100 * i.high:.1f}]"
-
-
-def _paper(algo: str, scenario: str) -> str:
-    return PAPER.get((algo, scenario, False)) or "–"
-
-
-def paper_threshold(figure: str) -> float | None:
-    """The paper's success rate as a fraction: "> 99 %" -> 0.99, "99.8 %" -> 0.998; None for "–"."""
-    m = re.search(r"(\d+(?:\.\d+)?)\s*%", figure)
-    return float(m.group(1)) / 100 if m else None
-
-
-def _against(low: float, high: float, threshold: float) -> str:
-    """Where a 95 % interval lies against a figure: above it, below it, or across it."""
-    if low >= threshold:
-        return "lies above it"
-    if high < threshold:
-        return "lies below it"
-    return "spans it"
-
-
-def _order(low: float, high: float) -> str:
-    """What a P(X > Y) interval says: X better (above 0.5), worse (below), or not separated."""
-    if low > 0.5:
-        return "better"
-    if high < 0.5:
-        return "worse"
-    return "not separated"
 
 
 def _names(arms: Sequence[str]) -> str:
@@ -125,16 +57,16 @@ def verdict_lines(by_arm: dict[str, list], stats: dict, poi: dict, baseline: str
         algo = by_arm[arm][0].algo
         cells, order = [], []
         for scenario, task in tasks:
-            est, figure = (stats.get(task) or {}).get(arm), _paper(algo, scenario)
+            est, figure = (stats.get(task) or {}).get(arm), paper_figure(algo, scenario)
             threshold = paper_threshold(figure)
             if est is None or threshold is None:
                 cells.append("–")
             else:
                 i = est["iqm"]
-                cells.append(f"{_against(i.low, i.high, threshold)} ({figure})")
+                cells.append(f"{interval_against(i.low, i.high, threshold)} ({figure})")
             e = (poi.get(task) or {}).get((arm, baseline))
             ok = baseline in ready and e is not None and arm != baseline
-            order.append(f"{_order(e.low, e.high)} (P = {e.point:.2f} [{e.low:.2f}, {e.high:.2f}])" if ok else "–")
+            order.append(f"{improvement_order(e.low, e.high)} (P = {e.point:.2f} [{e.low:.2f}, {e.high:.2f}])" if ok else "–")
         lines.append(f"| {arm} | {cells[0]} | {cells[1]} | {order[0]} | {order[1]} |")
         if algo == "td3":
             continue
@@ -167,7 +99,7 @@ def verdict_lines(by_arm: dict[str, list], stats: dict, poi: dict, baseline: str
         lines += ["", text]
     if loiter:
         one = len(loiter) == 1
-        lines += ["", ", ".join(f"`{a}` ({_pct(t)} of its simple tests end in a timeout)" for a, t in loiter.items())
+        lines += ["", ", ".join(f"`{a}` ({pct(t)} of its simple tests end in a timeout)" for a, t in loiter.items())
                   + f" meet{'s' if one else ''} both too, but follow{'s' if one else ''} the evader without "
                   "capturing it, which the tracking rate counts as success (the capture rate is the one to read "
                   "there)."]
@@ -176,13 +108,6 @@ def verdict_lines(by_arm: dict[str, list], stats: dict, poi: dict, baseline: str
         lines.append(f"{by}, MPTD3 arms above the paper's figure on complex by their interval: "
                      f"{_names(level_complex) or 'none'}.")
     return lines
-
-
-def _differs(trial: Any) -> str:
-    """The arm's settings, from one of its trials (all but the seed are the arm's)."""
-    parts = [trial.algo] + [f"{k}={json.dumps(v)}" for k, v in sorted(trial.agent.items())]
-    parts += [f"{k}={json.dumps(v)}" for k, v in sorted(trial.env.items())]
-    return " ".join(parts)
 
 
 FAILURES = (("timeout_rate", "timeout"), ("out_of_bounds_rate", "out of bounds"), ("collision_rate", "collision"))
@@ -200,7 +125,7 @@ def _failure_lines(dirs: dict[str, Path], by_arm: dict[str, list], eval_seed: in
         cells = []
         for scenario, _ in TASKS:
             evals = _evals(dirs, trials, scenario, eval_seed)
-            cells.append(" / ".join(_pct(sum(e[key] for e in evals) / len(evals)) for key, _ in FAILURES)
+            cells.append(" / ".join(pct(sum(e[key] for e in evals) / len(evals)) for key, _ in FAILURES)
                          if evals else "–")
         seeds = "1 seed" if len(trials) == 1 else f"mean of {len(trials)}"
         lines.append(f"| {name} ({seeds}) | {cells[0]} | {cells[1]} |")
@@ -209,33 +134,16 @@ def _failure_lines(dirs: dict[str, Path], by_arm: dict[str, list], eval_seed: in
 
 def _evals(dirs: dict[str, Path], trials: list, scenario: str, seed: int) -> list[dict[str, Any]]:
     """``arm_evals`` for trials that may lie in different sweep folders (``dirs``: name -> run folder)."""
-    return [e for t in trials if (e := _eval(dirs[t.name], scenario, seed))]
-
-
-def _eval(run_dir: Path, scenario: str, seed: int) -> dict[str, Any] | None:
-    path = run_dir / f"eval-{scenario}-s{seed}.json"
-    return json.loads(path.read_text()) if path.exists() else None
-
-
-def _finished(folder: Path):
-    """(the sweep, its finished trials), or (None, []) when ``folder`` is no sweep folder."""
-    from uavsim.app.sweep.model import SPEC_FILE
-    from uavsim.app.sweep.spec import load_sweep
-    from uavsim.app.sweep.summary import _trial_finished
-
-    if not (folder / SPEC_FILE).exists():
-        return None, []
-    sweep = load_sweep(folder / SPEC_FILE)
-    return sweep, [t for t in sweep.trials if _trial_finished(folder / t.name, sweep)]
+    return [e for t in trials if (e := load_eval(dirs[t.name], scenario, seed))]
 
 
 def _folders(folders: Path | Sequence[Path]) -> list[Path]:
     return [Path(folders)] if isinstance(folders, (str, Path)) else [Path(f) for f in folders]
 
 
-def _done_dirs(folders: Path | Sequence[Path]) -> list[Path]:
+def finished_dirs(folders: Path | Sequence[Path]) -> list[Path]:
     """The finished trials' run folders: each sweep folder's in its file's trial order, folder by folder."""
-    return [f / t.name for f in _folders(folders) for t in _finished(f)[1]]
+    return [f / t.name for f in _folders(folders) for t in finished_trials(f)[1]]
 
 
 def study_curves(folders: Path | Sequence[Path], out: Path, *, reps: int = 2000) -> Path | None:
@@ -246,9 +154,9 @@ def study_curves(folders: Path | Sequence[Path], out: Path, *, reps: int = 2000)
     from uavsim.app.plots.study import plot_learning_curves
 
     folders = _folders(folders)
-    if not _finished(folders[0])[1]:
+    if not finished_trials(folders[0])[1]:
         return None
-    return plot_learning_curves(_done_dirs(folders), out, reps=reps)
+    return plot_learning_curves(finished_dirs(folders), out, reps=reps)
 
 
 def _mean_timeouts(dirs: dict[str, Path], trials: list, scenario: str, seed: int) -> float | None:
@@ -266,13 +174,11 @@ def study_md(folders: Path | Sequence[Path], *, reps: int = 2000, shown: str | S
     arms first, so the main arms' figures are those the main folder gives alone (the bootstrap
     draws for the arms and pairs that follow come after theirs; each task draws from its own
     seeded generator, so adding the tracking rate moved no capture figure)."""
-    from uavsim.app.sweep.summary import _metric_rows
-
     folders = _folders(folders)
     shown = [shown] if isinstance(shown, str) else list(shown)
     if len(shown) != len(folders):
         shown += [str(f) for f in folders[len(shown):]]
-    sweeps = [_finished(f) for f in folders]
+    sweeps = [finished_trials(f) for f in folders]
     sweep, main_done = sweeps[0]
     if not main_done:
         return []
@@ -321,8 +227,8 @@ def study_md(folders: Path | Sequence[Path], *, reps: int = 2000, shown: str | S
             cells.append(arm_cell((stats or {}).get(ttask, {}).get(name), [tracking(e) for e in evals], bold=True))
         algo = trials[0].algo
         n = f"{len(trials)}" + ("" if len(trials) >= MIN_SEEDS else f" of {seeds_asked[name]} (provisional)")
-        lines.append(f"| {name} | {_differs(trials[0])} | {n} | " + " | ".join(cells) + " | "
-                     f"{_paper(algo, 'simple')} / {_paper(algo, 'complex')} |")
+        lines.append(f"| {name} | {arm_settings(trials[0])} | {n} | " + " | ".join(cells) + " | "
+                     f"{paper_figure(algo, 'simple')} / {paper_figure(algo, 'complex')} |")
     lines += _failure_lines(dirs, by_arm, eval_seed)
     if figure:
         lines += ["", f"![Training success of the study's arms: IQM over seeds with 95 % bands]({figure})", "",
@@ -352,13 +258,13 @@ def study_md(folders: Path | Sequence[Path], *, reps: int = 2000, shown: str | S
               "| out of bounds simple / complex | env steps | training hours |", "|---|---|---|---|---|---|---|---|"]
     for t in done:
         run_dir = dirs[t.name]
-        s, c = _eval(run_dir, "simple", eval_seed), _eval(run_dir, "complex", eval_seed)
-        last = _metric_rows(run_dir / "metrics.csv")[-1]
+        s, c = load_eval(run_dir, "simple", eval_seed), load_eval(run_dir, "complex", eval_seed)
+        last = metric_rows(run_dir / "metrics.csv")[-1]
 
         def rate(e, key):
             if not e:
                 return "–"
-            return _pct(capture(e) if key == "capture" else tracking(e) if key == "tracking" else e[key])
+            return pct(capture(e) if key == "capture" else tracking(e) if key == "tracking" else e[key])
 
         lines.append(f"| `{t.name}` | {t.seed} | {rate(s, 'capture')} / {rate(c, 'capture')} | "
                      f"{rate(s, 'tracking')} / {rate(c, 'tracking')} | "

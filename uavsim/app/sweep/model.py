@@ -24,8 +24,10 @@ SETTING_KEYS = ("algo", "seed", "scenario", "noise", "env", "agent", "env_id")
 ARM_KEYS = ("name",) + SETTING_KEYS
 EVALUATE_KEYS = ("scenarios", "episodes", "seed", "noise")
 RESOURCE_KEYS = ("cpus_per_trial", "max_concurrent")
-_SCALAR_TYPES = {"algo": str, "seed": int, "scenario": str, "noise": bool, "env_id": str}
-_NAME_OK = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+=-]*$")
+SCALAR_TYPES = {"algo": str, "seed": int, "scenario": str, "noise": bool, "env_id": str}
+"""The type of each single-valued setting."""
+NAME_OK = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+=-]*$")
+"""A sweep's or an arm's name: it names folders, so letters, digits and ``_.+=-`` only."""
 
 
 class SweepError(ValueError):
@@ -70,7 +72,8 @@ class Sweep:
     """The file's JSON, scenario paths made absolute (what the sweep folder keeps)."""
 
 
-def _load_scenario(t: Trial):
+def trial_scenario(t: Trial):
+    """The trial's scenario with its env settings applied (what its env is built from)."""
     from uavsim.scenario import load_scenario
 
     return load_scenario(t.scenario, **trial_settings(t))

@@ -14,7 +14,7 @@ from agents.fileio import atomic_write_json
 from uavsim.app.sweep.model import SWEEPS_ROOT, SPEC_FILE, LAUNCH_FILE, TUNE_DIR, SweepError, Sweep
 from uavsim.app.sweep.spec import load_sweep
 from uavsim.app.sweep.trials import _tune_trainable, _trial_name
-from uavsim.app.sweep.summary import _trial_finished, write_summary
+from uavsim.app.sweep.summary import trial_finished, write_summary
 
 
 # --------------------------------------------------------------------------- the driver
@@ -86,7 +86,7 @@ def _fit(sweep: Sweep, out: Path, *, address: str | None, num_cpus: int | None, 
     from ray import tune
 
     chosen = select_trials(sweep, only)
-    todo = [t for t in chosen if not _trial_finished(out / t.name, sweep)]
+    todo = [t for t in chosen if not trial_finished(out / t.name, sweep)]
     if not todo:
         print(f"{out}: all {len(chosen)} {'chosen ' if only else ''}trials finished", file=sys.stderr)
         write_summary(out, sweep)

@@ -8,7 +8,7 @@ picking) and a ``MODEL_CARD.md`` that says how it was made and how it did:
 * its training figures and agent config, its own tests (the sweep's ``evaluate`` files),
 * and its arm across seeds: the IQM over the arm's finished seeds with rliable's 95 %
   stratified-bootstrap interval per test map, beside the paper's figure, and, once the arm has
-  ``study_report.MIN_SEEDS`` seeds, where that interval lies against the paper's figure and
+  ``arms.MIN_SEEDS`` seeds, where that interval lies against the paper's figure and
   P(arm > TD3). A card never hides that the shipped seed is one of several.
 
 Which seed to ship is the caller's choice; the study's rule (docs/SWEEPS.md) is seed 0, fixed
@@ -24,7 +24,12 @@ import shlex
 from pathlib import Path
 from typing import Any
 
+from uavsim.app.sweep import arms
 from uavsim.app.sweep.model import DEFAULT_ENV_ID, SPEC_FILE, SweepError, Trial
+from uavsim.app.sweep.spec import load_sweep
+from uavsim.app.sweep.summary import trial_finished
+from uavsim.app.zoo import cards
+from uavsim.app.zoo.cards import pct, training_summary
 
 CARD = "MODEL_CARD.md"
 
@@ -64,9 +69,6 @@ def train_command(t: Trial, episodes: int) -> str:
 
 def _find_trial(trial_dir: Path):
     """(sweep folder, sweep, trial) of a finished trial's run folder; SweepError otherwise."""
-    from uavsim.app.sweep.spec import load_sweep
-    from uavsim.app.sweep.summary import _trial_finished
-
     folder = trial_dir.parent
     if not (folder / SPEC_FILE).exists():
         raise SweepError(f"{trial_dir}: not a trial folder of a sweep (no {SPEC_FILE} in {folder})")
@@ -75,7 +77,7 @@ def _find_trial(trial_dir: Path):
     if trial is None:
         raise SweepError(f"{trial_dir}: sweep {sweep.name!r} has no trial {trial_dir.name!r} "
                          f"(its trials: {', '.join(t.name for t in sweep.trials)})")
-    if not _trial_finished(trial_dir, sweep):
+    if not trial_finished(trial_dir, sweep):
         raise SweepError(f"{trial_dir}: trial {trial.name!r} is not finished ({sweep.episodes} episodes and its "
                          "tests); ship a finished trial")
     return folder, sweep, trial
@@ -87,15 +89,13 @@ def _tracking_estimates(folder: Path, done: list, scenario: str, eval_seed: int,
     task, the same bootstrap seed)."""
     import numpy as np
 
-    from uavsim.app import study_report as sr
     from uavsim.app.stats.intervals import interval_estimates, probability_of_improvement
-    from uavsim.app.evaluation.results import rates_of
 
     by_arm: dict[str, list[float]] = {}
     for t in done:
-        e = sr._eval(folder / t.name, scenario, eval_seed)
+        e = arms.load_eval(folder / t.name, scenario, eval_seed)
         if e is not None:
-            by_arm.setdefault(t.arm or t.algo, []).append(rates_of(e)[1])
+            by_arm.setdefault(t.arm or t.algo, []).append(arms.tracking(e))
     scores = {arm: np.asarray(v, dtype=float).reshape(-1, 1) for arm, v in by_arm.items()}
     if not scores:
         return {}, {}
@@ -105,10 +105,7 @@ def _tracking_estimates(folder: Path, done: list, scenario: str, eval_seed: int,
 def _arm_lines(folder: Path, sweep, trial: Trial, reps: int) -> list[str]:
     """The card's 'across seeds' section: the arm's IQM over its finished seeds per test map, of
     the capture rate and of the tracking rate, and where each lies against the paper's figure."""
-    from uavsim.app import study_report as sr
-    from uavsim.app.evaluation.results import rates_of
-
-    _, done = sr._finished(folder)
+    _, done = arms.finished_trials(folder)
     arm = [t for t in done if (t.arm or t.algo) == (trial.arm or trial.algo)]
     name = trial.arm or trial.algo
     eval_seed = int((sweep.evaluate or {}).get("seed", 12345))
@@ -118,7 +115,7 @@ def _arm_lines(folder: Path, sweep, trial: Trial, reps: int) -> list[str]:
     try:
         from uavsim.app.stats.report import aggregate
 
-        result = aggregate([folder / t.name for t in done], reps=reps, seed=0, tasks=[task for _, task in sr.TASKS])
+        result = aggregate([folder / t.name for t in done], reps=reps, seed=0, tasks=[task for _, task in arms.TASKS])
         stats, poi = result["stats"], result["poi"]
     except ImportError as exc:
         lines += [f"(rliable is not installed, so no intervals: {exc}; `pip install -e .[sweep]`.)", ""]
@@ -129,64 +126,58 @@ def _arm_lines(folder: Path, sweep, trial: Trial, reps: int) -> list[str]:
               "| this seed | paper |", "|---|---|---|---|---|---|---|"]
     baseline = next((t.arm or t.algo for t in done if t.algo == "td3"), None)
     verdicts = []
-    for scenario, task in sr.TASKS:
-        own = sr._eval(folder / trial.name, scenario, eval_seed)
+    for scenario, task in arms.TASKS:
+        own = arms.load_eval(folder / trial.name, scenario, eval_seed)
         if own is None:
             continue
-        evals = sr.arm_evals(folder, arm, scenario, eval_seed)
-        captures = [rates_of(e)[0] for e in evals]
-        trackings = [rates_of(e)[1] for e in evals]
+        evals = arms.arm_evals(folder, arm, scenario, eval_seed)
+        captures = [arms.capture(e) for e in evals]
+        trackings = [arms.tracking(e) for e in evals]
         est = (stats or {}).get(task, {}).get(name)
         t_stats, t_poi = _tracking_estimates(folder, done, scenario, eval_seed, reps) if stats is not None else ({}, {})
         t_est = t_stats.get(name)
-        own_capture, own_tracking = rates_of(own)
-        figure = sr._paper(trial.algo, scenario)
-        lines.append(f"| {scenario} | {len(arm)} | {sr.arm_cell(est, captures)} | {sr._pct(own_capture)} | "
-                     f"{sr.arm_cell(t_est, trackings)} | {sr._pct(own_tracking)} | {figure} |")
-        threshold = sr.paper_threshold(figure)
-        if len(arm) >= sr.MIN_SEEDS and threshold is not None:
+        own_capture, own_tracking = arms.capture(own), arms.tracking(own)
+        figure = arms.paper_figure(trial.algo, scenario)
+        lines.append(f"| {scenario} | {len(arm)} | {arms.arm_cell(est, captures)} | {pct(own_capture)} | "
+                     f"{arms.arm_cell(t_est, trackings)} | {pct(own_tracking)} | {figure} |")
+        threshold = arms.paper_threshold(figure)
+        if len(arm) >= arms.MIN_SEEDS and threshold is not None:
             said = []
             for rate, e, pairs in (("capture rate", est, poi and poi.get(task)), ("tracking rate", t_est, t_poi)):
                 if e is None:
                     continue
-                text = f"its {rate}'s interval {sr._against(e['iqm'].low, e['iqm'].high, threshold)}"
+                text = f"its {rate}'s interval {arms.interval_against(e['iqm'].low, e['iqm'].high, threshold)}"
                 p = (pairs or {}).get((name, baseline)) if baseline and baseline != name else None
                 if p is not None:
-                    text += f" and against {baseline} it is {sr._order(p.low, p.high)} (P = {p.point:.2f} [{p.low:.2f}, {p.high:.2f}])"
+                    text += (f" and against {baseline} it is {arms.improvement_order(p.low, p.high)} "
+                             f"(P = {p.point:.2f} [{p.low:.2f}, {p.high:.2f}])")
                 said.append(text)
             if said:
                 verdicts.append(f"on {scenario} ({figure}) " + "; ".join(said))
     if verdicts:
         lines += ["", "Against the paper: " + "; ".join(verdicts) + "."]
-    elif len(arm) < sr.MIN_SEEDS:
-        lines += ["", f"With fewer than {sr.MIN_SEEDS} seeds the arm's figures are provisional: they do not yet say "
+    elif len(arm) < arms.MIN_SEEDS:
+        lines += ["", f"With fewer than {arms.MIN_SEEDS} seeds the arm's figures are provisional: they do not yet say "
                   "how much seeds vary."]
     return lines
 
 
 def model_card(trial_dir: str | os.PathLike, *, reps: int = 2000, shipped_as: str | os.PathLike | None = None) -> str:
-    """The MODEL_CARD.md text of a finished sweep trial (see the module's docstring);
-    ``shipped_as``: the agent's folder, named on the card with its old names (aliases.json)."""
-    from uavsim.app.reproduce import _training_summary
-    from uavsim.app.reproduce_report import evaluation_lines, milestone_lines, pct, shipped_as_line
-    from uavsim.app.study_report import _differs
-
+    """The MODEL_CARD.md text of a finished sweep trial (``cards.model_card`` with the trial's
+    command and its arm across seeds); ``shipped_as``: the agent's folder, named on the card
+    with its old names (aliases.json)."""
     trial_dir = Path(trial_dir)
     folder, sweep, trial = _find_trial(trial_dir)
     config = json.loads((trial_dir / "config.json").read_text())
-    summary = _training_summary(trial_dir)
+    summary = training_summary(trial_dir)
     scenario = config.get("scenario") or trial.scenario or "?"
     lidar = config.get("scenario_dict", {}).get("lidar", {})
-    arm = trial.arm or trial.algo
-    lines = [
-        f"# {trial.algo.upper()} pursuer, trained on the {Path(str(scenario)).stem} map — study arm {arm}: "
-        + (_differs(trial).split(" ", 1)[1] if " " in _differs(trial) else "the algorithm's defaults"),
-        "",
-        "Actor network only, as written by `agents.export_actor` from the trial's final checkpoint (no checkpoint "
-        "picking); load it with `agents.load_policy(\"actor.pt\")` or pass it to `uavsim evaluate` / `uavsim record`.",
-        "",
-        *([shipped_as_line(Path(shipped_as)), ""] if shipped_as is not None else []),
-        "## Training",
+    settings = arms.arm_settings(trial)
+    title = (f"{trial.algo.upper()} pursuer, trained on the {Path(str(scenario)).stem} map — study arm "
+             f"{trial.arm or trial.algo}: " + (settings.split(" ", 1)[1] if " " in settings else "the algorithm's defaults"))
+    about = ["Actor network only, as written by `agents.export_actor` from the trial's final checkpoint (no checkpoint "
+             "picking); load it with `agents.load_policy(\"actor.pt\")` or pass it to `uavsim evaluate` / `uavsim record`."]
+    training = [
         f"- sweep trial: `{trial.name}` of sweep `{sweep.name}` (`{_shown_path(str(trial_dir.resolve()))}`: config.json, metrics.csv, "
         "checkpoint.pt and its test files)",
         f"- command (the same run outside the sweep): `{train_command(trial, sweep.episodes)}`",
@@ -196,19 +187,16 @@ def model_card(trial_dir: str | os.PathLike, *, reps: int = 2000, shipped_as: st
         f"- seed: {trial.seed}; episodes: {summary['episodes']}; env steps: {summary['total_steps']:,}",
         f"- wall-clock (the trainer's clock): {summary['wall_time_s'] / 60:.1f} min on a CPU core "
         f"({platform.processor() or platform.machine()})",
-        f"- final training success rate (last 100 episodes): {pct(summary['final_success_rate'])}",
     ]
-    lines += milestone_lines(summary)
-    lines += ["", "## Agent config", "```json", json.dumps(config.get("agent_config", {}), indent=2), "```"]
-    lines += _arm_lines(folder, sweep, trial, reps)
     eval_seed = int((sweep.evaluate or {}).get("seed", 12345))
     found = sorted(trial_dir.glob(f"eval-*-s{eval_seed}.json"))
     order = [Path(str(s)).stem for s in (sweep.evaluate or {}).get("scenarios", ())]
     labels = sorted((p.name[len("eval-"):-len(f"-s{eval_seed}.json")] for p in found),
                     key=lambda lb: (order.index(lb) if lb in order else len(order), lb))
     evals = {lb: json.loads((trial_dir / f"eval-{lb}-s{eval_seed}.json").read_text()) for lb in labels}
-    lines += [""] + evaluation_lines(evals, eval_seed, empty="(no test files)")
-    return "\n".join(lines) + "\n"
+    return cards.model_card(title, about, training, summary=summary, config=config, evals=evals, eval_seed=eval_seed,
+                            empty="(no test files)", shipped_as=None if shipped_as is None else Path(shipped_as),
+                            sections=_arm_lines(folder, sweep, trial, reps))
 
 
 def ship(trial_dir: str | os.PathLike, out: str | os.PathLike, *, reps: int = 2000) -> Path:

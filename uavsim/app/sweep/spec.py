@@ -11,8 +11,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from uavsim.app.sweep.model import (
-    DEFAULT_ENV_ID, TOP_KEYS, SETTING_KEYS, ARM_KEYS, EVALUATE_KEYS, RESOURCE_KEYS, _SCALAR_TYPES, _NAME_OK,
-    SweepError, Trial, Sweep, _load_scenario, agent_config)
+    DEFAULT_ENV_ID, TOP_KEYS, SETTING_KEYS, ARM_KEYS, EVALUATE_KEYS, RESOURCE_KEYS, SCALAR_TYPES, NAME_OK,
+    SweepError, Trial, Sweep, trial_scenario, agent_config)
 
 
 def load_sweep(source: str | os.PathLike | dict[str, Any], *, label: str | None = None) -> Sweep:
@@ -26,7 +26,7 @@ def load_sweep(source: str | os.PathLike | dict[str, Any], *, label: str | None 
 
     _unknown(spec, TOP_KEYS, "", fail)
     name = spec.get("name", default_name)
-    if not isinstance(name, str) or not _NAME_OK.match(name):
+    if not isinstance(name, str) or not NAME_OK.match(name):
         raise fail("name", f"must be a folder name (letters, digits, _ . + = -), got {name!r}")
     episodes = _int(spec.get("episodes"), "episodes", 1, fail, required=True)
     checkpoint_every = _int(spec.get("checkpoint_every", 50), "checkpoint_every", 1, fail)
@@ -43,7 +43,7 @@ def load_sweep(source: str | os.PathLike | dict[str, Any], *, label: str | None 
         raise fail("arms", "must be a non-empty list of settings (or left out)")
     for i, arm in enumerate(arms):
         _check_setting(arm, f"arms[{i}]", fail, base_dir, keys=ARM_KEYS)
-        if "name" in arm and (not isinstance(arm["name"], str) or not _NAME_OK.match(arm["name"])):
+        if "name" in arm and (not isinstance(arm["name"], str) or not NAME_OK.match(arm["name"])):
             raise fail(f"arms[{i}].name", f"must be a folder name (letters, digits, _ . + = -), got {arm['name']!r}")
     named = [("name" in a) for a in arms]
     if any(named) and not all(named):
@@ -142,7 +142,7 @@ def _check_value(key: str, value: Any, where: str, fail, base_dir: Path) -> Any:
         if not isinstance(value, dict):
             raise fail(where, f"must be an object of {'env overrides' if key == 'env' else 'agent config keys'}")
         return value
-    want = _SCALAR_TYPES[key]
+    want = SCALAR_TYPES[key]
     ok = isinstance(value, want) and not (want is int and isinstance(value, bool))
     if not ok:
         raise fail(where, f"expected {want.__name__}, got {value!r}")
@@ -314,25 +314,25 @@ def _check_trials(trials: list[Trial], origins: dict[str, dict[tuple, str]], fai
             continue
         if once("scenario", t.scenario, t.noise):
             try:
-                _load_scenario(Trial(**{**t.__dict__, "env": {}}))
+                trial_scenario(Trial(**{**t.__dict__, "env": {}}))
             except ValueError as exc:
                 raise fail(origin.get(("scenario",), "scenario"), str(exc)) from None
         for key, value in t.env.items():
             if once("env", t.scenario, key, value):
                 try:
-                    _load_scenario(Trial(**{**t.__dict__, "env": {key: value}}))
+                    trial_scenario(Trial(**{**t.__dict__, "env": {key: value}}))
                 except ValueError as exc:
                     at = origin.get(("env", key), f"env.{key}") + origin.get(("index", "env", key), "")
                     raise fail(at, str(exc)) from None
         scenario = None
         if once("envs", t.scenario, t.noise, t.env):
             try:
-                scenario = _load_scenario(t)
+                scenario = trial_scenario(t)
             except ValueError as exc:
                 raise fail(f"trial {t.name}: env", str(exc)) from None
         if once("agents", t.algo, t.agent, t.scenario, t.env):
             try:
-                agent_config(t, scenario or _load_scenario(t))
+                agent_config(t, scenario or trial_scenario(t))
             except ValueError as exc:
                 raise fail(f"trial {t.name}: agent", str(exc)) from None
 

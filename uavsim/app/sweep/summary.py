@@ -17,12 +17,14 @@ from uavsim.app.evaluation.results import rates_of
 from uavsim.app.sweep.trials import eval_files
 
 
-def _trial_finished(run_dir: Path, sweep: Sweep) -> bool:
+def trial_finished(run_dir: Path, sweep: Sweep) -> bool:
+    """Whether the trial in ``run_dir`` has trained all of ``sweep.episodes`` and written its tests:
+    what a resumed sweep skips, what a card or the study counts."""
     if sweep.evaluate and (run_dir / "checkpoint.pt").exists():
         # the tests are written only after the last episode: with them there, metrics.csv's last row
         # is the end, whatever the files' times (a git checkout sets them in any order)
         tested = all(p.exists() for _, p in eval_files(run_dir, sweep.evaluate).values())
-        rows = _metric_rows(run_dir / "metrics.csv") if (run_dir / "metrics.csv").exists() else []
+        rows = metric_rows(run_dir / "metrics.csv") if (run_dir / "metrics.csv").exists() else []
         if tested and rows and int(rows[-1]["episode"]) >= sweep.episodes:
             return True
     if _episodes_done(run_dir) < sweep.episodes:
@@ -36,11 +38,12 @@ def _episodes_done(run_dir: Path) -> int:
     metrics, ckpt = run_dir / "metrics.csv", run_dir / "checkpoint.pt"
     if not ckpt.exists() or not metrics.exists() or ckpt.stat().st_mtime_ns < metrics.stat().st_mtime_ns:
         return 0
-    rows = _metric_rows(metrics)
+    rows = metric_rows(metrics)
     return int(rows[-1]["episode"]) if rows else 0
 
 
-def _metric_rows(path: Path) -> list[dict[str, str]]:
+def metric_rows(path: Path) -> list[dict[str, str]]:
+    """A run's metrics.csv rows (as strings) whose ``episode`` is a number."""
     with path.open(newline="") as fh:
         return [r for r in csv.DictReader(fh) if r.get("episode", "").isdigit()]
 
@@ -59,9 +62,9 @@ def summary_rows(sweep_dir: str | os.PathLike, sweep: Sweep | None = None) -> li
     rows = []
     for t in sweep.trials:
         run_dir = sweep_dir / t.name
-        metrics = _metric_rows(run_dir / "metrics.csv") if (run_dir / "metrics.csv").exists() else []
+        metrics = metric_rows(run_dir / "metrics.csv") if (run_dir / "metrics.csv").exists() else []
         done = _episodes_done(run_dir) if metrics else 0
-        status = ("done" if _trial_finished(run_dir, sweep) else "training done, evaluating" if done >= sweep.episodes
+        status = ("done" if trial_finished(run_dir, sweep) else "training done, evaluating" if done >= sweep.episodes
                   else f"{len(metrics)}/{sweep.episodes} episodes" if metrics else "not started")
         last = metrics[-SUCCESS_WINDOW:]
         settings = {**trial_settings(t), **t.agent}
