@@ -125,6 +125,14 @@ def test_a_command_without_its_extra_says_what_to_install():
     assert out.returncode == 2 and "pip install 'uavsim[train]'" in out.stderr, out.stderr
 
 
+def test_the_library_never_imports_the_research_scripts():
+    """The research and report scripts (tools/research) run from a checkout and import the library;
+    an installed uavsim has no such package, so nothing in uavsim or agents may import it."""
+    bad = [f"{f.relative_to(ROOT)} imports {m}" for package in ("uavsim", "agents") for f in sources(package)
+           for m, _ in imports(f) if m in ("research", "tools")]
+    assert not bad, bad
+
+
 # ---------------------------------------------------------------- the project's own import graph
 PROJECT_PACKAGES = ("uavsim", "agents")
 
