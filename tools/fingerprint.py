@@ -47,9 +47,11 @@ def _h(*parts) -> str:
 def _strip(obj):
     if isinstance(obj, dict):
         return {k: _strip(v) for k, v in obj.items() if k not in CLOCK_KEYS and "time" not in k
-                and "path" not in k and k not in ("out", "file", "files")}
+                and not k.endswith("_s") and "path" not in k and k not in ("out", "file", "files")}
     if isinstance(obj, list):
         return [_strip(v) for v in obj]
+    if isinstance(obj, str):  # a file of the checkout: the same wherever the checkout lies
+        return obj.replace(str(ROOT), "<checkout>")
     return obj
 
 
@@ -97,7 +99,7 @@ def _json(path: Path) -> str:
 def _metrics(path: Path) -> str:
     with path.open() as f:
         rows = list(csv.reader(f))
-    drop = {i for i, c in enumerate(rows[0]) if c in CLOCK_KEYS or "time" in c}
+    drop = {i for i, c in enumerate(rows[0]) if c in CLOCK_KEYS or "time" in c or c.endswith("_s")}
     return _h([[v for i, v in enumerate(r) if i not in drop] for r in rows])
 
 
