@@ -7,7 +7,9 @@ import pytest
 pytest.importorskip("rliable", reason="rliable is not installed (the optional extra: pip install -e .[sweep])")
 
 from agents.metrics import METRICS_HEADER  # noqa: E402
+from uavsim.app.stats import intervals  # noqa: E402
 from uavsim.app.stats import report as ag  # noqa: E402
+from uavsim.app.stats import runs as stats_runs  # noqa: E402
 
 REPS = 300  # enough for the checks here; reports use >= 2000
 
@@ -15,7 +17,7 @@ REPS = 300  # enough for the checks here; reports use >= 2000
 def test_iqm_and_mean_of_a_known_array():
     # 8 runs: IQM drops the lowest and highest 2 -> mean(1, 1, 1, 1) = 1; mean = 15 / 8
     scores = {"a": np.array([0, 0, 1, 1, 1, 1, 1, 10], dtype=float).reshape(-1, 1)}
-    est = ag.interval_estimates(scores, reps=REPS)["a"]
+    est = intervals.interval_estimates(scores, reps=REPS)["a"]
     assert est["iqm"].point == pytest.approx(1.0)
     assert est["mean"].point == pytest.approx(15 / 8)
     for e in est.values():
@@ -26,7 +28,7 @@ def test_iqm_and_mean_of_a_known_array():
 
 def test_iqm_of_three_runs_is_their_mean_and_constant_runs_have_a_zero_width_interval():
     scores = {"three": np.array([[0.8], [0.9], [1.0]]), "same": np.full((3, 1), 0.97)}
-    est = ag.interval_estimates(scores, reps=REPS)
+    est = intervals.interval_estimates(scores, reps=REPS)
     assert est["three"]["iqm"].point == pytest.approx(0.9)  # 25 % of 3 runs rounds down to no trimming
     assert est["three"]["mean"].point == pytest.approx(0.9)
     assert (est["same"]["iqm"].low, est["same"]["iqm"].high) == pytest.approx((0.97, 0.97))
@@ -34,32 +36,32 @@ def test_iqm_of_three_runs_is_their_mean_and_constant_runs_have_a_zero_width_int
 
 def test_intervals_are_reproducible_for_a_seed():
     scores = {"a": np.array([[0.1], [0.5], [0.7], [0.9]])}
-    one, two = ag.interval_estimates(scores, reps=REPS, seed=3), ag.interval_estimates(scores, reps=REPS, seed=3)
+    one, two = intervals.interval_estimates(scores, reps=REPS, seed=3), intervals.interval_estimates(scores, reps=REPS, seed=3)
     assert one == two
 
 
 def test_probability_of_improvement_by_hand():
     separated = {"good": np.array([[0.9], [0.95], [0.99]]), "bad": np.array([[0.1], [0.2], [0.3]])}
-    poi = ag.probability_of_improvement(separated, reps=REPS)
+    poi = intervals.probability_of_improvement(separated, reps=REPS)
     assert poi[("good", "bad")].point == pytest.approx(1.0)
     assert poi[("good", "bad")].low == pytest.approx(1.0)  # every resample keeps them apart
     assert poi[("bad", "good")].point == pytest.approx(0.0)
     # overlapping: x = (3, 5), y = (1, 4): pairs with x > y are 3>1, 5>1, 5>4 -> 3 of 4
     overlap = {"x": np.array([[3.0], [5.0]]), "y": np.array([[1.0], [4.0]])}
-    both = ag.probability_of_improvement(overlap, reps=REPS)
+    both = intervals.probability_of_improvement(overlap, reps=REPS)
     assert both[("x", "y")].point == pytest.approx(0.75)
     # ties count half, so the two directions always add up to 1, interval included
     assert both[("y", "x")].point == pytest.approx(0.25)
     assert (both[("y", "x")].low, both[("y", "x")].high) == pytest.approx((1 - both[("x", "y")].high,
                                                                            1 - both[("x", "y")].low))
-    ties = ag.probability_of_improvement({"a": np.array([[1.0], [2.0]]), "b": np.array([[1.0], [3.0]])}, reps=REPS)
+    ties = intervals.probability_of_improvement({"a": np.array([[1.0], [2.0]]), "b": np.array([[1.0], [3.0]])}, reps=REPS)
     assert ties[("a", "b")].point == pytest.approx(0.25 + 0.125)  # 1>1 half, 2>1: (0.5 + 1 + 0 + 0) / 4
 
 
 def test_trailing_success_by_hand():
     s = np.array([1, 0, 1, 1, 0], dtype=float)
-    assert ag.trailing_success(s, 2) == pytest.approx([1.0, 0.5, 0.5, 1.0, 0.5])
-    assert ag.trailing_success(s, 100) == pytest.approx([1.0, 0.5, 2 / 3, 0.75, 0.6])
+    assert intervals.trailing_success(s, 2) == pytest.approx([1.0, 0.5, 0.5, 1.0, 0.5])
+    assert intervals.trailing_success(s, 100) == pytest.approx([1.0, 0.5, 2 / 3, 0.75, 0.6])
 
 
 def _write_run(folder, *, algo, seed, success, clip="value", tests=None, sweep_arm=None):
@@ -90,19 +92,19 @@ def _two_arms(tmp_path):
 def test_runs_are_grouped_into_arms_by_config_but_the_seed(tmp_path):
     _two_arms(tmp_path)
     _write_run(tmp_path / "runs" / "mptd3-norm-s0", algo="mptd3", seed=0, clip="norm", success=[1] * 10)
-    arms = ag.group_arms(ag.find_run_dirs([tmp_path / "runs"]))
+    arms = stats_runs.group_arms(stats_runs.find_run_dirs([tmp_path / "runs"]))
     assert sorted(len(runs) for runs in arms.values()) == [1, 3, 3]
     # labelled by algo, map and what differs between arms of the same algorithm
     assert set(arms) == {"td3 simple", 'mptd3 simple grad_clip_mode="value"', 'mptd3 simple grad_clip_mode="norm"'}
     assert [r.seed for r in arms["td3 simple"]] == [0, 1, 2]
-    assert ag.tasks_of(arms) == ["test:complex-s12345", "test:simple-s12345", ag.TRAIN_TASK]
+    assert stats_runs.tasks_of(arms) == ["test:complex-s12345", "test:simple-s12345", stats_runs.TRAIN_TASK]
 
 
 def test_a_sweeps_arm_name_is_the_label(tmp_path):
     for seed in (0, 1):
         _write_run(tmp_path / f"mptd3-value-s{seed}", algo="mptd3", seed=seed, success=[1, 0], sweep_arm="mptd3-value")
         _write_run(tmp_path / f"mptd3-other-s{seed}", algo="mptd3", seed=seed, success=[1, 0], sweep_arm="mptd3-other")
-    arms = ag.group_arms(ag.find_run_dirs([tmp_path]))
+    arms = stats_runs.group_arms(stats_runs.find_run_dirs([tmp_path]))
     assert sorted(arms) == ["mptd3-other", "mptd3-value"] and len(arms["mptd3-value"]) == 2
 
 
@@ -121,7 +123,7 @@ def test_report_end_to_end(tmp_path):
     poi = {(p["x"], p["y"]): p["point"] for p in stats["probability_of_improvement"]["test:simple-s12345"]}
     assert poi[(td3, mptd3)] == pytest.approx(1.0)  # every TD3 seed beats every MPTD3 seed here
     # training success over the last 100 episodes: all 1 in these runs
-    assert stats["tasks"][ag.TRAIN_TASK][td3]["iqm"]["point"] == pytest.approx(1.0)
+    assert stats["tasks"][stats_runs.TRAIN_TASK][td3]["iqm"]["point"] == pytest.approx(1.0)
     text = (out / "report.md").read_text()
     assert "95 % CI" in text and "P(" in text
 
@@ -146,18 +148,18 @@ def test_result_files_kept_apart_from_their_runs_are_matched_by_checkpoint(tmp_p
 def test_learning_curves_of_known_runs(tmp_path):
     for seed in range(3):
         _write_run(tmp_path / f"a-s{seed}", algo="td3", seed=seed, success=[1] * 40)
-    arms = ag.group_arms(ag.find_run_dirs([tmp_path]))
-    (curve,) = ag.learning_curves(arms, window=10, points=5, reps=REPS).values()
+    arms = stats_runs.group_arms(stats_runs.find_run_dirs([tmp_path]))
+    (curve,) = intervals.learning_curves(arms, window=10, points=5, reps=REPS).values()
     assert curve.episodes.tolist() == [10, 18, 25, 32, 40]
     assert curve.iqm == pytest.approx(1.0) and curve.low == pytest.approx(1.0) and curve.high == pytest.approx(1.0)
     assert curve.runs == 3
 
 
 def test_no_runs_is_a_clear_error(tmp_path):
-    with pytest.raises(ag.AggregateError, match="no training run folders"):
-        ag.find_run_dirs([tmp_path])
-    with pytest.raises(ag.AggregateError, match="no such file or folder"):
-        ag.find_run_dirs([tmp_path / "missing"])
+    with pytest.raises(stats_runs.AggregateError, match="no training run folders"):
+        stats_runs.find_run_dirs([tmp_path])
+    with pytest.raises(stats_runs.AggregateError, match="no such file or folder"):
+        stats_runs.find_run_dirs([tmp_path / "missing"])
 
 
 def test_tracking_rate_is_a_task_of_its_own_from_each_files_outcome_counts(tmp_path):
@@ -179,7 +181,7 @@ def test_tracking_rate_is_a_task_of_its_own_from_each_files_outcome_counts(tmp_p
                 "outcomes": {"captured": c, "collision": x, "out_of_bounds": o, "timeout": t},
                 "meta": {"scenario": "simple", "noise": False}}))
     result = ag.aggregate([tmp_path], reps=REPS, tasks=["test:simple-s12345", "tracking:simple-s12345"])
-    assert ag.tracking_task("test:simple-s12345") == "tracking:simple-s12345"
+    assert stats_runs.tracking_task("test:simple-s12345") == "tracking:simple-s12345"
     track = result["stats"]["tracking:simple-s12345"]
     assert track["a"]["iqm"].point == pytest.approx((0.993 + 0.994 + 0.992) / 3)
     assert track["b"]["iqm"].point == pytest.approx((0.984 + 0.983 + 0.992) / 3)

@@ -216,7 +216,7 @@ class Renderer:
         bg = pg.Surface((self.width, self.height))
         bg.fill(BACKGROUND)
         arena = self.scenario.arena
-        step = _grid_step(max(arena.width, arena.height))
+        step = grid_step(max(arena.width, arena.height))
         for gx in np.arange(step, arena.width, step):
             x, _ = self.to_screen(gx, 0)
             pg.draw.line(bg, GRID, (x, 0), (x, self.height))
@@ -422,7 +422,7 @@ def display_problem() -> str | None:
     return "none was found (DISPLAY and WAYLAND_DISPLAY are unset)"
 
 
-def _grid_step(extent: float) -> float:
+def grid_step(extent: float) -> float:
     """A round grid spacing giving about 4-10 lines across ``extent`` world units."""
     raw = extent / 6.0
     mag = 10 ** math.floor(math.log10(raw))

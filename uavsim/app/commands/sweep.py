@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from uavsim.app.stats.report import DEFAULT_REPS
+from uavsim.app.stats.runs import DEFAULT_REPS
 
 
 def register(groups) -> None:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from uavsim.render import BACKGROUND, BORDER, EVADER, GRID, OBSTACLE, OBSTACLE_EDGE, PANEL, PANEL_EDGE, \
-    PERCEPTION, PERCEPTION_EDGE, PURSUER, TEXT, _grid_step
+    PERCEPTION, PERCEPTION_EDGE, PURSUER, TEXT, grid_step
 
 from .model import hit_test
 
@@ -218,7 +218,7 @@ class View:
         pg, win, s = self.pg, self.window, self.scale
         state = scene.state
         win.fill(BACKGROUND, arena_rect)
-        step = _grid_step(max(self.width, self.height))
+        step = grid_step(max(self.width, self.height))
         x = step
         while x < self.width:
             px, _ = self.to_screen(x, 0)

@@ -27,40 +27,25 @@ from typing import Any, Iterable
 
 from agents.fileio import atomic_write_json, atomic_write_text
 
-from uavsim.app.stats.runs import (  # noqa: F401  (re-exported: uavsim.app.stats.report names them all)
+from uavsim.app.stats.runs import (
     DEFAULT_REPS,
     CONFIDENCE,
     TRAIN_TASK,
     TEST_PREFIX,
     TRACKING_PREFIX,
-    tracking_task,
     LAST_EPISODES,
-    NOT_ARM_KEYS,
-    AggregateError,
-    RunScores,
     find_run_dirs,
     find_eval_files,
-    _test_score,
-    _sweep_order,
-    arm_key,
-    load_run,
     group_arms,
-    _arm_labels,
-    _flatten,
     tasks_of,
     score_matrices,
 )
-from uavsim.app.stats.intervals import (  # noqa: F401  (re-exported: uavsim.app.stats.report names them all)
-    Estimate,
-    _rng,
-    _bootstrap,
+from uavsim.app.stats.intervals import (
     interval_estimates,
     probability_of_improvement,
-    Curve,
-    trailing_success,
     learning_curves,
 )
-from uavsim.app.plots.study import (  # noqa: F401  (re-exported: uavsim.app.stats.report names them all)
+from uavsim.app.plots.study import (
     plot_learning_curves,
     plot_intervals,
     plot_improvement,
