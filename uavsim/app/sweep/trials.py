@@ -194,7 +194,7 @@ def evaluate_trial(t: Trial, run_dir: str | os.PathLike, evaluate: dict[str, Any
     return out
 
 
-def _tune_trainable(config: dict[str, Any]) -> None:
+def tune_trainable(config: dict[str, Any]) -> None:
     """What each Tune trial runs (in a Ray worker): ``run_trial`` reporting to Tune."""
     from ray import tune
 
@@ -207,5 +207,6 @@ def _tune_trainable(config: dict[str, Any]) -> None:
         tune.report({**final, "done": True})
 
 
-def _trial_name(trial) -> str:
+def trial_name(trial) -> str:
+    """A Tune trial's name and folder: the sweep trial's own name (``arm-sSEED``)."""
     return trial.config["trial"]["name"]
