@@ -11,7 +11,8 @@ from research import layout as L
 from research.experiments import EXPERIMENTS, GIF_EPISODES, PAPER_EXPERIMENTS
 from uavsim.app.sweep.arms import PAPER
 from uavsim.app.zoo import cards
-from uavsim.app.zoo.cards import pct, training_summary
+from uavsim.app.evaluation.results import pct
+from uavsim.app.zoo.cards import training_summary
 
 
 def _trained_on(exp) -> str:

@@ -26,7 +26,8 @@ from research import layout as L
 from research.experiments import EXPERIMENTS, GIF_EPISODES, PAPER_EXPERIMENTS
 from research.report import CURVES, GIF_AGENT, GIF_MODEL, experiment_card, results_md
 from uavsim.app.evaluation.results import SEEDING
-from uavsim.app.zoo.cards import pct, training_summary
+from uavsim.app.evaluation.results import pct
+from uavsim.app.zoo.cards import training_summary
 
 
 def _log(command: str) -> None:

@@ -21,7 +21,7 @@ from uavsim.app.sweep.arms import (MIN_SEEDS, READINGS, TASKS, TRACKING_TASKS, a
                                    finished_trials, improvement_order, interval_against, load_eval, paper_figure,
                                    paper_threshold, tracking)
 from uavsim.app.sweep.summary import metric_rows
-from uavsim.app.zoo.cards import pct
+from uavsim.app.evaluation.results import pct
 
 LOITER = 0.05
 """A mean share of simple tests timing out at or above which the tracking verdict names an arm

@@ -98,15 +98,16 @@ def numpy_actor(policy):
         return policy
 
 
-def _pct(x: float) -> str:
-    return f"{100 * x:.1f} %"
+def pct(x: float | None) -> str:
+    """A rate as every table and card prints it: ``0.9876`` -> ``98.8 %``; ``—`` for none."""
+    return "—" if x is None else f"{100 * x:.1f} %"
 
 
 def format_table(result: EvaluationResult) -> str:
-    rows = [("episodes", f"{result.episodes}"), ("capture rate", _pct(result.capture_rate)),
-            ("tracking rate", f"{_pct(result.tracking_rate)}  (1 - collision - out of bounds)"),
-            ("collision rate", _pct(result.collision_rate)), ("out-of-bounds rate", _pct(result.out_of_bounds_rate)),
-            ("timeout rate", _pct(result.timeout_rate)), ("mean steps", f"{result.mean_steps:.1f}"),
+    rows = [("episodes", f"{result.episodes}"), ("capture rate", pct(result.capture_rate)),
+            ("tracking rate", f"{pct(result.tracking_rate)}  (1 - collision - out of bounds)"),
+            ("collision rate", pct(result.collision_rate)), ("out-of-bounds rate", pct(result.out_of_bounds_rate)),
+            ("timeout rate", pct(result.timeout_rate)), ("mean steps", f"{result.mean_steps:.1f}"),
             ("mean path length", "n/a" if result.mean_path_length is None else f"{result.mean_path_length:.1f}"),
             ("mean return", f"{result.mean_return:.2f}")]
     for outcome, count in result.outcomes.items():

@@ -15,7 +15,7 @@ from uavsim.app.stats.runs import tracking_task
 from uavsim.app.sweep.model import SPEC_FILE
 from uavsim.app.sweep.spec import load_sweep
 from uavsim.app.sweep.summary import trial_finished
-from uavsim.app.zoo.cards import pct
+from uavsim.app.evaluation.results import pct
 
 TASKS = (("simple", "test:simple-s12345"), ("complex", "test:complex-s12345"))
 """(map, task) of the capture rates."""

@@ -29,7 +29,8 @@ from uavsim.app.sweep.model import DEFAULT_ENV_ID, SPEC_FILE, SweepError, Trial
 from uavsim.app.sweep.spec import load_sweep
 from uavsim.app.sweep.summary import trial_finished
 from uavsim.app.zoo import cards
-from uavsim.app.zoo.cards import pct, training_summary
+from uavsim.app.evaluation.results import pct
+from uavsim.app.zoo.cards import training_summary
 
 CARD = "MODEL_CARD.md"
 

@@ -14,12 +14,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from agents.modelpath import aliases
-from uavsim.app.evaluation.results import rates_of
-
-
-def pct(x: float | None) -> str:
-    """A rate as the cards and the results pages print it: ``0.9876`` -> ``98.8 %``; ``—`` for none."""
-    return "—" if x is None else f"{100 * x:.1f} %"
+from uavsim.app.evaluation.results import pct, rates_of
 
 
 MILESTONES = (0.90, 0.95)
