@@ -23,8 +23,9 @@ MOUSE_AND_KEYS = (
     "shrink and grow the arena's width by 10, - and = its height; l shows or hides the lidar range "
     "(to scale, around the pointer), c the no-spawn zones (spawn_clearance from walls and circles); "
     "f flies the model on the map in the window (f or Esc stops it), g records that flight as a GIF "
-    "(same seed: the same flight) under --gif-dir; Ctrl+S saves; q or Esc quits (with unsaved changes "
-    "it asks first, and a second q keeps them in MAP.json.recovery)."
+    "(same seed: the same flight) under --gif-dir; t saves the map and fine-tunes an agent on it in the "
+    "background (uavsim train --init-from, into runs/MAP-finetune; see docs/EDITOR.md); Ctrl+S saves; "
+    "q or Esc quits (with unsaved changes it asks first, and a second q keeps them in MAP.json.recovery)."
 )
 
 

@@ -55,8 +55,8 @@ def edit(path: Path, *, model: str | None = None, width: float = 300.0, height: 
 
 
 def summary(result, session, screenshot: Path | None = None) -> str:
-    """How an editing session ended, in lines: the map, each flight and GIF, what was saved or
-    kept, and the map's check (its verdict, further problems, warnings)."""
+    """How an editing session ended, in lines: the map, each flight, GIF and fine-tune, what was
+    saved or kept, and the map's check (its verdict, further problems, warnings)."""
     state = result.state
     lines = [f"edited {session.out}: {len(state.obstacles)} obstacles in a {state.width} x {state.height} arena, "
              f"{result.frames} frames"]
@@ -64,6 +64,9 @@ def summary(result, session, screenshot: Path | None = None) -> str:
         lines.append(f"  flight seed {seed} ({session.pilot.model}): {outcome} after {steps} steps")
     for gif, seed, outcome, steps in result.gifs:
         lines.append(f"  gif -> {gif} (flight seed {seed}: {outcome} after {steps} steps)")
+    for job in result.tunes:
+        lines.append(f"  fine-tune {job.source} -> {job.out}: {job.state()}")
+        lines += [f"    {text}" for text in job.lines()]
     if result.saved is not None:
         lines.append(f"saved -> {result.saved}")
     if result.recovery is not None:

@@ -2,7 +2,8 @@
 
 ``Session`` owns the document being edited and everything around the map model: saving, the
 quit guard (unsaved edits are saved, or kept in a recovery file, never dropped), the live check,
-flying the model and recording its flight. ``run`` is the frame loop.
+flying the model and recording its flight, fine-tuning an agent on the map (``tune``). ``run`` is
+the frame loop.
 """
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import NamedTuple
 
-from . import io
+from . import io, tune
 from . import model as M
 from .checks import Report, validate
 from .edits import Editor
@@ -36,6 +37,8 @@ class Edited(NamedTuple):
     flights: list
     """(seed, outcome, steps) of each flight that ended."""
     gifs: list
+    tunes: list
+    """The ``tune.FineTune`` of each fine-tune started."""
 
 
 class Session:
@@ -60,6 +63,12 @@ class Session:
         self._report: tuple | None = None
         self.tolerance = 1.0
         self.flight_size = 600
+        self.runs = Path("runs")
+        """Where ``t`` puts fine-tune runs (``tune.run_dir``)."""
+        self.tune_episodes = tune.EPISODES
+        self.tunes: list[tune.FineTune] = []
+        self.offer_tune = False
+        """The last flight did not capture: the panel offers ``t``."""
 
     # ------------------------------------------------------------------ state
     @property
@@ -94,6 +103,9 @@ class Session:
                 self._end_flight("flight stopped")
             elif kind == "key" and inp[1] == "g":
                 self.pending = self.record
+            elif kind == "key" and inp[1] == "t" and not inp[2]:
+                self._end_flight("starting a fine-tune...")
+                self.pending = self.fine_tune
             return
         ed = self.editor
         ed.note = ""
@@ -111,6 +123,9 @@ class Session:
             elif name == "g" and not mods:
                 self.note = f"recording a flight of {self.pilot.model}..."
                 self.pending = self.record
+            elif name == "t" and not mods:
+                self.note = "starting a fine-tune..."
+                self.pending = self.fine_tune
             elif name == "l" and not mods:
                 self.show_lidar = not self.show_lidar
             elif name == "c" and not mods:
@@ -193,8 +208,10 @@ class Session:
             if live.done:
                 self.pilot.flown.append((live.seed, live.outcome, live.steps))
                 self.hold = self.hold_frames
+                self.offer_tune = live.outcome != "captured"
                 self.note = (f"flight seed {live.seed}: {live.outcome} after {live.steps} steps "
-                             f"({self.pilot.model}); g records it as a GIF")
+                             f"({self.pilot.model}); g records it as a GIF"
+                             + ("; t fine-tunes an agent on this map" if self.offer_tune else ""))
         elif self.hold > 0:
             self.hold -= 1
         else:
@@ -214,6 +231,42 @@ class Session:
         _ep, outcome, steps, _ret = rec.episodes[0]
         self.note = f"recorded the flight of seed {seed} ({outcome} after {steps} steps) -> {out}"
 
+    def fine_tune(self) -> None:
+        """``t``: save the map if it has unsaved changes, then start ``uavsim train --init-from`` on it
+        in the background (``tune.start``). Nothing happens to a map without a file, one that fails
+        its check, or when the run folder exists."""
+        if not self.out.exists():
+            self.note = f"{self.out} is not written yet: Ctrl+S saves it, then t fine-tunes an agent on it"
+            return
+        report = self.report()
+        if not report.ok:
+            self.note = f"cannot fine-tune on this map: {report.error}"
+            return
+        out = tune.run_dir(self.out, self.runs)
+        running = [job for job in self.tunes if job.out == out and job.process.poll() is None]
+        if running:
+            self.note = f"the fine-tune into {out} is {running[0].state()}; log {running[0].log}"
+            return
+        if out.exists():
+            self.note = tune.exists_note(out)
+            return
+        saved = ""
+        if self.dirty:
+            if not self.save():
+                return
+            saved = f"saved {self.out}; "
+        try:
+            job, line = tune.start(self.pilot.model, self.out, out, episodes=self.tune_episodes,
+                                   env_kwargs=self.pilot.env_kwargs)
+        except OSError as exc:
+            self.note = f"{saved}could not start the fine-tune: {exc}"
+            return
+        self.tunes.append(job)
+        self.offer_tune = False
+        self.note = f"{saved}{line}; {tune.CAVEAT}"
+        print(f"uavsim edit: {line}", *(f"  {text}" for text in job.lines()), f"  {tune.CAVEAT}", sep="\n",
+              file=sys.stderr)
+
     # ------------------------------------------------------------------ drawing
     def scene(self) -> Scene:
         s, report = self.state, self.report()
@@ -226,6 +279,14 @@ class Session:
             x, y, r = s.obstacles[sel]
             info.append((f"selected obstacles[{sel}]: x={x} y={y} radius={r}", SELECTED))
         info.append((f"model: {self.pilot.model}", TEXT))
+        if self.tunes:  # the last one started (one run folder per map)
+            job = self.tunes[-1]
+            info.append((f"fine-tune -> {job.out}: {job.state()}", TEXT))
+            info += [(text, TEXT) for text in job.lines()[1:]]
+            info.append((tune.CAVEAT, TEXT))
+        elif self.offer_tune:
+            info.append((f"t fine-tunes an agent on this map ({self.tune_episodes} episodes, in the background); "
+                         f"{tune.CAVEAT}", TEXT))
         if self.live is not None:
             info.append((f"flight seed {self.live.seed}: step {self.live.steps}"
                          + (f", {self.live.outcome}" if self.live.outcome else ""), TEXT))
@@ -307,7 +368,7 @@ def run(session: Session, view: View, *, fps: float = 60.0, events: list | None 
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     return Edited(session.state, session.report(), session.saved, session.recovery, frames,
-                  list(session.pilot.flown), list(session.pilot.gifs))
+                  list(session.pilot.flown), list(session.pilot.gifs), list(session.tunes))
 
 
 def _terminate(signum, frame):

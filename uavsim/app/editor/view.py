@@ -43,6 +43,7 @@ KEY_HELP = (
     "Ctrl+Z undo   Ctrl+Y / Ctrl+Shift+Z redo",
     "[ ] arena width   - = arena height",
     "f fly the model   g record flight as GIF",
+    "t fine-tune an agent on this map",
     "l lidar range   c spawn zones",
     "Ctrl+S save   q / Esc quit",
 )
@@ -342,8 +343,8 @@ class View:
         win.fill(PANEL, (0, top, w, self._status_height()))
         pg.draw.line(win, PANEL_EDGE, (0, top), (w, top))
         lines = []
-        for n, (text, colour) in enumerate(scene.status):  # the last entry (what just happened): one line
-            room = 1 if n == len(scene.status) - 1 else STATUS_LINES - 1 - len(lines)
+        for n, (text, colour) in enumerate(scene.status):  # the last entry (what just happened): the lines left
+            room = STATUS_LINES - len(lines) if n == len(scene.status) - 1 else STATUS_LINES - 1 - len(lines)
             lines += [(line, colour) for line in self.fit(text, w - 20, room)]
         for n, (line, colour) in enumerate(lines):
             self._text(line, colour, (10, top + 6 + n * 20))
