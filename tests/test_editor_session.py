@@ -208,3 +208,150 @@ def test_bad_invocations_are_one_line_errors(tmp_path):
     res = uavsim("edit", str(ROOT / "scenarios" / "generated-1000.json"), "--events", str(bad))
     assert res.returncode == 2 and "obstacle_generator: the editor edits fixed obstacles" in res.stderr
     assert not (tmp_path / "m.json").exists()
+
+
+# ---------------------------------------------------------------------------- t: fine-tune on this map
+class FakeProcess:
+    """What ``tune.launch`` returns, without a process."""
+
+    pid = 4242
+
+    def __init__(self):
+        self.code = None
+
+    def poll(self):
+        return self.code
+
+
+@pytest.fixture
+def launches(monkeypatch):
+    """``tune.launch`` recorded instead of run: (argv, log, the map file's obstacles at that moment)."""
+    from uavsim.app.editor import tune
+
+    calls = []
+
+    def launch(argv, log):
+        scenario = Path(argv[argv.index("--scenario") + 1])
+        calls.append((argv, log, obstacles(scenario)))
+        return FakeProcess()
+
+    monkeypatch.setattr(tune, "launch", launch)
+    return calls
+
+
+def fly_to_the_end(s: Session) -> str:
+    """One flight with f, its last frame held and gone; its outcome."""
+    s.handle(("key", "f", NO_KEYS))
+    s.pending, action = None, s.pending
+    action()
+    while s.live is not None:
+        s.tick_flight()
+    return s.pilot.flown[-1][1]
+
+
+def test_a_flight_without_a_capture_offers_t_then_t_saves_the_map_and_launches(tmp_path, monkeypatch, launches,
+                                                                               capsys):
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    path = copy_of("simple", tmp_path)
+    doc, label = io.load_document(path)
+    s = Session(doc, Editor(io.state_of(doc)), Pilot("random", seed=0), out=path, label=label)
+    s.runs = tmp_path / "runs"
+    s.handle(("press", 40, 150, 1))
+    s.handle(("release", 40, 150, 1))  # adds (40, 150, r 10): unsaved
+    run(s, View(300), fps=1000, events=parse('{"type": "key", "key": "f"}\n{"type": "wait", "frames": 60}\n'
+                                             '{"type": "key", "key": "t"}', "e"))
+    assert s.pilot.flown == [(0, "out_of_bounds", 44)]
+    out = tmp_path / "runs" / "simple-finetune"
+    assert len(launches) == 1
+    argv, log, on_disk = launches[0]
+    assert argv == ["train", "--init-from", "mptd3-kT30-walls-simple", "--scenario", str(path), "--episodes", "150",
+                    "--out", str(out)]  # random has no critics: the recommended agent
+    assert log == tmp_path / "runs" / "simple-finetune.log"
+    assert on_disk == obstacles(ROOT / "scenarios" / "simple.json") + [(40, 150, 10)]  # saved before the launch
+    assert not s.dirty and s.saved == path
+    assert s.note.startswith(f"saved {path}; fine-tuning mptd3-kT30-walls-simple on {path} (150 episodes) in the "
+                           f"background -> {out}, log {log} (random has no critics to fine-tune); measured so far")
+    assert "docs/RESULTS.md, finding 7" in s.note
+    err = capsys.readouterr().err
+    assert f"uavsim train --resume {out}" in err and f"log: {log}" in err
+    assert f"uavsim evaluate {out / 'checkpoint.pt'} --scenario {path}" in err
+    assert f"command: uavsim train --init-from mptd3-kT30-walls-simple --scenario {path}" in err
+    info = [text for text, _colour in s.scene().info]
+    assert info[info.index(f"fine-tune -> {out}: running (pid 4242)") + 1] == f"log: {log}"
+    s.handle(("key", "t", NO_KEYS))  # again while it runs: nothing new starts
+    s.pending, action = None, s.pending
+    action()
+    assert len(launches) == 1 and s.note == f"the fine-tune into {out} is running (pid 4242); log {log}"
+    from uavsim.app.editor.app import summary
+
+    result = run(s, View(300), fps=1000, events=[])
+    text = summary(result, s)
+    assert f"  fine-tune mptd3-kT30-walls-simple -> {out}: running (pid 4242)\n" in text
+    assert f"    if it stops: uavsim train --resume {out}" in text
+
+
+def test_the_offer_follows_the_flight_and_the_flown_model_is_the_one_tuned(tmp_path, monkeypatch, launches):
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    path = copy_of("simple", tmp_path)
+    s = session_on(path)  # pursuit
+    s.runs = tmp_path / "runs"
+    s.pilot.next_seed = 1
+    assert fly_to_the_end(s) == "captured" and "t fine-tunes" not in s.note and not s.offer_tune
+    s.pilot = Pilot("random")
+    assert fly_to_the_end(s) == "out_of_bounds" and s.note.endswith("; t fine-tunes an agent on this map")
+    assert any(text.startswith("t fine-tunes an agent on this map (150 episodes") and "finding 7" in text
+               for text, _colour in s.scene().info)
+    s.pilot = Pilot("mptd3-kT30-walls-simple", {"detect_walls": False})  # it ships networks.pt: it is tuned
+    s.tune_episodes = 20
+    s.fine_tune()
+    assert launches[0][0] == ["train", "--init-from", "mptd3-kT30-walls-simple", "--scenario", str(path),
+                              "--episodes", "20", "--out", str(tmp_path / "runs" / "simple-finetune"),
+                              "--env-kwargs", "detect_walls=false"]
+    assert s.note.startswith("fine-tuning mptd3-kT30-walls-simple on ")  # clean map: nothing saved
+
+
+def test_t_on_a_map_without_a_file_says_to_save_it_first(tmp_path, launches):
+    path = tmp_path / "new.json"
+    doc = io.new_document(path)
+    s = Session(doc, Editor(io.state_of(doc)), Pilot("pursuit"), out=path, label=str(path))
+    s.runs = tmp_path / "runs"
+    s.handle(("press", 40, 150, 1))
+    s.handle(("release", 40, 150, 1))
+    s.handle(("key", "t", NO_KEYS))
+    s.pending, action = None, s.pending
+    action()
+    assert s.note == f"{path} is not written yet: Ctrl+S saves it, then t fine-tunes an agent on it"
+    assert not launches and os.listdir(tmp_path) == [] and s.dirty
+
+
+def test_t_never_overwrites_an_existing_run_folder(tmp_path, launches):
+    path = copy_of("simple", tmp_path)
+    s = session_on(path)
+    s.runs = tmp_path / "runs"
+    out = tmp_path / "runs" / "simple-finetune"
+    out.mkdir(parents=True)
+    (out / "metrics.csv").write_text("episode\n")
+    s.handle(("press", 40, 150, 1))
+    s.handle(("release", 40, 150, 1))
+    s.fine_tune()
+    assert s.note.startswith(f"{out} already exists: continue that run with uavsim train --resume {out}")
+    assert not launches and os.listdir(out) == ["metrics.csv"]
+    assert s.dirty and path.read_bytes() == (ROOT / "scenarios" / "simple.json").read_bytes()  # not saved either
+
+
+def test_t_starts_a_real_fine_tune_that_outlives_the_editor(tmp_path):
+    path = copy_of("simple", tmp_path)
+    s = session_on(path)
+    s.pilot = Pilot("mptd3-kT30-walls-simple")
+    s.runs = tmp_path / "runs"
+    s.tune_episodes = 1
+    s.fine_tune()
+    job = s.tunes[0]
+    assert os.getsid(job.process.pid) == job.process.pid  # its own session: closing the editor leaves it be
+    assert job.process.wait(timeout=120) == 0, job.log.read_text()
+    out = tmp_path / "runs" / "simple-finetune"
+    assert (out / "checkpoint.pt").is_file() and "done: 1 episodes" in job.log.read_text()
+    config = json.loads((out / "config.json").read_text())
+    assert config["init_from"]["init_from"] == "mptd3-kT30-walls-simple"
+    assert config["env_settings"] == {"detect_walls": True, "k_T": 30.0}
+    assert job.state() == f"exited with code 0 (pid {job.process.pid})"
