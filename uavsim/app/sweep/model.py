@@ -15,8 +15,6 @@ LAUNCH_FILE = "launch.json"
 TUNE_DIR = "tune"
 SUMMARY_CSV, SUMMARY_MD = "summary.csv", "summary.md"
 DEFAULT_ENV_ID = "uavsim/Pursuit-v0"
-SUCCESS_WINDOW = 100
-"""Episodes in the summary's final success rate (as metrics.csv's success_rate)."""
 
 TOP_KEYS = ("name", "episodes", "checkpoint_every", "base", "arms", "grid", "evaluate", "resources",
             "tensorboard", "description")

@@ -11,7 +11,8 @@ from typing import Any
 
 from agents.fileio import atomic_write_text
 
-from uavsim.app.sweep.model import SPEC_FILE, SUMMARY_CSV, SUMMARY_MD, SUCCESS_WINDOW, Sweep, trial_settings
+from agents.metrics import SUCCESS_WINDOW
+from uavsim.app.sweep.model import SPEC_FILE, SUMMARY_CSV, SUMMARY_MD, Sweep, trial_settings
 from uavsim.app.sweep.spec import load_sweep
 from uavsim.app.evaluation.results import rates_of
 from uavsim.app.sweep.trials import eval_files

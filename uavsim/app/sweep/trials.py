@@ -12,7 +12,8 @@ from typing import Any, Callable, Iterable
 import gymnasium as gym
 
 from agents.rollout import outcome_of
-from uavsim.app.sweep.model import DEFAULT_ENV_ID, SUCCESS_WINDOW, SweepError, Trial, trial_settings, agent_config
+from agents.metrics import SUCCESS_WINDOW
+from uavsim.app.sweep.model import DEFAULT_ENV_ID, SweepError, Trial, trial_settings, agent_config
 
 
 # --------------------------------------------------------------------------- one trial
