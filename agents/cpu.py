@@ -100,6 +100,8 @@ def resolve_bf16(requested: bool) -> bool:
 
 
 DEFAULT_THREADS = 1
+"""One torch thread: on a shared 2-core machine a second thread made updates several times slower
+(docs/BENCHMARK_TRAIN.md); pass --threads 2 on an idle machine."""
 
 
 def set_threads(threads: int | None) -> None:

@@ -1,5 +1,4 @@
-"""``uavsim evaluate``: flags -> ``uavsim.app.evaluation.checkpoint``.
-"""
+"""``uavsim evaluate``: flags -> ``uavsim.app.evaluation.checkpoint`` (a policy file, a shipped model, or a scripted policy)."""
 from __future__ import annotations
 
 import argparse
@@ -8,7 +7,7 @@ import sys
 from agents.cpu import DEFAULT_THREADS
 from uavsim.app.evaluation.checkpoint import evaluate_checkpoint, evaluate_scripted
 from uavsim.app.envs import kwargs as envkw
-from uavsim.app.evaluation.results import (format_rates, format_table)
+from uavsim.app.evaluation.results import format_rates, format_table
 
 
 def register(groups) -> None:

@@ -1,5 +1,4 @@
-"""``uavsim models``: the shipped agents, one line each from their cards.
-"""
+"""``uavsim models``: the shipped agents, one line each from their cards."""
 from __future__ import annotations
 
 from uavsim.app.zoo.catalog import format_listing, list_models, model_dirs

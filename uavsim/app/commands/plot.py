@@ -1,5 +1,4 @@
-"""``uavsim plot``: training curves of runs (``uavsim.app.plots.curves``).
-"""
+"""``uavsim plot``: training curves of runs (``uavsim.app.plots.curves``)."""
 from __future__ import annotations
 
 import argparse

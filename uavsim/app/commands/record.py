@@ -1,5 +1,4 @@
-"""``uavsim record``: flags -> ``uavsim.app.recording.video.record``.
-"""
+"""``uavsim record``: flags -> ``uavsim.app.recording.video.record``."""
 from __future__ import annotations
 
 import argparse

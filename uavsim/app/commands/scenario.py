@@ -1,4 +1,4 @@
-"""``uavsim scenario check FILE...``: validate scenario JSON files.
+"""``uavsim scenario check FILE...`` validates scenario JSON files; ``uavsim scenario preview FILE`` draws one.
 
 Prints ``OK  path (name: N obstacles)`` or ``ERROR path: message`` for each file, then one
 indented line for each further finding: ``  also: ...`` (another error) and ``  warning: ...``

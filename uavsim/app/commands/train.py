@@ -1,5 +1,4 @@
-"""``uavsim train``: flags -> ``uavsim.app.training.runs``.
-"""
+"""``uavsim train``: flags -> ``uavsim.app.training.runs`` (a new run, a resumed one, a fine-tuning start)."""
 from __future__ import annotations
 
 import argparse
@@ -11,9 +10,6 @@ from uavsim.app.envs import kwargs as envkw
 from uavsim.app.envs import DEFAULT_ENV
 from uavsim.app.training.config import DEFAULT_EVAL_EPISODES, TRAIN_NOTES
 
-
-"""One torch thread: on the shared 2-core box a second thread made updates several times slower
-(docs/BENCHMARK_TRAIN.md); pass --threads 2 on an idle machine."""
 
 
 def register(groups) -> None:

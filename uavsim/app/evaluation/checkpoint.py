@@ -1,5 +1,4 @@
-"""Evaluating a policy file, a shipped model or a scripted policy on its env, and writing the result JSON.
-"""
+"""Evaluating a policy file, a shipped model or a scripted policy on its env, and writing the result JSON."""
 from __future__ import annotations
 
 import json

@@ -1,4 +1,8 @@
-"""Recording flights to a GIF or MP4 (and a PNG of each final frame), and what a flight flies (``flight``: the env and the policy, checked against each other), shared by ``record``, ``watch`` and the editor.
+"""Recording flights to a GIF or MP4 (and a PNG of each final frame), and what a flight flies.
+
+``flight`` builds the env and the policy and checks them against each other; ``record``, ``watch``
+and the editor all fly through it, so a recorded seed is the episode ``uavsim evaluate`` flew.
+Heavy libraries (pygame, imageio, torch) are imported inside the functions.
 """
 from __future__ import annotations
 
