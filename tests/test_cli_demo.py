@@ -30,11 +30,12 @@ def test_demo_evaluates_and_records(tmp_path, capsys):
 
 
 def test_demo_flies_the_default_agent_by_name():
-    from uavsim.app.commands import demo as demo_cmd
+    from uavsim.app.cli import build_parser
     from uavsim.app.zoo import catalog
 
-    assert demo_cmd.DEFAULT_MODEL == catalog.PAPERS == "mptd3-simple"
-    policy = catalog.load_policy(demo_cmd.DEFAULT_MODEL)
+    default = build_parser().parse_args(["demo"]).model
+    assert default == catalog.PAPERS == "mptd3-simple"
+    policy = catalog.load_policy(default)
     assert policy.config["grad_clip_mode"] == "value"  # the default config's clipping, not the norm-clipped agent
 
 
