@@ -53,6 +53,15 @@ class TD3Config:
     gradient step (D; the paper is silent; 2000 = four full 500-step episodes)."""
     gradient_steps: int = 1
     """Gradient steps per env step (one, as in Algorithm 1)."""
+    warmup_actions: str = "random"
+    """How the warm-up's ``learning_starts`` steps act: "random" (uniformly random actions, the
+    paper's and SB3's warm-up) or "policy" (the agent's own exploring actions, pi(o) + N(0, sigma):
+    for fine-tuning a trained agent, whose replay then starts with the flights of the policy being
+    tuned instead of random ones)."""
+    actor_warmup_updates: int = 0
+    """Critic updates before the first actor update (and target update): with ``--init-from``,
+    the critics first fit the new map's returns while the actor stays the trained one. 0: the
+    actor is updated from the first update on, every ``policy_delay`` (TD3)."""
     grad_clip: float | None = None
     """g_clip: clip actor and critic gradients at this bound; None = no clipping (TD3)."""
     grad_clip_mode: str = "value"
@@ -90,6 +99,8 @@ class TD3Config:
         need(self.buffer_size >= 1, "buffer_size", "must be >= 1")
         need(self.learning_starts >= 0, "learning_starts", "must be >= 0")
         need(self.gradient_steps >= 1, "gradient_steps", "must be >= 1")
+        need(self.warmup_actions in ("random", "policy"), "warmup_actions", 'must be "random" or "policy"')
+        need(self.actor_warmup_updates >= 0, "actor_warmup_updates", "must be >= 0")
         need(self.grad_clip is None or self.grad_clip > 0, "grad_clip", "must be > 0 or null")
         need(self.grad_clip_mode in ("norm", "value"), "grad_clip_mode", 'must be "value" or "norm"')
         need(self.timeout_mode in TIMEOUT_MODES, "timeout_mode", 'must be "truncate", "terminal" or "fail"')

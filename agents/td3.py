@@ -184,7 +184,7 @@ class TD3:
         self._loss_sums[0] += critic_loss.detach()
         self._loss_counts[0] += 1
 
-        if self.updates % cfg.policy_delay == 0:  # 8
+        if self.updates % cfg.policy_delay == 0 and self.updates > cfg.actor_warmup_updates:  # 8
             with self._autocast():  # 9: ascend Q_1(o, pi(o))
                 actor_loss = -self.critic.q1(batch.observations, self.actor(batch.observations)).float().mean()
             self._gradient_step(self.actor_optimizer, actor_loss, self.actor_params)

@@ -156,8 +156,12 @@ def _loop(env: gym.Env, agent: Agent, state: TrainState, folder: RunDir, saver: 
     """The RL loop (Algorithm 1); returns (interrupted, the signal that stopped it or None)."""
     cfg = agent.config
 
-    def act(obs):  # uniformly random actions during the warm-up
-        return agent.random_action() if state.total_steps < cfg.learning_starts else agent.act(obs)
+    random_warmup = getattr(cfg, "warmup_actions", "random") == "random"
+
+    def act(obs):  # uniformly random actions during the warm-up (unless it flies the policy)
+        if random_warmup and state.total_steps < cfg.learning_starts:
+            return agent.random_action()
+        return agent.act(obs)
 
     def learn(t: Transition) -> None:  # store, then update once the warm-up is over
         agent.store(t.obs, t.action, t.reward, t.next_obs, t.terminated, t.truncated)

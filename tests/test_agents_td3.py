@@ -205,3 +205,24 @@ def test_mptd3_timeout_rule_is_configurable(timeout_pool, destination):
         agent.store(np.zeros(3), np.zeros(2), 0.0, np.zeros(3), False)
     agent.end_episode(success=False, timeout=True)
     assert len(getattr(agent.replay, destination)) == 5 and len(agent.replay) == 5
+
+
+@pytest.mark.parametrize("algo", ["td3", "mptd3"])
+def test_actor_warmup_updates_leave_the_actor_and_targets_alone_then_hand_over(algo):
+    agent = (TD3 if algo == "td3" else MPTD3)(OBS, ACT, small(algo, policy_delay=1, actor_warmup_updates=3), seed=0)
+    _fill(agent)
+    actor0 = [p.detach().clone() for p in agent.actor.parameters()]
+    target0 = [p.detach().clone() for p in agent.actor_target.parameters()]
+    critic0 = [p.detach().clone() for p in agent.critic.parameters()]
+    for _ in range(3):  # critic-only: the critics move, the actor and its target do not
+        agent.update()
+    assert all(torch.equal(a, b) for a, b in zip(actor0, agent.actor.parameters()))
+    assert all(torch.equal(a, b) for a, b in zip(target0, agent.actor_target.parameters()))
+    assert not all(torch.equal(a, b) for a, b in zip(critic0, agent.critic.parameters()))
+    agent.update()  # the 4th update is the first with an actor step (policy_delay 1)
+    assert not all(torch.equal(a, b) for a, b in zip(actor0, agent.actor.parameters()))
+    assert not all(torch.equal(a, b) for a, b in zip(target0, agent.actor_target.parameters()))
+    with pytest.raises(ValueError, match="actor_warmup_updates: must be >= 0"):
+        small(algo, actor_warmup_updates=-1)
+    with pytest.raises(ValueError, match='warmup_actions: must be "random" or "policy"'):
+        small(algo, warmup_actions="greedy")

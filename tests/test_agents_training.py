@@ -214,3 +214,23 @@ def test_progress_bar_shows_eta_warm_up_and_the_last_evaluation():
     bar.on_episode_end(_summary(3, 200, 600, 12.0))  # 200 steps in 10 s, 7 episodes of 200 left: 70 s
     assert bar.bar.postfix.startswith("eta=01:10") and "eval=0.50*" in bar.bar.postfix
     bar.close()
+
+
+def test_a_policy_warmup_flies_the_agents_own_actions(tmp_path):
+    """warmup_actions="policy": the warm-up's steps are pi(o) (no exploration noise here), not uniform draws."""
+    env = TinyEnv()
+    cfg = make_config("td3", {**CONFIG, "learning_starts": 10_000, "warmup_actions": "policy", "exploration_noise": 0.0})
+    agent = TD3(env.observation_space, env.action_space, cfg, seed=5)
+    train(env, agent, tmp_path / "run", episodes=3, seed=5, show_progress=False, tensorboard=False, run={"env_id": "Tiny"})
+    n = agent.replay.size if hasattr(agent.replay, "size") else len(agent.replay)
+    stored = agent.replay.sample(n, np.random.default_rng(0))
+    with torch.no_grad():
+        expected = agent.actor(stored.observations)
+    assert n > 10 and torch.allclose(stored.actions, expected, atol=1e-6)
+    random_agent = TD3(env.observation_space, env.action_space,
+                       make_config("td3", {**CONFIG, "learning_starts": 10_000, "exploration_noise": 0.0}), seed=5)
+    train(TinyEnv(), random_agent, tmp_path / "random", episodes=3, seed=5, show_progress=False, tensorboard=False,
+          run={"env_id": "Tiny"})
+    batch = random_agent.replay.sample(n, np.random.default_rng(0))
+    with torch.no_grad():
+        assert not torch.allclose(batch.actions, random_agent.actor(batch.observations), atol=1e-2)

@@ -117,6 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--known", nargs="*", default=["simple-walls", "complex-walls"], help="maps the model knew")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--skip-scratch", action="store_true", help="fine-tune and tests only")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="an agent config key for the fine-tuning run only (uavsim train --set), e.g. "
+                        "warmup_actions=policy or actor_warmup_updates=2000; repeatable")
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
@@ -125,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     common = ["--scenario", scenario, "--seed", str(a.seed), "--eval-every", str(a.eval_every),
               "--eval-episodes", str(a.eval_episodes), "--no-progress", "--no-tensorboard", "--threads", "1"]
     report: dict = {"model": a.model, "map": Path(scenario).name, "count": a.count, "target": a.target,
+                    "finetune_set": list(a.overrides),
                     "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs"}
     print(f"map {Path(scenario).name}; testing {a.model} before fine-tuning", flush=True)
     report["before"] = _evaluate(a.model, scenario, a.test_episodes, out / "before.json", out / "before.log")
@@ -132,7 +136,8 @@ def main(argv: list[str] | None = None) -> int:
     tuned = out / "finetune"
     if not (tuned / "checkpoint.pt").exists():
         print(f"fine-tuning {a.model} for {a.episodes} episodes", flush=True)
-        code = _run(["train", "--init-from", a.model, "--episodes", str(a.episodes), "--out", str(tuned), *common],
+        sets = [arg for item in a.overrides for arg in ("--set", item)]
+        code = _run(["train", "--init-from", a.model, "--episodes", str(a.episodes), "--out", str(tuned), *common, *sets],
                     out / "finetune.log")
         if code != 0:
             raise SystemExit(f"fine-tuning failed (exit {code}); see {out / 'finetune.log'}")
@@ -171,6 +176,8 @@ def _print(r: dict) -> None:
         return f"{hit['minutes']:.1f} min (episode {hit['episode']}, {hit['total_steps']:,} steps; eval {hit['capture']:.0%})"
 
     print(f"\n{r['model']} on {r['map']} ({r['count']} circles), machine: {r['machine']}")
+    if r.get("finetune_set"):
+        print(f"  fine-tuned with --set {' --set '.join(r['finetune_set'])}")
     print(f"  capture before fine-tuning: {r['before']:.1%}")
     print(f"  fine-tune to {r['target']:.0%} capture: {reached(r['finetune'])}")
     if "scratch" in r:
