@@ -13,7 +13,7 @@ from agents.fileio import atomic_write_json
 
 from uavsim.app.sweep.model import SWEEPS_ROOT, SPEC_FILE, LAUNCH_FILE, TUNE_DIR, SweepError, Sweep
 from uavsim.app.sweep.spec import load_sweep
-from uavsim.app.sweep.trials import tune_trainable, trial_name
+from uavsim.app.sweep.trials import TRIAL_NAMER, TUNE_TRAINABLE
 from uavsim.app.sweep.summary import trial_finished, write_summary
 
 
@@ -98,7 +98,7 @@ def _fit(sweep: Sweep, out: Path, *, address: str | None, num_cpus: int | None, 
         else:
             ray.init(num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False, log_to_driver=verbose > 1)
     try:
-        trainable = tune.with_resources(tune_trainable, {"cpu": cpus_per_trial})
+        trainable = tune.with_resources(TUNE_TRAINABLE, {"cpu": cpus_per_trial})
         # a chosen subset runs under Tune state of its own, started afresh (its run folders still resume)
         tune_name = TUNE_DIR if not only else f"{TUNE_DIR}-only"
         tune_path = out / tune_name
@@ -115,8 +115,8 @@ def _fit(sweep: Sweep, out: Path, *, address: str | None, num_cpus: int | None, 
             tuner = tune.Tuner(
                 trainable,
                 param_space={"trial": tune.grid_search([t.to_dict() for t in chosen]), "sweep": settings},
-                tune_config=tune.TuneConfig(max_concurrent_trials=max_concurrent, trial_name_creator=trial_name,
-                                            trial_dirname_creator=trial_name),
+                tune_config=tune.TuneConfig(max_concurrent_trials=max_concurrent, trial_name_creator=TRIAL_NAMER,
+                                            trial_dirname_creator=TRIAL_NAMER),
                 run_config=tune.RunConfig(name=tune_name, storage_path=str(out), verbose=verbose,
                                           failure_config=tune.FailureConfig(max_failures=2)))
         results = tuner.fit()

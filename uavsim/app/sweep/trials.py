@@ -195,7 +195,7 @@ def evaluate_trial(t: Trial, run_dir: str | os.PathLike, evaluate: dict[str, Any
     return out
 
 
-def tune_trainable(config: dict[str, Any]) -> None:
+def _tune_trainable(config: dict[str, Any]) -> None:
     """What each Tune trial runs (in a Ray worker): ``run_trial`` reporting to Tune."""
     from ray import tune
 
@@ -208,6 +208,15 @@ def tune_trainable(config: dict[str, Any]) -> None:
         tune.report({**final, "done": True})
 
 
-def trial_name(trial) -> str:
+def _trial_name(trial) -> str:
     """A Tune trial's name and folder: the sweep trial's own name (``arm-sSEED``)."""
     return trial.config["trial"]["name"]
+
+
+# Ray saves a sweep's state (tune/tuner.pkl) with these two functions by module path and name, and
+# checks the trainable's name when a sweep resumes: their names stay as every saved sweep has them,
+# and the runner takes them through these public handles.
+TUNE_TRAINABLE = _tune_trainable
+"""What each Tune trial runs."""
+TRIAL_NAMER = _trial_name
+"""Names a Tune trial and its folder."""
