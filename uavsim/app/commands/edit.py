@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 from pathlib import Path
 
+from uavsim.app.commands import fail
 from uavsim.app.envs import kwargs as envkw
 from uavsim.app.recording.live import no_display_reason
 
@@ -68,24 +68,19 @@ def register(groups) -> None:
     p.set_defaults(func=cmd_edit)
 
 
-def _fail(message: str) -> int:
-    print(f"uavsim edit: error: {message}", file=sys.stderr)
-    return 2
-
-
 def cmd_edit(args: argparse.Namespace) -> int:
     reason = no_display_reason()
     if reason is not None and args.events is None:
-        return _fail(f"{reason}; to edit without a window, script the edits: uavsim edit MAP.json --events "
+        return fail("edit", f"{reason}; to edit without a window, script the edits: uavsim edit MAP.json --events "
                      "FILE.jsonl --save (see uavsim edit --help)")
     if args.events is not None and reason is not None and os.environ.get("SDL_VIDEODRIVER", "") == "":
         os.environ["SDL_VIDEODRIVER"] = "dummy"  # a scripted run needs no screen
     if args.max_frames is not None and args.max_frames < 1:
-        return _fail(f"--max-frames must be >= 1, got {args.max_frames}")
+        return fail("edit", f"--max-frames must be >= 1, got {args.max_frames}")
     if not args.fps > 0:
-        return _fail(f"--fps must be > 0, got {args.fps}")
+        return fail("edit", f"--fps must be > 0, got {args.fps}")
     if args.screenshot is not None and args.screenshot.suffix.lower() not in (".png", ".bmp", ".jpg", ".jpeg", ".tga"):
-        return _fail(f"--screenshot must end in .png, got {str(args.screenshot)!r}")
+        return fail("edit", f"--screenshot must end in .png, got {str(args.screenshot)!r}")
     from uavsim.app.editor.app import edit, summary
 
     try:
@@ -94,6 +89,6 @@ def cmd_edit(args: argparse.Namespace) -> int:
                                gif_dir=args.gif_dir, env_kwargs=envkw.parse(args.env_kwargs), events=args.events,
                                max_frames=args.max_frames, screenshot=args.screenshot, save=args.save)
     except (ValueError, OSError) as exc:
-        return _fail(str(exc))
+        return fail("edit", str(exc))
     print(summary(result, session, args.screenshot), end="")
     return 1 if (args.save and not result.report.ok) else 0

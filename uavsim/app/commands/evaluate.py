@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from uavsim.app.commands import fail
 from agents.cpu import DEFAULT_THREADS
 from uavsim.app.evaluation.checkpoint import evaluate_checkpoint, evaluate_scripted
 from uavsim.app.envs import kwargs as envkw
@@ -50,17 +51,12 @@ def register(groups) -> None:
     e.set_defaults(func=cmd_evaluate)
 
 
-def _fail(message: str) -> int:
-    print(f"uavsim: error: {message}", file=sys.stderr)
-    return 2
-
-
 def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.checkpoint is not None and args.policy is not None:
-        return _fail(f"evaluate: give a CHECKPOINT or --policy, not both (CHECKPOINT {args.checkpoint} and "
+        return fail(None, f"evaluate: give a CHECKPOINT or --policy, not both (CHECKPOINT {args.checkpoint} and "
                      f"--policy {args.policy} given)")
     if args.checkpoint is None and args.policy is None:
-        return _fail("evaluate: give a CHECKPOINT (a policy file or a shipped model's name: uavsim models) "
+        return fail(None, "evaluate: give a CHECKPOINT (a policy file or a shipped model's name: uavsim models) "
                      "or --policy pursuit|planner")
     try:
         if args.policy is not None:
@@ -76,7 +72,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                                      progress=sys.stderr.isatty() if args.progress is None else args.progress,
                                      workers=args.workers, sequential=args.sequential, overwrite=args.overwrite)
     except ValueError as exc:
-        return _fail(str(exc))
+        return fail(None, str(exc))
     print(f"{ev.algo} on {ev.label}, {args.episodes} episodes, deterministic policy: "
           f"{format_rates(ev.result.capture_rate, ev.result.tracking_rate)}")
     print(format_table(ev.result))

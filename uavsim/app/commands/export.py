@@ -9,6 +9,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from uavsim.app.commands import fail
+
 
 def register(groups) -> None:
     p = groups.add_parser(
@@ -26,29 +28,24 @@ def register(groups) -> None:
     p.set_defaults(func=cmd_export)
 
 
-def _fail(message: str) -> int:
-    print(f"uavsim export: error: {message}", file=sys.stderr)
-    return 2
-
-
 def cmd_export(args: argparse.Namespace) -> int:
     if args.onnx is None and args.sb3 is None:
-        return _fail("give --onnx OUT.onnx and/or --sb3 OUT.zip")
+        return fail("export", "give --onnx OUT.onnx and/or --sb3 OUT.zip")
     for flag, out, suffix in (("--onnx", args.onnx, ".onnx"), ("--sb3", args.sb3, ".zip")):
         if out is not None and out.suffix.lower() != suffix:
-            return _fail(f"{flag} must end in {suffix}, got {str(out)!r}")
+            return fail("export", f"{flag} must end in {suffix}, got {str(out)!r}")
     try:
         from uavsim.app.zoo import export
     except ImportError as exc:
-        return _fail(f"needs torch ({exc}): pip install 'uavsim[train]'")
+        return fail("export", f"needs torch ({exc}): pip install 'uavsim[train]'")
     try:
         source = export.load_exportable(args.model, args.scenario)
     except ValueError as exc:
-        return _fail(str(exc))
+        return fail("export", str(exc))
     try:
         written = export.export_files(source, onnx=args.onnx, sb3=args.sb3)
     except (RuntimeError, ValueError, OSError) as exc:
-        return _fail(str(exc))
+        return fail("export", str(exc))
     bad = False
     for out, what, diff in written:
         if diff is None:

@@ -20,6 +20,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from uavsim.app.commands import fail
+
 
 def register(groups) -> None:
     p = groups.add_parser("maps", help="benchmarks over generated maps (success against obstacle density)")
@@ -88,11 +90,6 @@ def _int_in(low: int, high: int):
     return parse
 
 
-def _fail(message: str) -> int:
-    print(f"uavsim maps benchmark: error: {message}", file=sys.stderr)
-    return 2
-
-
 def _spec(args):
     from uavsim.app.density import suite as density_suite
 
@@ -109,13 +106,13 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
 
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     if not args.models and not args.list and args.merge is None:
-        return _fail("name at least one MODEL (a shipped name, a policy file, 'pursuit' or 'planner'), or --list, "
+        return fail("maps benchmark", "name at least one MODEL (a shipped name, a policy file, 'pursuit' or 'planner'), or --list, "
                      "or --merge FILE alone to re-render it")
     try:
         spec = _spec(args)
         kwargs = envkw.parse(args.env_kwargs)
     except ValueError as exc:
-        return _fail(str(exc))
+        return fail("maps benchmark", str(exc))
     try:
         run = run_benchmark(args.models, spec, episodes=args.episodes, env_kwargs=kwargs,
                             episode_seed=args.episode_seed, list_only=args.list, out=args.out,
@@ -123,7 +120,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
                             reference=args.reference, workers=args.workers, progress=progress,
                             arguments={k: v for k, v in vars(args).items() if k != "func"})
     except BenchmarkError as exc:
-        return _fail(str(exc))
+        return fail("maps benchmark", str(exc))
     print(run.text, end="", flush=True)
     if run.files:
         print(f"written {', '.join(map(str, run.files))} ({run.wall_s:.1f} s)", file=sys.stderr)

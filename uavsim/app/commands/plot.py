@@ -2,10 +2,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-
+from uavsim.app.commands import fail
 
 
 def register(groups) -> None:
@@ -28,11 +27,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
     try:
         out = plot_curves(args.run_dirs, args.out, window=args.window)
     except ValueError as exc:
-        return _fail("plot", str(exc))
+        return fail("plot", str(exc))
     print(f"training curves of {len(args.run_dirs)} run(s) -> {out}")
     return 0
 
 
-def _fail(command: str, message: str) -> int:
-    print(f"uavsim {command}: error: {message}", file=sys.stderr)
-    return 2

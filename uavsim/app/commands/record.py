@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 
+from uavsim.app.commands import fail
 from uavsim.app.envs import kwargs as envkw
 from uavsim.app.recording.video import record
 
@@ -44,22 +45,16 @@ def register(groups) -> None:
     p.set_defaults(func=cmd_record)
 
 
-
-def _fail(command: str, message: str) -> int:
-    print(f"uavsim {command}: error: {message}", file=sys.stderr)
-    return 2
-
-
 def cmd_record(args: argparse.Namespace) -> int:
     if (args.checkpoint is None) == (args.policy is None):
-        return _fail("record", "give either a CHECKPOINT or --policy random|pursuit|planner (not both)")
+        return fail("record", "give either a CHECKPOINT or --policy random|pursuit|planner (not both)")
     try:
         rec = record(args.checkpoint or args.policy, scenario=args.scenario, out=args.out, episodes=args.episodes,
                      seed=args.seed, fps=args.fps, size=args.size, hold=args.hold, noise=args.noise,
                      max_steps=args.max_steps, env_kwargs=envkw.parse(args.env_kwargs),
                      progress=sys.stderr.isatty() if args.progress is None else args.progress)
     except (ValueError, OSError) as exc:
-        return _fail("record", str(exc))
+        return fail("record", str(exc))
     print(f"recorded {len(rec.episodes)} episode(s) of {rec.name} in {rec.scenario} -> {args.out} ({rec.dims})")
     for ep, outcome, steps, total in rec.episodes:
         print(f"  episode {ep}: {outcome} after {steps} steps, return {total:.2f}")

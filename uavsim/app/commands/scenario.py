@@ -13,8 +13,9 @@ command runs.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
+
+from uavsim.app.commands import fail
 
 CHECK_EPISODES = 200
 """Resets sampled per file by default to estimate a failure rate (``mapcheck.CHECK_EPISODES``)."""
@@ -98,11 +99,6 @@ def _describe_obstacles(scenario) -> str:
     return f"{n} obstacle{'' if n == 1 else 's'}"
 
 
-def _fail(command: str, message: str) -> int:
-    print(f"uavsim {command}: error: {message}", file=sys.stderr)
-    return 2
-
-
 def cmd_preview(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -112,7 +108,7 @@ def cmd_preview(args: argparse.Namespace) -> int:
     try:
         scenario = load_scenario(args.file)
     except (ValueError, OSError) as exc:
-        return _fail("scenario preview", str(exc))
+        return fail("scenario preview", str(exc))
     obstacles, note = None, None
     from uavsim.scenario import varies_per_episode
 
@@ -124,7 +120,7 @@ def cmd_preview(args: argparse.Namespace) -> int:
     try:
         preview_scenario(scenario, args.out, size=args.size, obstacles=obstacles, note=note)
     except ValueError as exc:
-        return _fail("scenario preview", str(exc))
+        return fail("scenario preview", str(exc))
     n = len(obstacles) if obstacles is not None else len(scenario.obstacles)
     print(f"{scenario.name}: {n} obstacles -> {args.out}" + (f" ({note})" if note else ""))
     return 0

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from uavsim.app.commands import fail
 from uavsim.app.stats.runs import DEFAULT_REPS
 
 
@@ -50,25 +51,20 @@ def register(groups) -> None:
     p.set_defaults(func=cmd_sweep)
 
 
-def _fail(message: str) -> int:
-    print(f"uavsim: error: {message}", file=sys.stderr)
-    return 2
-
-
 def cmd_sweep(args: argparse.Namespace) -> int:
     chosen = [name for name, value in (("SWEEP.json", args.sweep), ("--resume", args.resume),
                                        ("--report", args.report), ("--ship", args.ship)) if value]
     if len(chosen) != 1:
-        return _fail("give exactly one of SWEEP.json, --resume DIR, --report DIR..., --ship TRIAL_DIR"
+        return fail(None, "give exactly one of SWEEP.json, --resume DIR, --report DIR..., --ship TRIAL_DIR"
                      + (f" (got {' and '.join(chosen)})" if chosen else ""))
     if args.ship and not args.out:
-        return _fail("--ship: needs --out DIR, the agent's folder (e.g. --out models/mptd3-simple)")
+        return fail(None, "--ship: needs --out DIR, the agent's folder (e.g. --out models/mptd3-simple)")
     if args.check and not args.sweep:
-        return _fail("--check: needs SWEEP.json")
+        return fail(None, "--check: needs SWEEP.json")
     for flag, value in (("--num-cpus", args.num_cpus), ("--cpus-per-trial", args.cpus_per_trial),
                         ("--max-concurrent", args.max_concurrent), ("--reps", args.reps), ("--window", args.window)):
         if value is not None and value <= 0:
-            return _fail(f"{flag}: must be > 0, got {value}")
+            return fail(None, f"{flag}: must be > 0, got {value}")
     try:
         if args.report:
             return _report(args)
@@ -96,7 +92,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         else:
             out = sw.run_sweep(args.sweep, root=args.root, **kwargs)
     except ValueError as exc:  # SweepError, ScenarioError, config errors
-        return _fail(str(exc))
+        return fail(None, str(exc))
     rows = sw.summary_rows(out)
     done = sum(r["status"] == "done" for r in rows)
     print(f"{done} of {len(rows)} trials done; summary {out / sw.SUMMARY_MD}", file=sys.stderr)

@@ -4,12 +4,12 @@ from __future__ import annotations
 import argparse
 import sys
 
+from uavsim.app.commands import fail
 from agents.cpu import DEFAULT_THREADS
 from uavsim.app.training.runs import resume_run, train_run
 from uavsim.app.envs import kwargs as envkw
 from uavsim.app.envs import DEFAULT_ENV
 from uavsim.app.training.config import DEFAULT_EVAL_EPISODES, TRAIN_NOTES
-
 
 
 def register(groups) -> None:
@@ -61,11 +61,6 @@ def register(groups) -> None:
     p.set_defaults(func=cmd_train)
 
 
-def _fail(message: str) -> int:
-    print(f"uavsim: error: {message}", file=sys.stderr)
-    return 2
-
-
 def cmd_train(args: argparse.Namespace) -> int:
     try:
         _check_train_flags(args)
@@ -84,7 +79,7 @@ def cmd_train(args: argparse.Namespace) -> int:
                                     eval_scenario=args.eval_scenario, eval_seed=args.eval_seed,
                                     init_from=args.init_from)
     except (ValueError, FileNotFoundError) as exc:  # CheckpointError, ScenarioError and config errors included
-        return _fail(str(exc))
+        return fail(None, str(exc))
     state = "interrupted" if result.interrupted else "done"
     print(f"{state}: {result.episodes} episodes, {result.total_steps} steps, success rate (last 100) "
           f"{result.success_rate:.2%}; checkpoint {out / 'checkpoint.pt'}", file=sys.stderr)

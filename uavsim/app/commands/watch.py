@@ -12,6 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from uavsim.app.commands import fail
 from uavsim.app.envs import kwargs as envkw
 from uavsim.app.recording.live import HELP_LINE, NoWindow, no_display_reason, parse_keys, watch
 
@@ -51,11 +52,6 @@ def register(groups) -> None:
     p.set_defaults(func=cmd_watch)
 
 
-def _fail(message: str) -> int:
-    print(f"uavsim watch: error: {message}", file=sys.stderr)
-    return 2
-
-
 def _headless_message(reason: str) -> str:
     return (f"uavsim watch: {reason}; to see a flight on this machine, record it: "
             "uavsim record MODEL --scenario MAP --out flight.gif")
@@ -63,7 +59,7 @@ def _headless_message(reason: str) -> str:
 
 def cmd_watch(args: argparse.Namespace) -> int:
     if (args.checkpoint is None) == (args.policy is None):
-        return _fail("give either a MODEL or --policy random|pursuit|planner (not both)")
+        return fail("watch", "give either a MODEL or --policy random|pursuit|planner (not both)")
     reason = no_display_reason()
     if reason is not None:
         print(_headless_message(reason), file=sys.stderr)
@@ -77,7 +73,7 @@ def cmd_watch(args: argparse.Namespace) -> int:
         print(_headless_message(str(exc)), file=sys.stderr)
         return 2
     except (ValueError, OSError) as exc:
-        return _fail(str(exc))
+        return fail("watch", str(exc))
     print(f"watched {result.name} in {result.scenario}: {result.frames} frames, "
           f"{len(result.episodes)} episode(s) finished; episode {result.last[0]} at step {result.last[1]} "
           "when it stopped")
