@@ -120,6 +120,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="an agent config key for the fine-tuning run only (uavsim train --set), e.g. "
                         "warmup_actions=policy or actor_warmup_updates=2000; repeatable")
+    p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE", dest="env_overrides",
+                   help="env settings for the fine-tuning run only, over those the model trained with "
+                        "(uavsim train --env-kwargs), e.g. k_T=100")
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
@@ -128,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     common = ["--scenario", scenario, "--seed", str(a.seed), "--eval-every", str(a.eval_every),
               "--eval-episodes", str(a.eval_episodes), "--no-progress", "--no-tensorboard", "--threads", "1"]
     report: dict = {"model": a.model, "map": Path(scenario).name, "count": a.count, "target": a.target,
-                    "finetune_set": list(a.overrides),
+                    "finetune_set": list(a.overrides), **({"finetune_env": list(a.env_overrides)} if a.env_overrides else {}),
                     "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs"}
     print(f"map {Path(scenario).name}; testing {a.model} before fine-tuning", flush=True)
     report["before"] = _evaluate(a.model, scenario, a.test_episodes, out / "before.json", out / "before.log")
@@ -137,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     if not (tuned / "checkpoint.pt").exists():
         print(f"fine-tuning {a.model} for {a.episodes} episodes", flush=True)
         sets = [arg for item in a.overrides for arg in ("--set", item)]
+        if a.env_overrides:
+            sets += ["--env-kwargs", *a.env_overrides]
         code = _run(["train", "--init-from", a.model, "--episodes", str(a.episodes), "--out", str(tuned), *common, *sets],
                     out / "finetune.log")
         if code != 0:
@@ -178,6 +183,8 @@ def _print(r: dict) -> None:
     print(f"\n{r['model']} on {r['map']} ({r['count']} circles), machine: {r['machine']}")
     if r.get("finetune_set"):
         print(f"  fine-tuned with --set {' --set '.join(r['finetune_set'])}")
+    if r.get("finetune_env"):
+        print(f"  fine-tuned with --env-kwargs {' '.join(r['finetune_env'])}")
     print(f"  capture before fine-tuning: {r['before']:.1%}")
     print(f"  fine-tune to {r['target']:.0%} capture: {reached(r['finetune'])}")
     if "scratch" in r:
