@@ -62,6 +62,12 @@ class TD3Config:
     """Critic updates before the first actor update (and target update): with ``--init-from``,
     the critics first fit the new map's returns while the actor stays the trained one. 0: the
     actor is updated from the first update on, every ``policy_delay`` (TD3)."""
+    bc_alpha: float = 0.0
+    """TD3+BC's alpha (Fujimoto & Gu 2021, not in the paper): above 0 the actor loss is
+    ``-lambda Q_1(o, pi(o)) + (pi(o) - a)^2`` over the batch, lambda = alpha / mean |Q_1(o, pi(o))|,
+    which keeps the actor near the replay's actions while it follows the critics (for
+    ``--init-from`` after a policy warm-up: near the trained agent's own flights). Fujimoto & Gu use
+    2.5; a smaller alpha holds the actor closer. 0 (default): TD3's actor loss, ``-Q_1(o, pi(o))``."""
     grad_clip: float | None = None
     """g_clip: clip actor and critic gradients at this bound; None = no clipping (TD3)."""
     grad_clip_mode: str = "value"
@@ -101,6 +107,7 @@ class TD3Config:
         need(self.gradient_steps >= 1, "gradient_steps", "must be >= 1")
         need(self.warmup_actions in ("random", "policy"), "warmup_actions", 'must be "random" or "policy"')
         need(self.actor_warmup_updates >= 0, "actor_warmup_updates", "must be >= 0")
+        need(self.bc_alpha >= 0, "bc_alpha", "must be >= 0")
         need(self.grad_clip is None or self.grad_clip > 0, "grad_clip", "must be > 0 or null")
         need(self.grad_clip_mode in ("norm", "value"), "grad_clip_mode", 'must be "value" or "norm"')
         need(self.timeout_mode in TIMEOUT_MODES, "timeout_mode", 'must be "truncate", "terminal" or "fail"')

@@ -226,3 +226,39 @@ def test_actor_warmup_updates_leave_the_actor_and_targets_alone_then_hand_over(a
         small(algo, actor_warmup_updates=-1)
     with pytest.raises(ValueError, match='warmup_actions: must be "random" or "policy"'):
         small(algo, warmup_actions="greedy")
+
+
+@pytest.mark.parametrize("algo", ["td3", "mptd3"])
+def test_bc_alpha_pulls_the_actor_to_the_replays_actions(algo):
+    """TD3+BC: with a critic that does not depend on the action (Q = 1 everywhere, frozen), the
+    Q term has no gradient, so the actor regresses on the batch's actions alone: every
+    observation's action goes to the one action stored. TD3's own loss leaves the actor still."""
+    target = np.array([1.0, -0.5], np.float32)  # env units (the box is [-2, 2])
+    probe = np.random.default_rng(1).uniform(-1, 1, (20, 3)).astype(np.float32)
+    moved = {}
+    for alpha in (0.0, 2.5):
+        agent = (TD3 if algo == "td3" else MPTD3)(
+            OBS, ACT, small(algo, policy_delay=1, bc_alpha=alpha, learning_rate=1e-2), seed=0)
+        rng = np.random.default_rng(0)
+        for i in range(64):
+            agent.store(rng.uniform(-1, 1, 3).astype(np.float32), target, 0.0, rng.uniform(-1, 1, 3).astype(np.float32), False)
+            if i % 16 == 15:
+                agent.end_episode(success=True, timeout=False)
+        with torch.no_grad():
+            for critic in (agent.critic, agent.critic_target):
+                critic.weights[-1].zero_()
+                critic.biases[-1].fill_(1.0)
+        for group in agent.critic_optimizer.param_groups:
+            group["lr"] = 0.0
+        before = np.stack([agent.act(o, explore=False) for o in probe])
+        for _ in range(400):
+            agent.update()
+        after = np.stack([agent.act(o, explore=False) for o in probe])
+        moved[alpha] = (before, after)
+    before, after = moved[0.0]
+    assert np.array_equal(before, after)
+    before, after = moved[2.5]
+    assert np.abs(before - target).max() > 0.3
+    assert np.abs(after - target).max() < 0.05
+    with pytest.raises(ValueError, match="bc_alpha: must be >= 0"):
+        small(algo, bc_alpha=-1.0)
