@@ -27,6 +27,12 @@ NETWORKS = ("actor", "critic", "actor_target", "critic_target")
 NETWORKS_FILE = "networks.pt"
 """What a shipped model that can be fine-tuned carries beside its actor (``export_networks``)."""
 SOURCE_KINDS = ("checkpoint", "networks")
+FINETUNE_DEFAULTS = {"warmup_actions": "policy", "learning_starts": 10_000, "bc_alpha": 2.5}
+"""Agent settings a fine-tune starts with unless set otherwise: the warm-up flies the trained
+agent (not uniform actions) for 10,000 steps before the first update, and the actor loss is
+TD3+BC's, which holds the actor near the flights in the replay while it follows the critics.
+Without them, the first updates on a new map's experience undo the policy (the capture and the
+maps it knew lose 8-16 points, where with them they keep within a point: docs/RESULTS.md)."""
 
 
 def export_networks(checkpoint: str | os.PathLike, path: str | os.PathLike) -> None:

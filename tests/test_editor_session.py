@@ -264,12 +264,12 @@ def test_a_flight_without_a_capture_offers_t_then_t_saves_the_map_and_launches(t
     out = tmp_path / "runs" / "simple-finetune"
     assert len(launches) == 1
     argv, log, on_disk = launches[0]
-    assert argv == ["train", "--init-from", "mptd3-kT30-walls-simple", "--scenario", str(path), "--episodes", "150",
+    assert argv == ["train", "--init-from", "mptd3-kT30-walls-simple", "--scenario", str(path), "--episodes", "300",
                     "--out", str(out)]  # random has no critics: the recommended agent
     assert log == tmp_path / "runs" / "simple-finetune.log"
     assert on_disk == obstacles(ROOT / "scenarios" / "simple.json") + [(40, 150, 10)]  # saved before the launch
     assert not s.dirty and s.saved == path
-    assert s.note.startswith(f"saved {path}; fine-tuning mptd3-kT30-walls-simple on {path} (150 episodes) in the "
+    assert s.note.startswith(f"saved {path}; fine-tuning mptd3-kT30-walls-simple on {path} (300 episodes) in the "
                            f"background -> {out}, log {log} (random has no critics to fine-tune); measured so far")
     assert "docs/RESULTS.md, finding 7" in s.note
     err = capsys.readouterr().err
@@ -299,7 +299,7 @@ def test_the_offer_follows_the_flight_and_the_flown_model_is_the_one_tuned(tmp_p
     assert fly_to_the_end(s) == "captured" and "t fine-tunes" not in s.note and not s.offer_tune
     s.pilot = Pilot("random")
     assert fly_to_the_end(s) == "out_of_bounds" and s.note.endswith("; t fine-tunes an agent on this map")
-    assert any(text.startswith("t fine-tunes an agent on this map (150 episodes") and "finding 7" in text
+    assert any(text.startswith("t fine-tunes an agent on this map (300 episodes") and "finding 7" in text
                for text, _colour in s.scene().info)
     s.pilot = Pilot("mptd3-kT30-walls-simple", {"detect_walls": False})  # it ships networks.pt: it is tuned
     s.tune_episodes = 20

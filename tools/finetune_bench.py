@@ -7,8 +7,11 @@ from-scratch run on the same map, both measured here, in the same run of this sc
    outside the density suite's held-out seeds 10000-10049, so no shipped agent trained or was
    chosen on it), drawn as `uavsim maps benchmark` draws its maps.
 2. Before: the model's capture on that map (``--test-episodes`` episodes, seed 12345 + i).
-3. Fine-tune: ``uavsim train --init-from MODEL --scenario MAP``, tested every ``--eval-every``
-   episodes on ``--eval-episodes`` episodes of the map (seeds 1000000 + i, apart from the test's).
+3. Fine-tune: ``uavsim train --init-from MODEL --scenario MAP`` (with ``--init-from``'s
+   fine-tuning settings, ``agents.warmstart.FINETUNE_DEFAULTS``, unless ``--set`` changes them:
+   ``--set bc_alpha=0 --set warmup_actions=random --set learning_starts=2000`` is TD3's own start),
+   tested every ``--eval-every`` episodes on ``--eval-episodes`` episodes of the map (seeds
+   1000000 + i, apart from the test's).
 4. Scratch: ``uavsim train`` on the map with the model's training settings, the same tests, cut
    at ``--scratch-minutes`` of its own clock (SIGINT: it saves and can be resumed).
 5. After: the fine-tuned agent on the map, and on the maps the model knew (``--known``), beside
@@ -119,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--skip-scratch", action="store_true", help="fine-tune and tests only")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="an agent config key for the fine-tuning run only (uavsim train --set), e.g. "
-                        "warmup_actions=policy or actor_warmup_updates=2000; repeatable")
+                        "bc_alpha=10 or actor_warmup_updates=2000; repeatable")
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE", dest="env_overrides",
                    help="env settings for the fine-tuning run only, over those the model trained with "
                         "(uavsim train --env-kwargs), e.g. k_T=100")

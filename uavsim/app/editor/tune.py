@@ -2,9 +2,10 @@
 started in the background, so the editor stays open and closing it does not stop the run.
 
 The run starts from the flown model when it can be fine-tuned (a run folder or checkpoint, or a
-shipped model with ``networks.pt``), else from the recommended one. Measured so far, fine-tuning
-loses capture on the new map and on the maps the agent knew (docs/RESULTS.md, finding 7), so
-the editor says so where it offers it.
+shipped model with ``networks.pt``), else from the recommended one, with ``--init-from``'s
+fine-tuning settings (``agents.warmstart.FINETUNE_DEFAULTS``). Measured, those keep the maps the
+agent knew and gain a few points on the new map, short of 95 % on a dense one (docs/RESULTS.md,
+finding 7), so the editor says to test the result where it offers it.
 """
 from __future__ import annotations
 
@@ -19,10 +20,10 @@ from uavsim.app.zoo.catalog import RECOMMENDED
 
 from .fly import SCRIPTED
 
-EPISODES = 150
-"""Episodes of an editor's fine-tune (7 trainer minutes on a 29-circle map in docs/RESULTS.md)."""
-CAVEAT = ("measured so far, fine-tuning lost capture on the new map and on the maps the agent knew "
-          "(docs/RESULTS.md, finding 7): test before you use it")
+EPISODES = 300
+"""Episodes of an editor's fine-tune (15 trainer minutes on a 38-circle map in docs/RESULTS.md)."""
+CAVEAT = ("measured so far, fine-tuning kept the maps the agent knew and gained a few points on a dense new map, "
+          "short of 95 % (docs/RESULTS.md, finding 7): test before you use it")
 """The one line that goes with every offer."""
 
 

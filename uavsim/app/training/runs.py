@@ -41,8 +41,8 @@ def train_run(*, algo: str | None = None, scenario: str | None = None, noise: bo
             raise ValueError(f"--init-from {init_from}: was trained by {source['algo']}, not {algo}: drop --algo "
                              f"or use --algo {source['algo']}")
         algo = source["algo"]
-        if config is None:  # the source's agent config (its networks' sizes), then --set
-            overrides = [*source["config_items"], *overrides]
+        if config is None:  # the source's agent config (its networks' sizes), the fine-tuning defaults, then --set
+            overrides = [*source["config_items"], *_finetune_items(overrides), *overrides]
     cfg = train_config.read_config_file(config, algo) if config is not None else None
     d = train_config.flag_defaults(cfg, algo=algo, seed=seed, episodes=episodes, checkpoint_every=checkpoint_every,
                                    eval_every=eval_every, eval_episodes=eval_episodes, eval_seed=eval_seed,
@@ -85,6 +85,17 @@ def train_run(*, algo: str | None = None, scenario: str | None = None, noise: bo
     return _train(env, agent, out, run=run, resume_data=None, episodes=d["episodes"] or 2000, seed=seed,
                   checkpoint_every=50 if d["checkpoint_every"] is None else d["checkpoint_every"], max_steps=max_steps,
                   progress=progress, tensorboard=tensorboard, evaluation=evaluation)
+
+
+def _finetune_items(overrides: list[str]) -> list[str]:
+    """``agents.warmstart.FINETUNE_DEFAULTS`` that ``--set`` leaves alone, as --set items; says so."""
+    from agents.warmstart import FINETUNE_DEFAULTS
+
+    given = {item.split("=", 1)[0].strip() for item in overrides}
+    items = [f"{k}={json.dumps(v)}" for k, v in FINETUNE_DEFAULTS.items() if k not in given]
+    if items:
+        print(f"fine-tuning with {' '.join(items)} (--set KEY=VALUE overrides them)", file=sys.stderr)
+    return items
 
 
 def _warm_source(init_from: str | os.PathLike) -> dict[str, Any]:
