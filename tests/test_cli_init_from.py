@@ -44,7 +44,7 @@ def test_a_fine_tune_starts_from_the_source_networks_with_its_settings(source, t
     assert new["config"]["learning_starts"] == 100000
     # the fine-tuning defaults that --set left alone, and said so
     assert new["config"]["warmup_actions"] == "policy" and new["config"]["bc_alpha"] == 2.5
-    assert 'fine-tuning with warmup_actions="policy" bc_alpha=2.5' in err and "learning_starts=10000" not in err
+    assert 'fine-tuning settings: warmup_actions="policy" bc_alpha=2.5' in err and "learning_starts=10000" not in err
     config = json.loads((out / "config.json").read_text())
     assert config["init_from"]["init_from"] == str(source) and config["init_from"]["algo"] == "mptd3"
     assert config["scenario"] == "complex" and config["env_settings"] == {"detect_walls": True, "k_T": 30.0}

@@ -94,7 +94,8 @@ def _finetune_items(overrides: list[str]) -> list[str]:
     given = {item.split("=", 1)[0].strip() for item in overrides}
     items = [f"{k}={json.dumps(v)}" for k, v in FINETUNE_DEFAULTS.items() if k not in given]
     if items:
-        print(f"fine-tuning with {' '.join(items)} (--set KEY=VALUE overrides them)", file=sys.stderr)
+        print(f"fine-tuning settings: {' '.join(items)} (the warm-up flies the agent, then TD3+BC keeps it near "
+              "its own flights; --set KEY=VALUE overrides them)", file=sys.stderr)
     return items
 
 
