@@ -186,13 +186,13 @@ class TD3:
 
         if self.updates % cfg.policy_delay == 0 and self.updates > cfg.actor_warmup_updates:  # 8
             with self._autocast():  # 9: ascend Q_1(o, pi(o))
+                pi = self.actor(batch.observations)
+                q_pi = self.critic.q1(batch.observations, pi).float()
                 if cfg.bc_alpha > 0:  # TD3+BC: the Q term scaled to alpha / mean |Q|, plus the pull to the batch's actions
-                    pi = self.actor(batch.observations)
-                    q_pi = self.critic.q1(batch.observations, pi).float()
                     lam = cfg.bc_alpha / q_pi.abs().mean().detach().clamp_min(1e-6)
                     actor_loss = -lam * q_pi.mean() + (pi.float() - batch.actions).pow(2).mean()
                 else:
-                    actor_loss = -self.critic.q1(batch.observations, self.actor(batch.observations)).float().mean()
+                    actor_loss = -q_pi.mean()
             self._gradient_step(self.actor_optimizer, actor_loss, self.actor_params)
             polyak_update(self._targets, self._online, cfg.tau)  # 10: w~ <- tau w + (1 - tau) w~, theta~ likewise
             self._loss_sums[1] += actor_loss.detach()
