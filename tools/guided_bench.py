@@ -1,0 +1,354 @@
+"""Is it the way or the flying? A shipped agent on the density suite, told the way to the evader.
+
+In dense maps the learned agents time out in pockets and collide; the planner that knows the
+map catches every time. Two explanations fit: the 9-ray policy does not know which way leads
+out (it sees 15 units), or it knows but cannot fly it. This script separates them. It flies a
+model on the layouts and episode seeds of a density-suite result (``uavsim maps benchmark``'s
+``benchmark.json``) twice, in the same run: as it is, and *guided*, with the target entries of
+its observation (evader x, y, bearing, distance, alpha) describing a waypoint on a planned path
+to the evader instead of the evader itself. Everything else (rays, own state, the evader's
+heading and speed, the env, the reward) is unchanged, and the policy is the shipped one, not
+retrained. Where the guided flight catches and the plain one does not, knowing the way was
+missing; where both fail, the flying is.
+
+Guides (``--guide``):
+
+- ``map``: the waypoint of ``uavsim.planner.PlannerPolicy``, which plans on the whole map: the
+  most a guide can tell (an upper bound on what guidance buys).
+- ``memory``: a grid of what this flight's own lidar has hit so far (each hit inflated by
+  ``--inflate``; unseen cells count as free), replanned by Dijkstra every few steps or when a
+  new hit lands: what an agent with a map of its own sensing could be told.
+
+The waypoint is the evader when the straight line to it is clear (on the map or in memory);
+else the farthest node along the path, ``lookahead`` nodes at most, on a clear line from the
+pursuer. The distance entry is, with ``--distance path`` (the default), the path's length to the
+evader (the straight distance when the line is clear), so a detour does not read as "nearly
+there"; with ``--distance waypoint``, the straight distance to the waypoint.
+
+    python tools/guided_bench.py --suite docs/results/density-validation/benchmark.json \\
+        --model mptd3-kT30-walls-simple --guide map --out guided-map.json
+
+Prints, per density, the capture rate plain and guided and what the failures were, with the
+paired difference over layouts (mean and a 95 % t-interval), and writes it all to ``--out``.
+Single-threaded; about 20 minutes for the 45 layouts at 50 episodes each.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from uavsim.geometry import wrap_pi  # noqa: E402
+from uavsim.lidar import ray_offsets  # noqa: E402
+from uavsim.observation import ObservationLayout  # noqa: E402
+
+GUIDES = ("map", "memory")
+
+
+class MemoryMap:
+    """A grid of the arena in which every lidar hit blocks the cells within ``inflate`` of it."""
+
+    def __init__(self, width: float, height: float, cell: float, inflate: float, wall_margin: float) -> None:
+        self.cell, self.inflate = float(cell), float(inflate)
+        self.nx, self.ny = int(math.ceil(width / cell)), int(math.ceil(height / cell))
+        self.cx = (np.arange(self.nx) + 0.5) * cell
+        self.cy = (np.arange(self.ny) + 0.5) * cell
+        r = int(math.ceil(inflate / cell)) + 1
+        self._offsets = np.array([(di, dj) for di in range(-r, r + 1) for dj in range(-r, r + 1)])
+        base = np.zeros((self.ny, self.nx), bool)
+        base[:, (self.cx < wall_margin) | (self.cx > width - wall_margin)] = True
+        base[(self.cy < wall_margin) | (self.cy > height - wall_margin), :] = True
+        self._base = base
+        # every 8-connected edge of the grid once; a plan keeps those between two free cells
+        idx = np.arange(self.nx * self.ny).reshape(self.ny, self.nx)
+        rows, cols, weights = [], [], []
+        for dj, di in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            lo, hi = max(0, -di), self.nx - max(0, di)
+            a, b = idx[0:self.ny - dj, lo:hi], idx[dj:self.ny, lo + di:hi + di]
+            rows.append(a.ravel())
+            cols.append(b.ravel())
+            weights.append(np.full(a.size, math.hypot(di, dj) * cell))
+        self._rows, self._cols, self._weights = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
+        self.reset()
+
+    def reset(self) -> None:
+        self.blocked = self._base.copy()
+        self.changed = True
+
+    def node(self, x: float, y: float) -> int:
+        i = min(max(int(x / self.cell), 0), self.nx - 1)
+        j = min(max(int(y / self.cell), 0), self.ny - 1)
+        return j * self.nx + i
+
+    def point(self, node: int) -> tuple[float, float]:
+        j, i = divmod(int(node), self.nx)
+        return float(self.cx[i]), float(self.cy[j])
+
+    def add_hit(self, x: float, y: float) -> None:
+        ii = int(x / self.cell) + self._offsets[:, 0]
+        jj = int(y / self.cell) + self._offsets[:, 1]
+        ok = (ii >= 0) & (ii < self.nx) & (jj >= 0) & (jj < self.ny)
+        ii, jj = ii[ok], jj[ok]
+        near = (self.cx[ii] - x) ** 2 + (self.cy[jj] - y) ** 2 <= self.inflate ** 2
+        ii, jj = ii[near], jj[near]
+        if not self.blocked[jj, ii].all():
+            self.blocked[jj, ii] = True
+            self.changed = True
+
+    def line_clear(self, x0: float, y0: float, x1: float, y1: float) -> bool:
+        """No blocked cell on the segment, but for a blocked run at either end no longer than a
+        hit's inflation: the pursuer flying close by an obstacle, or an evader near a wall or an
+        obstacle, sits inside one."""
+        length = math.hypot(x1 - x0, y1 - y0)
+        k = max(2, int(length / (0.5 * self.cell)) + 1)
+        t = np.linspace(0.0, 1.0, k)
+        ii = np.clip(((x0 + t * (x1 - x0)) / self.cell).astype(int), 0, self.nx - 1)
+        jj = np.clip(((y0 + t * (y1 - y0)) / self.cell).astype(int), 0, self.ny - 1)
+        b = self.blocked[jj, ii]
+        if not b.any():
+            return True
+        if b.all():
+            return False
+        slack = (self.inflate + self.cell) / max(length, 1e-9)
+        lead, trail = int(np.argmin(b)), int(np.argmin(b[::-1]))
+        if t[lead] > slack or 1.0 - t[k - 1 - trail] > slack:
+            return False
+        return not b[lead:k - trail].any()
+
+    def plan(self, goal: int, start: int) -> tuple[np.ndarray, np.ndarray]:
+        """Dijkstra from ``goal`` over the free cells (``start`` and ``goal`` count as free)."""
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        free = ~self.blocked.ravel()
+        free[goal] = free[start] = True
+        keep = free[self._rows] & free[self._cols]
+        n = self.nx * self.ny
+        graph = csr_matrix((self._weights[keep], (self._rows[keep], self._cols[keep])), shape=(n, n))
+        return dijkstra(graph, directed=False, indices=goal, return_predecessors=True)
+
+
+class GuidedObservation(gym.Wrapper):
+    """The env with its observation's target entries describing a waypoint (module docstring)."""
+
+    def __init__(self, env: gym.Env, guide: str = "map", *, cell: float = 2.0, inflate: float = 2.5,
+                 replan_every: int = 5, lookahead: int = 20, distance: str = "path") -> None:
+        if guide not in GUIDES:
+            raise ValueError(f"--guide: one of {', '.join(GUIDES)}, got {guide!r}")
+        super().__init__(env)
+        sc = env.unwrapped.scenario
+        self.guide = guide
+        self.layout = ObservationLayout.for_scenario(sc)
+        self._offsets = ray_offsets(sc.lidar)
+        self._range = float(sc.lidar.range)
+        if distance not in ("path", "waypoint"):
+            raise ValueError(f"--distance: path or waypoint, got {distance!r}")
+        self.replan_every, self.lookahead, self.distance = int(replan_every), int(lookahead), distance
+        if guide == "map":
+            from uavsim.planner import PlannerPolicy
+
+            self._planner = PlannerPolicy(sc)
+        else:
+            self.memory = MemoryMap(sc.arena.width, sc.arena.height, cell, inflate,
+                                    wall_margin=sc.pursuer.radius + 0.5)
+        self.waypoint: tuple[float, float] | None = None
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        if self.guide == "map":
+            self._planner.reset(self.env.unwrapped.obstacles)
+        else:
+            self.memory.reset()
+        self._dist = self._pred = None
+        self._since = 0
+        return self._guided(obs, info), info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self._guided(obs, info), reward, terminated, truncated, info
+
+    def _map_waypoint(self, info) -> tuple[tuple[float, float], float]:
+        px, py = float(info["pursuer"][0]), float(info["pursuer"][1])
+        ex, ey = float(info["evader"][0]), float(info["evader"][1])
+        w = self._planner.waypoint(info)
+        if w == (ex, ey):
+            return w, math.hypot(ex - px, ey - py)
+        # the path's length: to the waypoint, then the planner's own path on from there
+        space, pred = self._planner.space, self._planner._predecessors
+        rest, node = 0.0, space.node(*w)
+        for _ in range(100_000):
+            if node < 0 or pred is None or pred[node] < 0:
+                break
+            nxt = int(pred[node])
+            rest += math.dist(space.point(node), space.point(nxt))
+            node = nxt
+        return w, math.hypot(w[0] - px, w[1] - py) + rest
+
+    def _memory_waypoint(self, obs, info) -> tuple[tuple[float, float], float]:
+        px, py, _v, theta = (float(a) for a in info["pursuer"][:4])
+        ex, ey = float(info["evader"][0]), float(info["evader"][1])
+        mem = self.memory
+        # the rays as observed (noise included, if any): what the agent itself senses
+        for d, off in zip(np.asarray(obs[self.layout.rays], float) * self._range, self._offsets):
+            if d < self._range - 1e-6:
+                mem.add_hit(px + d * math.cos(theta + off), py + d * math.sin(theta + off))
+        straight = math.hypot(ex - px, ey - py)
+        if mem.line_clear(px, py, ex, ey):
+            self._since = self.replan_every  # replan as soon as the view closes
+            return (ex, ey), straight
+        goal, start = mem.node(ex, ey), mem.node(px, py)
+        if self._pred is None or self._since >= self.replan_every or mem.changed:
+            self._dist, self._pred = mem.plan(goal, start)
+            mem.changed = False
+            self._since = 0
+        self._since += 1
+        if not np.isfinite(self._dist[start]):
+            return (ex, ey), straight
+        node, best = start, mem.point(start)
+        for _ in range(self.lookahead):
+            nxt = int(self._pred[node])
+            if nxt < 0:
+                break
+            node = nxt
+            if mem.line_clear(px, py, *mem.point(node)):
+                best = mem.point(node)
+        return best, float(self._dist[start])
+
+    def _guided(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        (wx, wy), path = self._map_waypoint(info) if self.guide == "map" else self._memory_waypoint(obs, info)
+        self.waypoint = (wx, wy)
+        px, py, _v, theta = (float(a) for a in info["pursuer"][:4])
+        L = self.layout
+        out = np.array(obs, dtype=np.float32, copy=True)
+        beta = math.atan2(wy - py, wx - px)
+        out[L.evader_xy] = (min(max(wx / L.width, 0.0), 1.0), min(max(wy / L.height, 0.0), 1.0))
+        out[L.bearing] = beta / math.pi
+        if self.distance == "waypoint":
+            path = math.hypot(wx - px, wy - py)
+        out[L.distance] = min(path / L.diagonal, 1.0)
+        out[L.alpha] = wrap_pi(beta - theta) / math.pi
+        return out
+
+
+# ---------------------------------------------------------------------------- flying
+def fly(actor, make_env, seeds) -> dict[str, int]:
+    """One episode per seed, one after another -> outcome counts."""
+    env = make_env()
+    counts: dict[str, int] = {}
+    try:
+        for seed in seeds:
+            obs, info = env.reset(seed=int(seed))
+            while True:
+                obs, _r, terminated, truncated, info = env.step(actor(obs[None])[0])
+                if terminated or truncated:
+                    break
+            counts[info["outcome"]] = counts.get(info["outcome"], 0) + 1
+    finally:
+        env.close()
+    return counts
+
+
+def paired(diffs: list[float]) -> tuple[float, float, float]:
+    from uavsim.app.density.flying import t975
+
+    d = np.asarray(diffs, float)
+    if d.size < 2:
+        return float(d.mean()), float(d.mean()), float(d.mean())
+    half = t975(d.size - 1) * float(d.std(ddof=1)) / math.sqrt(d.size)
+    return float(d.mean()), float(d.mean() - half), float(d.mean() + half)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--suite", type=Path, required=True, help="a uavsim maps benchmark result (benchmark.json): "
+                   "its layouts and episode seeds are flown")
+    p.add_argument("--model", default="mptd3-kT30-walls-simple", help="a shipped name or a policy file")
+    p.add_argument("--guide", choices=GUIDES, default="map")
+    p.add_argument("--episodes", type=int, default=None, help="episodes per layout (default: the suite result's)")
+    p.add_argument("--counts", type=int, nargs="*", default=None, help="only these circle counts")
+    p.add_argument("--inflate", type=float, default=2.5, help="memory guide: blocked radius around a hit")
+    p.add_argument("--distance", choices=("path", "waypoint"), default="path",
+                   help="the distance entry: the path's length to the evader, or the straight distance to the waypoint")
+    p.add_argument("--out", type=Path, required=True)
+    a = p.parse_args(argv)
+
+    import functools
+
+    from uavsim.app import envs
+    from uavsim.app.density.flying import EPISODE_SEED, episode_seeds, resolve_flyer
+    from uavsim.app.density.suite import SuiteSpec, layout_doc
+
+    try:
+        bench = json.loads(a.suite.read_text())
+        suite = bench["suite"]
+        spec = SuiteSpec(**suite["spec"])
+        first = int(bench.get("arguments", {}).get("episode_seed") or EPISODE_SEED)
+        episodes = a.episodes or int(bench["episodes"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        p.error(f"--suite {a.suite}: not a readable maps benchmark result ({exc})")
+    try:
+        flyer = resolve_flyer(a.model)
+    except ValueError as exc:
+        p.error(f"--model: {exc}")
+    if flyer.policy is None:
+        p.error("--model: a learned model (the guide rewrites its observation)")
+    actor = flyer.make_policy(None)
+    rows, t0 = [], time.time()
+    for level in suite["levels"]:
+        if a.counts is not None and level["count"] not in a.counts:
+            continue
+        for lay in level["layouts"]:
+            doc = layout_doc(lay["obstacles"], spec, level["count"], lay["seed"])
+            choice = envs.EnvChoice(envs.DEFAULT_ENV, doc, doc["name"], dict(flyer.settings))
+            seeds = episode_seeds(lay["slot"], episodes, first)
+            plain = fly(actor, functools.partial(envs.make_env, choice), seeds)
+            guided = fly(actor, lambda: GuidedObservation(envs.make_env(choice), a.guide, inflate=a.inflate,
+                                                                  distance=a.distance), seeds)
+            rows.append({"count": level["count"], "slot": lay["slot"], "map": doc["name"], "density": lay["density"],
+                         "episodes": episodes, "plain": plain, "guided": guided})
+            print(f"{doc['name']}: plain {plain.get('captured', 0)}/{episodes}, guided {guided.get('captured', 0)}/{episodes} "
+                  f"({time.time() - t0:.0f} s)", flush=True)
+    summary = []
+    for count in sorted({r["count"] for r in rows}):
+        rs = [r for r in rows if r["count"] == count]
+        line = {"count": count, "density": float(np.mean([r["density"] for r in rs])), "layouts": len(rs)}
+        for side in ("plain", "guided"):
+            for o in ("captured", "collision", "out_of_bounds", "timeout"):
+                line[f"{side}_{o}"] = float(np.mean([r[side].get(o, 0) / r["episodes"] for r in rs]))
+        line["paired"] = paired([(r["guided"].get("captured", 0) - r["plain"].get("captured", 0)) / r["episodes"]
+                                 for r in rs])
+        summary.append(line)
+    total = paired([(r["guided"].get("captured", 0) - r["plain"].get("captured", 0)) / r["episodes"] for r in rows])
+    print(f"\n{a.model}, guide {a.guide!r} (distance: {a.distance}), {episodes} episodes per layout (capture %; failures collision/exit/timeout %):")
+    for s in summary:
+        m, lo, hi = s["paired"]
+        print(f"  {100 * s['density']:5.1f} % covered ({s['count']:2d} circles): plain {100 * s['plain_captured']:5.1f} "
+              f"({100 * s['plain_collision']:.0f}/{100 * s['plain_out_of_bounds']:.0f}/{100 * s['plain_timeout']:.0f})"
+              f"  guided {100 * s['guided_captured']:5.1f} ({100 * s['guided_collision']:.0f}/"
+              f"{100 * s['guided_out_of_bounds']:.0f}/{100 * s['guided_timeout']:.0f})"
+              f"  paired {100 * m:+.1f} ({100 * lo:+.1f} to {100 * hi:+.1f})")
+    print(f"  all {len(rows)} layouts: paired {100 * total[0]:+.1f} ({100 * total[1]:+.1f} to {100 * total[2]:+.1f})")
+    result = {"kind": "guided-bench", "model": a.model, "guide": a.guide, "distance": a.distance, "inflate": a.inflate,
+              "suite": a.suite.as_posix() if not a.suite.is_absolute() else a.suite.name, "episodes": episodes,
+              "first_episode_seed": first, "summary": summary, "paired_all": total, "layouts": rows,
+              "wall_s": round(time.time() - t0, 1)}
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = a.out.with_name(a.out.name + ".tmp")
+    tmp.write_text(json.dumps(result, indent=1) + "\n")
+    os.replace(tmp, a.out)
+    print(f"written {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
