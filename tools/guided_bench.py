@@ -241,6 +241,62 @@ class GuidedObservation(gym.Wrapper):
 
 
 # ---------------------------------------------------------------------------- flying
+def plot_failures(actor, make_env, seeds, circles, title: str, path: Path, most: int = 3) -> int:
+    """The first ``most`` guided flights among ``seeds`` that do not catch, side by side: the
+    pursuer's track (blue), the evader's (red), the waypoints it was told (green, every 5th
+    step), the circles (grey). Returns how many it drew."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    env = make_env()
+    fig, axes = plt.subplots(1, most, figsize=(5.2 * most, 5.4), squeeze=False)
+    drawn = 0
+    for seed in seeds:
+        obs, info = env.reset(seed=int(seed))
+        track, evader, told = [info["pursuer"][:2]], [info["evader"][:2]], []
+        while True:
+            obs, _r, terminated, truncated, info = env.step(actor(obs[None])[0])
+            track.append(info["pursuer"][:2])
+            evader.append(info["evader"][:2])
+            told.append(env.waypoint)
+            if terminated or truncated:
+                break
+        if info["outcome"] == "captured":
+            continue
+        ax = axes[0][drawn]
+        for x, y, r in circles:
+            ax.add_patch(plt.Circle((x, y), r, color="0.75", lw=0))
+        track, evader, told = np.array(track), np.array(evader), np.array(told)
+        ax.plot(told[::5, 0], told[::5, 1], ".", color="tab:green", ms=3, label="waypoint told")
+        ax.plot(track[:, 0], track[:, 1], "-", color="tab:blue", lw=1.2, label="pursuer")
+        ax.plot(evader[:, 0], evader[:, 1], "-", color="tab:red", lw=1.0, label="evader")
+        ax.plot(*track[0], "o", color="tab:blue", ms=5)
+        ax.plot(*evader[0], "o", color="tab:red", ms=5)
+        w, h = env.unwrapped.scenario.arena.width, env.unwrapped.scenario.arena.height
+        ax.set_xlim(0, w)
+        ax.set_ylim(0, h)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(f"episode seed {seed}: {info['outcome']} after {len(track) - 1} steps", fontsize=9)
+        drawn += 1
+        if drawn == most:
+            break
+    env.close()
+    for ax in axes[0][drawn:]:
+        ax.axis("off")
+    if drawn:
+        axes[0][0].legend(loc="lower right", fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return drawn
+
+
 def fly(actor, make_env, seeds) -> dict[str, int]:
     """One episode per seed, one after another -> outcome counts."""
     env = make_env()
@@ -279,8 +335,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--inflate", type=float, default=2.5, help="memory guide: blocked radius around a hit")
     p.add_argument("--distance", choices=("path", "waypoint"), default="path",
                    help="the distance entry: the path's length to the evader, or the straight distance to the waypoint")
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--figure", type=Path, default=None,
+                   help="draw guided flights that failed (PNG) on --figure-map, then stop")
+    p.add_argument("--figure-map", default=None, help="the suite map's name for --figure, e.g. density-n049-s20030")
+    p.add_argument("--out", type=Path, default=None)
     a = p.parse_args(argv)
+    if (a.out is None) == (a.figure is None):
+        p.error("give --out (the benchmark) or --figure with --figure-map (a picture of failed flights)")
+    if a.figure is not None and not a.figure_map:
+        p.error("--figure needs --figure-map NAME (a map of the suite)")
 
     import functools
 
@@ -303,6 +366,21 @@ def main(argv: list[str] | None = None) -> int:
     if flyer.policy is None:
         p.error("--model: a learned model (the guide rewrites its observation)")
     actor = flyer.make_policy(None)
+    if a.figure is not None:
+        for level in suite["levels"]:
+            for lay in level["layouts"]:
+                doc = layout_doc(lay["obstacles"], spec, level["count"], lay["seed"])
+                if doc["name"] != a.figure_map:
+                    continue
+                choice = envs.EnvChoice(envs.DEFAULT_ENV, doc, doc["name"], dict(flyer.settings))
+                title = (f"{a.model} told the way by the {a.guide} guide on {doc['name']} "
+                         f"({100 * lay['density']:.1f} % covered)")
+                n = plot_failures(actor, lambda: GuidedObservation(envs.make_env(choice), a.guide, inflate=a.inflate,
+                                                                   distance=a.distance),
+                                  episode_seeds(lay["slot"], episodes, first), lay["obstacles"], title, a.figure)
+                print(f"{n} failed flights drawn: {a.figure}")
+                return 0
+        p.error(f"--figure-map: no map {a.figure_map!r} in {a.suite}")
     rows, t0 = [], time.time()
     for level in suite["levels"]:
         if a.counts is not None and level["count"] not in a.counts:
