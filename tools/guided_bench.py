@@ -14,7 +14,8 @@ missing; where both fail, the flying is.
 Guides (``--guide``):
 
 - ``map``: the waypoint of ``uavsim.planner.PlannerPolicy``, which plans on the whole map: the
-  most a guide can tell (an upper bound on what guidance buys).
+  most a guide can know. It routes through any gap the pursuer's disk fits, including gaps an
+  agent may not be able to fly, so it is not a bound on what guidance buys.
 - ``memory``: a grid of what this flight's own lidar has hit so far (each hit inflated by
   ``--inflate``; unseen cells count as free), replanned by Dijkstra every few steps or when a
   new hit lands: what an agent with a map of its own sensing could be told.
