@@ -38,7 +38,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -397,6 +396,9 @@ def main(argv: list[str] | None = None) -> int:
                          "episodes": episodes, "plain": plain, "guided": guided})
             print(f"{doc['name']}: plain {plain.get('captured', 0)}/{episodes}, guided {guided.get('captured', 0)}/{episodes} "
                   f"({time.time() - t0:.0f} s)", flush=True)
+    def gain(r):  # the guided flight's capture rate minus the plain one's, on one layout
+        return (r["guided"].get("captured", 0) - r["plain"].get("captured", 0)) / r["episodes"]
+
     summary = []
     for count in sorted({r["count"] for r in rows}):
         rs = [r for r in rows if r["count"] == count]
@@ -404,10 +406,9 @@ def main(argv: list[str] | None = None) -> int:
         for side in ("plain", "guided"):
             for o in ("captured", "collision", "out_of_bounds", "timeout"):
                 line[f"{side}_{o}"] = float(np.mean([r[side].get(o, 0) / r["episodes"] for r in rs]))
-        line["paired"] = paired([(r["guided"].get("captured", 0) - r["plain"].get("captured", 0)) / r["episodes"]
-                                 for r in rs])
+        line["paired"] = paired([gain(r) for r in rs])
         summary.append(line)
-    total = paired([(r["guided"].get("captured", 0) - r["plain"].get("captured", 0)) / r["episodes"] for r in rows])
+    total = paired([gain(r) for r in rows])
     print(f"\n{a.model}, guide {a.guide!r} (distance: {a.distance}), {episodes} episodes per layout (capture %; failures collision/exit/timeout %):")
     for s in summary:
         m, lo, hi = s["paired"]
@@ -421,10 +422,10 @@ def main(argv: list[str] | None = None) -> int:
               "suite": a.suite.as_posix() if not a.suite.is_absolute() else a.suite.name, "episodes": episodes,
               "first_episode_seed": first, "summary": summary, "paired_all": total, "layouts": rows,
               "wall_s": round(time.time() - t0, 1)}
+    from agents.fileio import atomic_write_text
+
     a.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = a.out.with_name(a.out.name + ".tmp")
-    tmp.write_text(json.dumps(result, indent=1) + "\n")
-    os.replace(tmp, a.out)
+    atomic_write_text(a.out, json.dumps(result, indent=1) + "\n")
     print(f"written {a.out}")
     return 0
 
