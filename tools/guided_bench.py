@@ -49,93 +49,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from uavsim.geometry import wrap_pi  # noqa: E402
-from uavsim.lidar import ray_offsets  # noqa: E402
+from uavsim.guide import MemoryGuide, MemoryMap  # noqa: E402,F401  (MemoryMap: the grid the memory guide plans on)
 from uavsim.observation import ObservationLayout  # noqa: E402
+from uavsim.params import GuideParams  # noqa: E402
 
 GUIDES = ("map", "memory")
-
-
-class MemoryMap:
-    """A grid of the arena in which every lidar hit blocks the cells within ``inflate`` of it."""
-
-    def __init__(self, width: float, height: float, cell: float, inflate: float, wall_margin: float) -> None:
-        self.cell, self.inflate = float(cell), float(inflate)
-        self.nx, self.ny = int(math.ceil(width / cell)), int(math.ceil(height / cell))
-        self.cx = (np.arange(self.nx) + 0.5) * cell
-        self.cy = (np.arange(self.ny) + 0.5) * cell
-        r = int(math.ceil(inflate / cell)) + 1
-        self._offsets = np.array([(di, dj) for di in range(-r, r + 1) for dj in range(-r, r + 1)])
-        base = np.zeros((self.ny, self.nx), bool)
-        base[:, (self.cx < wall_margin) | (self.cx > width - wall_margin)] = True
-        base[(self.cy < wall_margin) | (self.cy > height - wall_margin), :] = True
-        self._base = base
-        # every 8-connected edge of the grid once; a plan keeps those between two free cells
-        idx = np.arange(self.nx * self.ny).reshape(self.ny, self.nx)
-        rows, cols, weights = [], [], []
-        for dj, di in ((0, 1), (1, 0), (1, 1), (1, -1)):
-            lo, hi = max(0, -di), self.nx - max(0, di)
-            a, b = idx[0:self.ny - dj, lo:hi], idx[dj:self.ny, lo + di:hi + di]
-            rows.append(a.ravel())
-            cols.append(b.ravel())
-            weights.append(np.full(a.size, math.hypot(di, dj) * cell))
-        self._rows, self._cols, self._weights = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
-        self.reset()
-
-    def reset(self) -> None:
-        self.blocked = self._base.copy()
-        self.changed = True
-
-    def node(self, x: float, y: float) -> int:
-        i = min(max(int(x / self.cell), 0), self.nx - 1)
-        j = min(max(int(y / self.cell), 0), self.ny - 1)
-        return j * self.nx + i
-
-    def point(self, node: int) -> tuple[float, float]:
-        j, i = divmod(int(node), self.nx)
-        return float(self.cx[i]), float(self.cy[j])
-
-    def add_hit(self, x: float, y: float) -> None:
-        ii = int(x / self.cell) + self._offsets[:, 0]
-        jj = int(y / self.cell) + self._offsets[:, 1]
-        ok = (ii >= 0) & (ii < self.nx) & (jj >= 0) & (jj < self.ny)
-        ii, jj = ii[ok], jj[ok]
-        near = (self.cx[ii] - x) ** 2 + (self.cy[jj] - y) ** 2 <= self.inflate ** 2
-        ii, jj = ii[near], jj[near]
-        if not self.blocked[jj, ii].all():
-            self.blocked[jj, ii] = True
-            self.changed = True
-
-    def line_clear(self, x0: float, y0: float, x1: float, y1: float) -> bool:
-        """No blocked cell on the segment, but for a blocked run at either end no longer than a
-        hit's inflation: the pursuer flying close by an obstacle, or an evader near a wall or an
-        obstacle, sits inside one."""
-        length = math.hypot(x1 - x0, y1 - y0)
-        k = max(2, int(length / (0.5 * self.cell)) + 1)
-        t = np.linspace(0.0, 1.0, k)
-        ii = np.clip(((x0 + t * (x1 - x0)) / self.cell).astype(int), 0, self.nx - 1)
-        jj = np.clip(((y0 + t * (y1 - y0)) / self.cell).astype(int), 0, self.ny - 1)
-        b = self.blocked[jj, ii]
-        if not b.any():
-            return True
-        if b.all():
-            return False
-        slack = (self.inflate + self.cell) / max(length, 1e-9)
-        lead, trail = int(np.argmin(b)), int(np.argmin(b[::-1]))
-        if t[lead] > slack or 1.0 - t[k - 1 - trail] > slack:
-            return False
-        return not b[lead:k - trail].any()
-
-    def plan(self, goal: int, start: int) -> tuple[np.ndarray, np.ndarray]:
-        """Dijkstra from ``goal`` over the free cells (``start`` and ``goal`` count as free)."""
-        from scipy.sparse import csr_matrix
-        from scipy.sparse.csgraph import dijkstra
-
-        free = ~self.blocked.ravel()
-        free[goal] = free[start] = True
-        keep = free[self._rows] & free[self._cols]
-        n = self.nx * self.ny
-        graph = csr_matrix((self._weights[keep], (self._rows[keep], self._cols[keep])), shape=(n, n))
-        return dijkstra(graph, directed=False, indices=goal, return_predecessors=True)
 
 
 class GuidedObservation(gym.Wrapper):
@@ -149,18 +67,17 @@ class GuidedObservation(gym.Wrapper):
         sc = env.unwrapped.scenario
         self.guide = guide
         self.layout = ObservationLayout.for_scenario(sc)
-        self._offsets = ray_offsets(sc.lidar)
-        self._range = float(sc.lidar.range)
         if distance not in ("path", "waypoint"):
             raise ValueError(f"--distance: path or waypoint, got {distance!r}")
-        self.replan_every, self.lookahead, self.distance = int(replan_every), int(lookahead), distance
+        self.distance = distance
         if guide == "map":
             from uavsim.planner import PlannerPolicy
 
             self._planner = PlannerPolicy(sc)
-        else:
-            self.memory = MemoryMap(sc.arena.width, sc.arena.height, cell, inflate,
-                                    wall_margin=sc.pursuer.radius + 0.5)
+        else:  # the env's own memory guide (uavsim.guide), applied here over a model trained without it
+            self._memory = MemoryGuide(sc, GuideParams(cell=cell, inflate=inflate, replan_every=replan_every,
+                                                       lookahead=lookahead))
+            self.memory = self._memory.memory
         self.waypoint: tuple[float, float] | None = None
 
     def reset(self, **kwargs):
@@ -168,9 +85,7 @@ class GuidedObservation(gym.Wrapper):
         if self.guide == "map":
             self._planner.reset(self.env.unwrapped.obstacles)
         else:
-            self.memory.reset()
-        self._dist = self._pred = None
-        self._since = 0
+            self._memory.reset()
         return self._guided(obs, info), info
 
     def step(self, action):
@@ -195,34 +110,8 @@ class GuidedObservation(gym.Wrapper):
         return w, math.hypot(w[0] - px, w[1] - py) + rest
 
     def _memory_waypoint(self, obs, info) -> tuple[tuple[float, float], float]:
-        px, py, _v, theta = (float(a) for a in info["pursuer"][:4])
-        ex, ey = float(info["evader"][0]), float(info["evader"][1])
-        mem = self.memory
-        # the rays as observed (noise included, if any): what the agent itself senses
-        for d, off in zip(np.asarray(obs[self.layout.rays], float) * self._range, self._offsets):
-            if d < self._range - 1e-6:
-                mem.add_hit(px + d * math.cos(theta + off), py + d * math.sin(theta + off))
-        straight = math.hypot(ex - px, ey - py)
-        if mem.line_clear(px, py, ex, ey):
-            self._since = self.replan_every  # replan as soon as the view closes
-            return (ex, ey), straight
-        goal, start = mem.node(ex, ey), mem.node(px, py)
-        if self._pred is None or self._since >= self.replan_every or mem.changed:
-            self._dist, self._pred = mem.plan(goal, start)
-            mem.changed = False
-            self._since = 0
-        self._since += 1
-        if not np.isfinite(self._dist[start]):
-            return (ex, ey), straight
-        node, best = start, mem.point(start)
-        for _ in range(self.lookahead):
-            nxt = int(self._pred[node])
-            if nxt < 0:
-                break
-            node = nxt
-            if mem.line_clear(px, py, *mem.point(node)):
-                best = mem.point(node)
-        return best, float(self._dist[start])
+        g = self._memory.update(obs, info["pursuer"], info["evader"])
+        return g.waypoint, g.path
 
     def _guided(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         (wx, wy), path = self._map_waypoint(info) if self.guide == "map" else self._memory_waypoint(obs, info)

@@ -163,6 +163,16 @@ class PursuitEnv(gym.Env):
         self.observation_space = self.layout.space()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
+        self._guide = None
+        if sc.guide is not None:  # beyond the paper: the target entries describe a planned waypoint
+            from .guide import MemoryGuide
+
+            self._guide = MemoryGuide(sc)
+            self._path_step = float(self._pp.v_max) + math.hypot(self._ep.vx_max, self._ep.vy_max)
+            """The most one step can shorten or lengthen the path (``shaping = "path"``)."""
+        self._path_shaping = sc.guide is not None and sc.guide.shaping == "path"
+        self._path_last = 0.0
+
         self.obstacles = obstacles_array(sc.obstacles)
         self._world: World | None = None
         self._pursuer: Pursuer | None = None
@@ -231,6 +241,9 @@ class PursuitEnv(gym.Env):
         ranges, sight = self._sense()
         self._start_record(ranges)
         obs = self._observe(sight, ranges)
+        if self._guide is not None:
+            self._guide.reset()
+            obs = self._guided(obs, sight)
         self._needs_reset = False
         if self.render_mode == "human":
             self.render()
@@ -247,8 +260,16 @@ class PursuitEnv(gym.Env):
         ranges, sight = self._sense()  # at the new pose
         obs = self._observe(sight, ranges)
         outcome = self._outcome_of(collided, sight.distance, self._steps)
-        terms = _reward.reward_terms(params=self._rp, outcome=outcome, d_last=d_last, d_now=sight.distance,
-                                     alpha=sight.alpha, lidar=ranges, lidar_range=self._r_cap,
+        d_now, alpha = sight.distance, sight.alpha
+        if self._guide is not None:
+            path_last = self._path_last
+            obs = self._guided(obs, sight)
+            if self._path_shaping:  # the distance and angle terms on the guide (uavsim.guide)
+                g = self._guide.current
+                gain = min(max(path_last - g.path, -self._path_step), self._path_step)
+                d_last, d_now, alpha = g.path + gain, g.path, g.alpha
+        terms = _reward.reward_terms(params=self._rp, outcome=outcome, d_last=d_last, d_now=d_now,
+                                     alpha=alpha, lidar=ranges, lidar_range=self._r_cap,
                                      forward_ray=self._forward, speed=p.v)
         reward = float(sum(terms.values()))
         if not math.isfinite(reward):
@@ -308,10 +329,21 @@ class PursuitEnv(gym.Env):
             self._refuse_non_finite_state()
         return self.layout.build(p, e, sight, ranges, self._noise_rng)
 
+    def _guided(self, obs: np.ndarray, sight: Sight) -> np.ndarray:
+        """``obs`` with the memory guide's waypoint in its target entries (``uavsim.guide``)."""
+        p, e = self._pursuer, self._evader
+        g = self._guide.update(obs, (p.x, p.y, p.v, p.theta), (e.x, e.y))
+        self._path_last = g.path
+        return self._guide.rewrite(obs, g)
+
     def _info(self, outcome: str | None, ranges: list[float]) -> dict[str, Any]:
         p, e = self._pursuer, self._evader
-        return {"pursuer": (p.x, p.y, p.v, p.theta), "evader": (e.x, e.y, e.vx, e.vy),
+        info = {"pursuer": (p.x, p.y, p.v, p.theta), "evader": (e.x, e.y, e.vx, e.vy),
                 "lidar": np.array(ranges), "outcome": outcome}
+        if self._guide is not None and self._guide.current is not None:
+            g = self._guide.current
+            info["guide"] = {"waypoint": g.waypoint, "path": g.path}
+        return info
 
     # ------------------------------------------------------------------ refusals
     def _refuse_step(self) -> None:
@@ -373,7 +405,8 @@ class PursuitEnv(gym.Env):
             obstacles=self.obstacles.copy(),
             pursuer_trail=np.array(self._pursuer_trail, dtype=np.float64).reshape(-1, 2),
             evader_trail=np.array(self._evader_trail, dtype=np.float64).reshape(-1, 2),
-            distance=math.hypot(e.x - p.x, e.y - p.y), outcome=self._outcome, reward=self._last_reward)
+            distance=math.hypot(e.x - p.x, e.y - p.y), outcome=self._outcome, reward=self._last_reward,
+            waypoint=None if self._guide is None or self._guide.current is None else self._guide.current.waypoint)
 
     @property
     def renderer(self):

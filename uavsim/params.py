@@ -182,6 +182,27 @@ class EpisodeParams:
 
 
 @dataclass(frozen=True)
+class GuideParams:
+    """Beyond the paper (``uavsim.guide``): the observation's target entries describe a waypoint
+    on a path planned on the lidar hits of this episode, instead of the evader."""
+
+    cell: float = 2.0
+    """Side of the memory grid's cells, world units."""
+    inflate: float = 2.5
+    """Every cell within this distance of a lidar hit is blocked, world units."""
+    replan_every: int = 5
+    """Steps between plans (a plan is also redone when the memory gains a blocked cell)."""
+    lookahead: int = 20
+    """The waypoint is at most this many path nodes ahead."""
+    shaping: str = "evader"
+    """"evader": the paper's distance and angle terms; "path": both on the guide (path length,
+    angle to the waypoint)."""
+
+
+GUIDE_SHAPINGS = ("evader", "path")
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A complete, validated scenario. Build with ``uavsim.scenario.load_scenario``."""
 
@@ -200,6 +221,8 @@ class Scenario:
     lidar: LidarParams = field(default_factory=LidarParams)
     reward: RewardParams = field(default_factory=RewardParams)
     episode: EpisodeParams = field(default_factory=EpisodeParams)
+    guide: GuideParams | None = None
+    """Beyond the paper: the memory guide (``uavsim.guide``); None (the default) is the paper's observation."""
     source: str | None = None
     """The file this scenario was loaded from, if any (for error messages)."""
 
@@ -239,7 +262,8 @@ OVERRIDES: dict[str, tuple[str, str]] = {
     "min_spawn_separation": ("episode", "min_spawn_separation"),
 }
 """Also accepted by make()/load_scenario(): ``obstacles`` (list of (x, y, r) or dicts),
-``generator`` (dict as in the JSON ``obstacle_generator``), ``pursuer_spawn`` and
+``generator`` (dict as in the JSON ``obstacle_generator``), ``guide`` (dict as in the JSON
+``guide`` section, or None for the paper's observation), ``pursuer_spawn`` and
 ``evader_spawn`` (dicts as in the JSON, or None to randomise)."""
 
 OUTCOMES = ("captured", "collision", "out_of_bounds", "timeout")

@@ -3,7 +3,8 @@
 Drawn in the paper's colours (Fig. 1, 8, 12): a light arena, green obstacles, the pursuer in
 blue and the evader in red (each an arrowhead along its heading), the pursuer's perception
 disk (lidar range) in translucent cyan, the lidar rays with their hit points, both trails since
-reset, and a thin ring of the capture radius around the evader. Beside the arena, on its
+reset, and a thin ring of the capture radius around the evader; with a memory guide
+(``uavsim.guide``), its waypoint as a purple diamond on a thin line from the pursuer. Beside the arena, on its
 right, a side panel holds the HUD (the episode number when one is set, step, distance, outcome)
 and a colour legend, so the HUD never hides anything in the arena.
 
@@ -48,6 +49,7 @@ PERCEPTION_EDGE = (0, 160, 200, 170)
 RAY_FREE = (0, 150, 185)
 RAY_HIT = (255, 130, 0)
 CAPTURE_RING = (215, 40, 40)
+WAYPOINT = (150, 60, 190)
 TEXT = (25, 25, 25)
 PANEL = (255, 255, 255)
 PANEL_EDGE = (160, 160, 160)
@@ -187,6 +189,8 @@ class Renderer:
             ("obstacle", OBSTACLE, "disk"),
             ("lidar hit", RAY_HIT, "line"),
         ]
+        if self.scenario.guide is not None:
+            entries.append(("waypoint", WAYPOINT, "diamond"))
         labels = [font.render(name, True, TEXT) for name, _, _ in entries]
         sw = int(round(14 * self._k)) + 2
         gap = int(round(6 * self._k)) + 2
@@ -198,6 +202,8 @@ class Renderer:
             cx = gap + sw // 2
             if kind == "tri":
                 self._arrowhead(surf, colour, cx, cy, 0.0, sw * 0.55)
+            elif kind == "diamond":
+                self._diamond(surf, colour, cx, cy, sw * 0.45)
             elif kind == "disk":
                 pg.draw.circle(surf, colour, (cx, cy), sw // 2)
                 pg.draw.circle(surf, OBSTACLE_EDGE, (cx, cy), sw // 2, width=1)
@@ -244,6 +250,9 @@ class Renderer:
         pg.draw.polygon(surf, colour, pts)
         pg.draw.aalines(surf, (20, 20, 20), True, pts)
 
+    def _diamond(self, surf, colour, cx, cy, r):
+        self._pg.draw.polygon(surf, colour, [(cx, cy - r), (cx + r, cy), (cx, cy + r), (cx - r, cy)])
+
     def _trail(self, surf, trail, colour):
         pts = self._points(trail)
         if len(pts) >= 2:
@@ -282,6 +291,11 @@ class Renderer:
                 pg.draw.circle(surf, RAY_HIT, end, hit_r)
             else:
                 pg.draw.aaline(surf, RAY_FREE, (psx, psy), end)
+
+        if snap.waypoint is not None and tuple(snap.waypoint) != (ex, ey):  # the guide is detouring
+            wsx, wsy = self.to_screen(*snap.waypoint)
+            pg.draw.aaline(surf, WAYPOINT, (psx, psy), (wsx, wsy))
+            self._diamond(surf, WAYPOINT, wsx, wsy, max(3.0, 5 * self._k))
 
         capture = self.scenario.episode.capture_radius * self._sx
         if capture >= 2:

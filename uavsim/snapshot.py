@@ -34,3 +34,5 @@ class Snapshot(NamedTuple):
     """One of uavsim.params.OUTCOMES once the episode has ended, else None."""
     reward: float | None
     """Reward of the last step (None after reset)."""
+    waypoint: tuple[float, float] | None = None
+    """The memory guide's waypoint (``uavsim.guide``), or None when the scenario has no guide."""

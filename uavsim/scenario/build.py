@@ -46,6 +46,7 @@ def build(data: dict, label: str, origin: str | None) -> P.Scenario:
         lidar=_section(P.LidarParams, data.get("lidar", {})),
         reward=_section(P.RewardParams, data.get("reward", {})),
         episode=_section(P.EpisodeParams, data.get("episode", {})),
+        guide=None if data.get("guide") is None else _section(P.GuideParams, data["guide"]),
         source=origin,
     )
     check_ranges(scenario, label)
@@ -93,6 +94,8 @@ def scenario_to_dict(scenario: P.Scenario) -> dict[str, Any]:
         out["obstacles"] = [dataclasses.asdict(o) for o in scenario.obstacles]
     for name in ("pursuer", "evader", "lidar", "reward", "episode"):
         out[name] = dataclasses.asdict(getattr(scenario, name))
+    if scenario.guide is not None:  # absent otherwise, as in files without it (and their hashes)
+        out["guide"] = dataclasses.asdict(scenario.guide)
     return out
 
 

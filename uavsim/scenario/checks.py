@@ -36,6 +36,22 @@ def check_ranges(s: P.Scenario, label: str) -> None:
         _check_generator(s.generator, s.arena, label)
     _check_spawn_room(s, label)
     _check_reward_terms(s, label)
+    if s.guide is not None:
+        _check_guide(s, label)
+
+
+GUIDE_MAX_CELLS = 1_000_000
+"""The memory guide's grid at most this many cells: its plan's graph (8 edges a cell) stays in memory."""
+
+
+def _check_guide(s: P.Scenario, label: str) -> None:
+    cell = s.guide.cell
+    cells = math.ceil(s.arena.width / cell) * math.ceil(s.arena.height / cell)
+    if cells > GUIDE_MAX_CELLS:
+        least = math.sqrt(s.arena.width * s.arena.height / GUIDE_MAX_CELLS)
+        raise ScenarioError(label, "guide.cell",
+                            f"{show(cell)} gives the {show(s.arena.width)} x {show(s.arena.height)} arena a memory grid of "
+                            f"{cells:,} cells, more than {GUIDE_MAX_CELLS:,}; raise guide.cell to at least {least:.3g}")
 
 
 def _check_motion(s: P.Scenario, label: str) -> None:

@@ -10,7 +10,7 @@ from .errors import JsonPath, ScenarioError, show, unknown_key_problem
 from .messages import raise_schema_error
 from .reading import normalise
 
-EXTRA_OVERRIDES = ("obstacles", "generator", "pursuer_spawn", "evader_spawn")
+EXTRA_OVERRIDES = ("obstacles", "generator", "guide", "pursuer_spawn", "evader_spawn")
 """Keywords accepted by ``load_scenario`` besides the flat names of ``params.OVERRIDES``."""
 
 
@@ -51,6 +51,11 @@ def apply_overrides(data: dict, overrides: Mapping[str, Any]) -> dict:
                 data.pop("obstacles", None)
                 data.pop("obstacle_layouts", None)
                 data["obstacle_generator"] = value
+        elif key == "guide":
+            data.pop("guide", None)
+            if value is not None:
+                _validate_piece({"guide": value}, label, ("guide",), ("guide",))
+                data["guide"] = value
         elif key in ("pursuer_spawn", "evader_spawn"):
             section = key.split("_")[0]
             _validate_piece({section: {"spawn": value}}, label, (section, "spawn"), (key,))

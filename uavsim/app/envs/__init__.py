@@ -12,7 +12,8 @@ How the env of a command is resolved (docs/MODEL.md, "Runs"):
 3. A trained agent flown on a map given (``choose_flight_env``: evaluate, record, watch, demo, the
    editor's flights, ``maps benchmark``) keeps the sensor and the reward it trained with
    (``TRAINED_SECTIONS``): the lidar fields and reward weights of its training map that differ
-   from the test map's are applied over it, and one line on stderr names them. An observation
+   from the test map's are applied over it, and so is its memory guide (``guide``) on a map that
+   has none, and one line on stderr names them. An observation
    means what the agent learned only under the lidar it learned with; the reward changes returns,
    never an outcome. Only the command line overrides them (a flag, ``--env-kwargs``): a map file's
    lidar and reward sections describe the map's own default agent, and a bundled map states every
@@ -147,6 +148,12 @@ def trained_settings(trained: dict[str, Any], tested: Any = None, *, given: dict
             mine = getattr(getattr(source, section), key)
             if mine != getattr(getattr(tested, section), key):
                 out[flat] = mine
+    # The memory guide is part of the sensor; a map that has a guide section chose it (none is the
+    # default), so it stays, e.g. for flying an agent trained without one with it.
+    if source.guide is not None and tested.guide is None and "guide" not in given:
+        from dataclasses import asdict
+
+        out["guide"] = asdict(source.guide)
     return out
 
 
