@@ -180,3 +180,22 @@ def test_an_agent_trained_with_a_guide_is_flown_with_it_and_a_map_keeps_its_own(
     for agent in (trained, plain):
         choice = choose_flight_env(scenario=own, trained=agent, name="m", announce=False)
         assert "guide" not in choice.settings
+
+
+def test_the_benchs_memory_guide_over_an_unguided_env_is_the_envs_own():
+    """tools/guided_bench.py flies an agent trained without a guide with one, as a wrapper; the
+    env's own guide gives the same observations bit for bit."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("guided_bench", Path(__file__).resolve().parents[1] / "tools" / "guided_bench.py")
+    gb = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gb)
+    own = gym.make("uavsim/Pursuit-v0", scenario=DENSE, guide={}, detect_walls=True)
+    wrapped = gb.GuidedObservation(gym.make("uavsim/Pursuit-v0", scenario=DENSE, detect_walls=True), "memory")
+    policy = _toward_target(ObservationLayout.for_scenario(own.unwrapped.scenario))
+    for seed in range(3):
+        a, b = _fly(own, 200, seed, policy), _fly(wrapped, 200, seed, policy)
+        assert len(a) == len(b) > 20
+        for (oa, _ra, _), (ob, _rb, _) in zip(a, b):
+            np.testing.assert_array_equal(oa, ob)
