@@ -199,3 +199,26 @@ def test_the_benchs_memory_guide_over_an_unguided_env_is_the_envs_own():
         assert len(a) == len(b) > 20
         for (oa, _ra, _), (ob, _rb, _) in zip(a, b):
             np.testing.assert_array_equal(oa, ob)
+
+
+def test_a_model_flown_with_the_guide_gets_it_everywhere_and_names_it_as_shipped(capsys):
+    """The recommended agent's record says flown_with: {"guide": {}}: applied on its own training
+    map and on a map given (one stderr line naming it as shipped, not trained), never over a map's
+    own guide, and refused for a key it may not hold."""
+    from agents import load_policy
+    from uavsim.app.envs import flown_with, trained_settings
+
+    run = load_policy("mptd3-kT30-walls-guided").run
+    assert flown_with(run) == {"guide": {}}
+    plain = load_policy("mptd3-kT30-walls-simple").run
+    assert "flown_with" not in plain
+    own = choose_flight_env(trained=run, name="g")
+    assert own.settings["guide"] == {} and own.applied == {"guide": {}}
+    assert "with the settings it is shipped with: guide={}" in capsys.readouterr().err
+    other = choose_flight_env(scenario="complex-walls", trained=run, name="g")
+    assert other.settings["guide"] == dataclasses.asdict(P.GuideParams()) and other.settings["k_T"] == 30.0
+    err = capsys.readouterr().err
+    assert "trained with: k_T=30.0 and the settings it is shipped with: guide=" in err
+    assert "guide" not in trained_settings(run, load_scenario({"name": "m", "guide": {"inflate": 4}}))
+    with pytest.raises(ValueError, match="flown_with may hold guide only"):
+        flown_with({**run, "flown_with": {"k_T": 3}})

@@ -43,7 +43,7 @@ def flight_settings(model: str, env_kwargs: dict[str, Any], doc: Any = None) -> 
     applied = envs.trained_settings(run, tested, given=settings)
     if not applied:
         return settings, ""
-    return {**applied, **settings}, envs.applied_line(model, applied)
+    return {**applied, **settings}, envs.applied_line(model, applied, tuple(envs.flown_with(run)))
 
 
 class LiveFlight:

@@ -18,6 +18,10 @@ from typing import Any, NamedTuple
 
 from uavsim.app.zoo.catalog import RECOMMENDED
 
+FINETUNE_SOURCE = "mptd3-kT30-walls-simple"
+"""What ``t`` fine-tunes when the agent flown has no critics or is the recommended one: the agent
+whose fine-tuning was measured (RESULTS finding 7), without the guide, which slows training."""
+
 from .fly import SCRIPTED
 
 EPISODES = 300
@@ -67,13 +71,16 @@ def source_for(model: str) -> tuple[str, str]:
     from agents.checkpoint import CheckpointError
     from agents.warmstart import find_source, source_networks
 
+    if model == RECOMMENDED:
+        return FINETUNE_SOURCE, (f"{RECOMMENDED} is {FINETUNE_SOURCE} flown with the memory guide; fine-tuning "
+                                 f"was measured from {FINETUNE_SOURCE}")
     if model not in SCRIPTED:
         try:
             source_networks(find_source(model))
             return model, ""
         except (FileNotFoundError, CheckpointError, ValueError, OSError):
             pass
-    return RECOMMENDED, f"{model} has no critics to fine-tune"
+    return FINETUNE_SOURCE, f"{model} has no critics to fine-tune"
 
 
 def scenario_arg(path: Path) -> str:

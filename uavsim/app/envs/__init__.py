@@ -13,7 +13,9 @@ How the env of a command is resolved (docs/MODEL.md, "Runs"):
    editor's flights, ``maps benchmark``) keeps the sensor and the reward it trained with
    (``TRAINED_SECTIONS``): the lidar fields and reward weights of its training map that differ
    from the test map's are applied over it, and so is its memory guide (``guide``) on a map that
-   has none, and one line on stderr names them. An observation
+   has none, and so are the settings a model's record names under ``flown_with`` (``FLOWN_WITH``:
+   a shipped agent flown with the memory guide it did not train with; on its own training map
+   too), and one line on stderr names them. An observation
    means what the agent learned only under the lidar it learned with; the reward changes returns,
    never an outcome. Only the command line overrides them (a flag, ``--env-kwargs``): a map file's
    lidar and reward sections describe the map's own default agent, and a bundled map states every
@@ -114,6 +116,11 @@ def choose_flight_env(*, env_id: str | None = None, scenario: Any = None, settin
     from dataclasses import replace
 
     choice = choose_env(env_id=env_id, scenario=scenario, settings=settings, trained=trained)
+    if choice.is_pursuit and scenario is None and trained and flown_with(trained):
+        applied = {k: v for k, v in flown_with(trained).items() if k not in choice.settings}
+        if applied and announce:
+            print(f"uavsim: {applied_line(name, applied, tuple(applied))}", file=sys.stderr)
+        return replace(choice, settings={**applied, **choice.settings}, applied=applied)
     if not choice.is_pursuit or scenario is None or not trained:
         return choice  # another env, or the map it trained on (its own sensor and reward)
     from uavsim.scenario import load_scenario
@@ -127,7 +134,7 @@ def choose_flight_env(*, env_id: str | None = None, scenario: Any = None, settin
         return choice
     choice = replace(choice, settings={**applied, **choice.settings}, applied=applied)
     if announce:
-        print(f"uavsim: {applied_line(name, applied)}", file=sys.stderr)
+        print(f"uavsim: {applied_line(name, applied, tuple(flown_with(trained)))}", file=sys.stderr)
     return choice
 
 
@@ -172,17 +179,42 @@ def trained_map(trained: dict[str, Any]):
         sc = trained_scenario({"scenario": str(SCENARIO_DIR.joinpath(*parts[1:]))})
     if sc is not None and trained.get("noise") and not sc.lidar.noise:
         sc = replace(sc, lidar=replace(sc.lidar, noise=True))
+    guide = flown_with(trained).get("guide")
+    if sc is not None and guide is not None:
+        from uavsim.scenario import load_scenario
+
+        sc = replace(sc, guide=load_scenario("simple", guide=guide).guide)
     return sc
 
 
-def applied_line(name: Any, applied: dict[str, Any]) -> str:
-    """"flying NAME with the settings it trained with: detect_walls=true, k_T=30 (...)"."""
+FLOWN_WITH = ("guide",)
+"""Settings a model's record may name under ``flown_with``: part of the agent's sensor although its
+training map did not have them (a shipped agent flown with the memory guide). Applied as a
+training map's own are."""
+
+
+def flown_with(trained: dict[str, Any]) -> dict[str, Any]:
+    """The record's ``flown_with`` settings (``FLOWN_WITH``); ``ValueError`` for any other key."""
+    extra = trained.get("flown_with") or {}
+    if not isinstance(extra, dict) or set(extra) - set(FLOWN_WITH):
+        raise ValueError(f"the model's record: flown_with may hold {', '.join(FLOWN_WITH)} only, got {extra!r}")
+    return extra
+
+
+def applied_line(name: Any, applied: dict[str, Any], shipped: tuple[str, ...] = ()) -> str:
+    """"flying NAME with the settings it trained with: detect_walls=true, k_T=30 (...)"; the keys
+    of ``shipped`` (a model's ``flown_with``) are named as what it is shipped with."""
     import json
 
-    shown = ", ".join(f"{k}={json.dumps(v)}" for k, v in applied.items())
+    def shown(keys):
+        return ", ".join(f"{k}={json.dumps(applied[k])}" for k in keys)
+
+    trained = [k for k in applied if k not in shipped]
+    extra = [k for k in applied if k in shipped]
     who = f"{name} " if name else ""
-    return (f"flying {who}with the settings it trained with: {shown} "
-            "(a flag or --env-kwargs KEY=VALUE overrides them)")
+    parts = ([f"the settings it trained with: {shown(trained)}"] if trained else []) + \
+        ([f"{'and ' if trained else ''}the settings it is shipped with: {shown(extra)}"] if extra else [])
+    return f"flying {who}with {' '.join(parts)} (a flag or --env-kwargs KEY=VALUE overrides them)"
 
 
 def _label(scenario: Any) -> str:

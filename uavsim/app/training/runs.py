@@ -61,9 +61,8 @@ def train_run(*, algo: str | None = None, scenario: str | None = None, noise: bo
             env.close()
             choice = train_config.training_env(cfg, env_id, scenario, {**settings, **applied})
             env = envs.make_env(choice)
-            shown = ", ".join(f"{k}={json.dumps(v)}" for k, v in applied.items())
-            print(f"fine-tuning {init_from} with the settings it trained with: {shown} "
-                  "(a flag or --env-kwargs KEY=VALUE overrides them)", file=sys.stderr)
+            line = envs.applied_line(init_from, applied, tuple(envs.flown_with(source["run"])))
+            print(line.replace("flying ", "fine-tuning ", 1), file=sys.stderr)
     try:
         agent_config = _agent_config(algo, cfg, list(overrides), env)
         run = {"algo": algo, **envs.run_record(choice, env)}
