@@ -220,5 +220,10 @@ def test_a_model_flown_with_the_guide_gets_it_everywhere_and_names_it_as_shipped
     err = capsys.readouterr().err
     assert "trained with: k_T=30.0 and the settings it is shipped with: guide=" in err
     assert "guide" not in trained_settings(run, load_scenario({"name": "m", "guide": {"inflate": 4}}))
+    from uavsim.app.envs import env_settings
+
+    off = choose_flight_env(scenario="complex-walls", trained=run, name="g", settings=env_settings(guide=None))
+    assert off.settings["guide"] is None  # --env-kwargs guide=null: the plain walls agent
+    assert gym.make("uavsim/Pursuit-v0", scenario=off.scenario, **off.settings).unwrapped.scenario.guide is None
     with pytest.raises(ValueError, match="flown_with may hold guide only"):
         flown_with({**run, "flown_with": {"k_T": 3}})

@@ -76,7 +76,8 @@ def env_settings(*, noise: bool | None = None, max_steps: int | None = None, **m
     """The settings a command was given: every argument left at None is dropped, so the map's
     own value stands."""
     given = {"noise": noise, "max_steps": max_steps, **more}
-    return {k: v for k, v in given.items() if v is not None}
+    # guide=None is a choice (no memory guide, e.g. --env-kwargs guide=null), not a setting left out
+    return {k: v for k, v in given.items() if v is not None or k == "guide"}
 
 
 def choose_env(*, env_id: str | None = None, scenario: Any = None, settings: dict[str, Any] | None = None,
