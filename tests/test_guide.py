@@ -227,3 +227,28 @@ def test_a_model_flown_with_the_guide_gets_it_everywhere_and_names_it_as_shipped
     assert gym.make("uavsim/Pursuit-v0", scenario=off.scenario, **off.settings).unwrapped.scenario.guide is None
     with pytest.raises(ValueError, match="flown_with may hold guide only"):
         flown_with({**run, "flown_with": {"k_T": 3}})
+
+
+def test_a_frame_shows_the_waypoint_while_the_guide_detours():
+    """The renderer draws the waypoint (purple) only when it is not the evader (counted where it
+    lies clear of the pursuer's marker, which is drawn over it)."""
+    pytest.importorskip("pygame")
+    from uavsim.render import WAYPOINT
+
+    env = gym.make("uavsim/Pursuit-v0", scenario=DENSE, guide={}, render_mode="rgb_array", render_size=300)
+    policy = _toward_target(ObservationLayout.for_scenario(env.unwrapped.scenario))
+    seen = {True: 0, False: 0}
+    for seed in range(4):
+        obs, info = env.reset(seed=seed)
+        for _ in range(120):
+            obs, _r, term, trunc, info = env.step(policy(obs))
+            if term or trunc:
+                break
+            detour = tuple(info["guide"]["waypoint"]) != tuple(info["evader"][:2])
+            if seen[detour] >= 3 or (detour and math.dist(info["guide"]["waypoint"], info["pursuer"][:2]) < 15):
+                continue
+            frame = env.unwrapped.render()
+            purple = np.all(frame == np.array(WAYPOINT, np.uint8), axis=-1)
+            assert bool(purple[:, :300].any()) == detour  # the arena; the legend's swatch is in the panel
+            seen[detour] += 1
+    assert seen[True] and seen[False]
