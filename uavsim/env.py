@@ -243,7 +243,7 @@ class PursuitEnv(gym.Env):
         obs = self._observe(sight, ranges)
         if self._guide is not None:
             self._guide.reset()
-            obs = self._guided(obs, sight)
+            obs = self._guided(obs)
         self._needs_reset = False
         if self.render_mode == "human":
             self.render()
@@ -263,7 +263,7 @@ class PursuitEnv(gym.Env):
         d_now, alpha = sight.distance, sight.alpha
         if self._guide is not None:
             path_last = self._path_last
-            obs = self._guided(obs, sight)
+            obs = self._guided(obs)
             if self._path_shaping:  # the distance and angle terms on the guide (uavsim.guide)
                 g = self._guide.current
                 gain = min(max(path_last - g.path, -self._path_step), self._path_step)
@@ -329,7 +329,7 @@ class PursuitEnv(gym.Env):
             self._refuse_non_finite_state()
         return self.layout.build(p, e, sight, ranges, self._noise_rng)
 
-    def _guided(self, obs: np.ndarray, sight: Sight) -> np.ndarray:
+    def _guided(self, obs: np.ndarray) -> np.ndarray:
         """``obs`` with the memory guide's waypoint in its target entries (``uavsim.guide``)."""
         p, e = self._pursuer, self._evader
         g = self._guide.update(obs, (p.x, p.y, p.v, p.theta), (e.x, e.y))
