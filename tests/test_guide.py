@@ -252,3 +252,36 @@ def test_a_frame_shows_the_waypoint_while_the_guide_detours():
             assert bool(purple[:, :300].any()) == detour  # the arena; the legend's swatch is in the panel
             seen[detour] += 1
     assert seen[True] and seen[False]
+
+
+def test_a_plan_is_dijkstra_on_the_free_cells_graph_built_from_scratch():
+    """The plan masks a graph of the whole grid built once; it must give exactly (ties included)
+    what SciPy's Dijkstra gives on the 8-connected graph of the free cells built afresh."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from uavsim.guide import MemoryMap
+
+    rng = np.random.default_rng(7)
+    for width, height, cell in ((60.0, 40.0, 2.0), (31.0, 47.0, 1.5)):
+        mem = MemoryMap(width, height, cell, inflate=2.5, wall_margin=1.5)
+        for _ in range(25):
+            mem.add_hit(*rng.uniform(0, (width, height)))
+        free = ~mem.blocked
+        goal, start = mem.node(*rng.uniform(0, (width, height))), mem.node(*rng.uniform(0, (width, height)))
+        free.ravel()[[goal, start]] = True
+        rows, cols, weights = [], [], []
+        for j in range(mem.ny):
+            for i in range(mem.nx):
+                for dj, di in ((0, 1), (1, 0), (1, 1), (1, -1)):
+                    jj, ii = j + dj, i + di
+                    if 0 <= jj < mem.ny and 0 <= ii < mem.nx and free[j, i] and free[jj, ii]:
+                        rows.append(j * mem.nx + i)
+                        cols.append(jj * mem.nx + ii)
+                        weights.append(math.hypot(di, dj) * cell)
+        n = mem.nx * mem.ny
+        graph = csr_matrix((weights, (rows, cols)), shape=(n, n))
+        want_dist, want_pred = dijkstra(graph, directed=False, indices=goal, return_predecessors=True)
+        dist, pred = mem.plan(goal, start)
+        assert np.array_equal(dist, want_dist) and np.array_equal(pred, want_pred)
+        assert np.isfinite(dist).sum() > n // 3  # a real plan over much of the grid, not an empty one

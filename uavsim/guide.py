@@ -63,7 +63,19 @@ class MemoryMap:
             rows.append(a.ravel())
             cols.append(b.ravel())
             weights.append(np.full(a.size, math.hypot(di, dj) * cell))
-        self._rows, self._cols, self._weights = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
+        from scipy.sparse import csr_matrix
+
+        n = self.nx * self.ny
+        full = csr_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+        full.sort_indices()
+        # the whole grid's graph once, in CSR order; a plan masks it to the free cells, which keeps
+        # each row's edges in the same order as building the masked graph from scratch would, so
+        # Dijkstra visits (and breaks ties) exactly as it would on that graph, for a fraction of the cost
+        self._data, self._indices = full.data, full.indices
+        self._entry_rows = np.repeat(np.arange(n), np.diff(full.indptr))
+        self._n = n
+        # per segment length: the sample parameters of line_clear (np.linspace of that many points)
+        self._ts: dict[int, np.ndarray] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -96,9 +108,13 @@ class MemoryMap:
         obstacle, sits inside one."""
         length = math.hypot(x1 - x0, y1 - y0)
         k = max(2, int(length / (0.5 * self.cell)) + 1)
-        t = np.linspace(0.0, 1.0, k)
-        ii = np.clip(((x0 + t * (x1 - x0)) / self.cell).astype(int), 0, self.nx - 1)
-        jj = np.clip(((y0 + t * (y1 - y0)) / self.cell).astype(int), 0, self.ny - 1)
+        t = self._ts.get(k)
+        if t is None:
+            t = self._ts[k] = np.linspace(0.0, 1.0, k)
+        ii = ((x0 + t * (x1 - x0)) / self.cell).astype(int)
+        jj = ((y0 + t * (y1 - y0)) / self.cell).astype(int)
+        np.minimum(np.maximum(ii, 0, out=ii), self.nx - 1, out=ii)
+        np.minimum(np.maximum(jj, 0, out=jj), self.ny - 1, out=jj)
         b = self.blocked[jj, ii]
         if not b.any():
             return True
@@ -117,9 +133,11 @@ class MemoryMap:
 
         free = ~self.blocked.ravel()
         free[goal] = free[start] = True
-        keep = free[self._rows] & free[self._cols]
-        n = self.nx * self.ny
-        graph = csr_matrix((self._weights[keep], (self._rows[keep], self._cols[keep])), shape=(n, n))
+        keep = free[self._entry_rows] & free[self._indices]
+        indptr = np.zeros(self._n + 1, dtype=self._indices.dtype)
+        np.cumsum(np.bincount(self._entry_rows[keep], minlength=self._n), out=indptr[1:])
+        graph = csr_matrix((self._data[keep], self._indices[keep], indptr), shape=(self._n, self._n))
+        graph.has_sorted_indices = True
         return dijkstra(graph, directed=False, indices=goal, return_predecessors=True)
 
 
@@ -184,15 +202,18 @@ class MemoryGuide:
         self._since += 1
         if not np.isfinite(self._dist[start]):
             return (ex, ey), straight
-        node, best = start, mem.point(start)
+        ahead, node = [], start
         for _ in range(self.lookahead):
-            nxt = int(self._pred[node])
-            if nxt < 0:
+            node = int(self._pred[node])
+            if node < 0:
                 break
-            node = nxt
-            if mem.line_clear(px, py, *mem.point(node)):
-                best = mem.point(node)
-        return best, float(self._dist[start])
+            ahead.append(node)
+        # the farthest node on a clear line: searched from the far end, the first clear one
+        for node in reversed(ahead):
+            point = mem.point(node)
+            if mem.line_clear(px, py, *point):
+                return point, float(self._dist[start])
+        return mem.point(start), float(self._dist[start])
 
     def rewrite(self, obs: np.ndarray, guidance: Guidance) -> np.ndarray:
         """``obs`` (in place) with its target entries describing ``guidance``'s waypoint."""
