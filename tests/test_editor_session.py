@@ -355,3 +355,13 @@ def test_t_starts_a_real_fine_tune_that_outlives_the_editor(tmp_path):
     assert config["init_from"]["init_from"] == "mptd3-kT30-walls-simple"
     assert config["env_settings"] == {"detect_walls": True, "k_T": 30.0}
     assert job.state() == f"exited with code 0 (pid {job.process.pid})"
+
+
+def test_t_fine_tunes_the_measured_agent_when_the_flown_one_uses_the_guide():
+    from uavsim.app.editor import tune
+
+    for model in tune.GUIDED:
+        source, note = tune.source_for(model)
+        assert source == tune.FINETUNE_SOURCE == "mptd3-kT30-walls-simple"
+        assert note.startswith(f"{model} flies with the memory guide") and "measured from mptd3-kT30-walls-simple" in note
+    assert tune.source_for("mptd3-kT30-walls-simple") == ("mptd3-kT30-walls-simple", "")

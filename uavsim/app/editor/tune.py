@@ -19,8 +19,10 @@ from typing import Any, NamedTuple
 from uavsim.app.zoo.catalog import RECOMMENDED
 
 FINETUNE_SOURCE = "mptd3-kT30-walls-simple"
-"""What ``t`` fine-tunes when the agent flown has no critics or is the recommended one: the agent
-whose fine-tuning was measured (RESULTS finding 7), without the guide, which slows training."""
+"""What ``t`` fine-tunes when the agent flown has no critics or flies with the memory guide: the
+agent whose fine-tuning was measured (RESULTS finding 7), without the guide, which slows training."""
+GUIDED = (RECOMMENDED, "mptd3-kT30-walls-guided")
+"""The shipped agents flown with the memory guide (``t`` fine-tunes ``FINETUNE_SOURCE`` for them)."""
 
 from .fly import SCRIPTED
 
@@ -71,8 +73,8 @@ def source_for(model: str) -> tuple[str, str]:
     from agents.checkpoint import CheckpointError
     from agents.warmstart import find_source, source_networks
 
-    if model == RECOMMENDED:
-        return FINETUNE_SOURCE, (f"{RECOMMENDED} is {FINETUNE_SOURCE} flown with the memory guide; fine-tuning "
+    if model in GUIDED:
+        return FINETUNE_SOURCE, (f"{model} flies with the memory guide, which slows training; fine-tuning "
                                  f"was measured from {FINETUNE_SOURCE}")
     if model not in SCRIPTED:
         try:
