@@ -70,3 +70,16 @@ def test_a_map_or_model_not_in_the_result_is_named(tmp_path):
         tool.main(["pursuit", "--suite", suite, "--map", "density-n099-s1", "--out", str(tmp_path / "f.png")])
     with pytest.raises(SystemExit, match="mptd3-simple: not in the result \\(its models: pursuit\\)"):
         tool.main(["mptd3-simple", "--suite", suite, "--map", "density-n004-s7", "--out", str(tmp_path / "f.png")])
+
+
+def test_outcome_keeps_only_the_failures_that_ended_so(tmp_path, capsys):
+    tool = _tool()
+    path = _result(tmp_path, [3, 4, 5])
+    data = json.loads(path.read_text())
+    data["results"][0]["failures"][1]["outcome"] = "collision"
+    path.write_text(json.dumps(data))
+    out = tmp_path / "f.png"
+    assert tool.main(["pursuit", "--suite", str(path), "--map", "density-n004-s7", "--outcome", "collision",
+                      "--out", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 2 and lines[0].startswith("seed 4: ") and out.is_file()

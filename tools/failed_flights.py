@@ -8,7 +8,7 @@ the pursuer's track (blue), the evader's (red), the guide's waypoints when it fl
 
     python tools/failed_flights.py mptd3-kT30-walls-guided-dense \\
         --suite docs/results/density-validation/walls-guided-dense/benchmark.json \\
-        --map density-n049-s20030 --most 3 --out failures.png
+        --map density-n049-s20030 --most 3 --outcome timeout --out failures.png
 
 A re-flown episode that ends otherwise than the result says is reported (float rounding differs
 between CPU kinds, so a seeded episode can end differently on another machine); it is drawn as it
@@ -123,6 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--suite", type=Path, required=True, help="a uavsim maps benchmark result (benchmark.json)")
     ap.add_argument("--map", required=True, help="the layout's name, e.g. density-n049-s20030")
     ap.add_argument("--most", type=int, default=3, help="how many failed flights to draw (default 3)")
+    ap.add_argument("--outcome", choices=("timeout", "collision", "out_of_bounds"), default=None,
+                    help="only the failures that ended so (default: all)")
     ap.add_argument("--out", type=Path, required=True, help="the figure (.png)")
     args = ap.parse_args(argv)
     if args.most < 1:
@@ -141,7 +143,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("the planner is flown from the env's state, not an observation: record its flights with "
                  "uavsim record --policy planner")
     doc, layout = suite_layout(data, args.map)
-    failures = recorded_failures(data, flyer.label, args.map)[:args.most]
+    failures = [f for f in recorded_failures(data, flyer.label, args.map)
+                if args.outcome is None or f["outcome"] == args.outcome][:args.most]
     flights = refly(flyer, doc, [f["seed"] for f in failures])
     for want, got in zip(failures, flights):
         line = f"seed {got['seed']}: {got['outcome']} after {got['steps']} steps"
