@@ -41,32 +41,26 @@ def forward_rays(scenario, n: int) -> np.ndarray:
 
 
 def fly(flyer, doc, seeds, brake: float, n_rays: int) -> dict[str, int]:
+    from guided_bench import fly as fly_seeds
     from uavsim.app import envs
 
     env = envs.make_env(envs.EnvChoice(envs.DEFAULT_ENV, doc, doc["name"], dict(flyer.settings)))
     scenario = env.unwrapped.scenario
     policy = flyer.make_policy(scenario)
     ahead, reach = forward_rays(scenario, n_rays), float(scenario.lidar.range)
-    counts = dict.fromkeys(OUTCOMES, 0)
-    try:
-        for seed in seeds:
-            obs, info = env.reset(seed=int(seed))
-            while True:
-                action = np.array(policy(obs[None])[0], dtype=np.float32)
-                if brake > 0 and float(obs[ahead].min()) * reach < brake:
-                    action[1] = -1.0
-                obs, _r, terminated, truncated, info = env.step(action)
-                if terminated or truncated:
-                    break
-            counts[info["outcome"]] = counts.get(info["outcome"], 0) + 1
-    finally:
-        env.close()
-    return counts
+
+    def braked(obs: np.ndarray) -> np.ndarray:  # a batch of one, as fly_seeds hands it
+        action = np.array(policy(obs), dtype=np.float32)
+        if brake > 0 and float(obs[0, ahead].min()) * reach < brake:
+            action[0, 1] = -1.0
+        return action
+
+    return {**dict.fromkeys(OUTCOMES, 0), **fly_seeds(braked, lambda: env, seeds)}  # it closes env
 
 
 def main(argv: list[str] | None = None) -> int:
     from failed_flights import suite_layout
-    from uavsim.app.density.flying import episode_seeds, resolve_flyer
+    from uavsim.app.density.flying import EPISODE_SEED, episode_seeds, resolve_flyer
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("model", help="a shipped model name or a policy file")
@@ -81,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes < 1 or args.rays < 1 or any(b < 0 for b in args.brake):
         ap.error("--episodes and --rays must be at least 1, --brake distances at least 0")
     data = json.loads(args.suite.read_text())
-    first = data.get("arguments", {}).get("episode_seed") or 12345
+    first = data.get("arguments", {}).get("episode_seed") or EPISODE_SEED
     try:
         flyer = resolve_flyer(args.model)
     except ValueError as exc:

@@ -31,13 +31,11 @@ def suite_layout(data: dict[str, Any], name: str) -> tuple[dict[str, Any], dict[
     """(the layout's scenario dict, as the benchmark built it; the layout's entry) for map ``name``."""
     from uavsim.app.density.suite import SuiteSpec, layout_doc
 
-    spec = data["suite"]["spec"]
+    spec = SuiteSpec(**data["suite"]["spec"])
     for level in data["suite"]["levels"]:
         for layout in level["layouts"]:
             if layout["name"] == name:
-                suite_spec = SuiteSpec(**{k: spec[k] for k in ("levels", "layouts", "attempts", "radius_min",
-                                                               "radius_max", "width", "height", "layout_seed")})
-                return layout_doc(layout["obstacles"], suite_spec, level["count"], layout["seed"]), layout
+                return layout_doc(layout["obstacles"], spec, level["count"], layout["seed"]), layout
     names = [lay["name"] for lv in data["suite"]["levels"] for lay in lv["layouts"]]
     raise SystemExit(f"--map: no layout {name!r} in the suite (its maps: {names[0]} ... {names[-1]})")
 

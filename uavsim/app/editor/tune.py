@@ -18,13 +18,13 @@ from typing import Any, NamedTuple
 
 from uavsim.app.zoo.catalog import RECOMMENDED
 
+from .fly import SCRIPTED
+
 FINETUNE_SOURCE = "mptd3-kT30-walls-simple"
 """What ``t`` fine-tunes when the agent flown has no critics or flies with the memory guide: the
 agent whose fine-tuning was measured (RESULTS finding 7), without the guide, which slows training."""
 GUIDED = (RECOMMENDED, "mptd3-kT30-walls-guided")
 """The shipped agents flown with the memory guide (``t`` fine-tunes ``FINETUNE_SOURCE`` for them)."""
-
-from .fly import SCRIPTED
 
 EPISODES = 300
 """Episodes of an editor's fine-tune (15 trainer minutes on a 38-circle map in docs/RESULTS.md)."""
