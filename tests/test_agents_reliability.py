@@ -21,7 +21,7 @@ import torch
 from agents import TD3, TD3Config, load_checkpoint, load_policy, save_checkpoint, train
 from agents.checkpoint import CheckpointError, export_actor
 from agents.fileio import StorageError, file_problem
-from agents.rundir import RunDir, RunLockedError
+from agents.rundir import RunLockedError
 from agents.training import resume_run
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 import torch
@@ -9,6 +10,8 @@ import torch
 from agents.checkpoint import read_file
 from agents.warmstart import NETWORKS, export_networks
 from uavsim.app.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
 
 QUIET = ["--no-progress", "--no-tensorboard", "--threads", "1"]
 TINY = ["--set", "hidden_sizes=[32,32]", "--set", "batch_size=32", "--set", "learning_starts=100", *QUIET]
@@ -56,6 +59,25 @@ def test_a_flag_overrides_the_source_settings(source, tmp_path, capsys):
                  "--env-kwargs", "detect_walls=false", "--out", str(out), *QUIET]) == 0
     assert "k_T=30" in capsys.readouterr().err
     assert json.loads((out / "config.json").read_text())["env_settings"] == {"detect_walls": False, "k_T": 30.0}
+
+
+def test_a_reward_the_maps_file_states_is_kept_and_the_sensor_is_the_sources(source, tmp_path, capsys):
+    """The map's reward section is its author's objective: k_T and k_obs stated there stay; the
+    lidar (the observation the networks read) is still the source's."""
+    doc = json.loads((ROOT / "scenarios" / "complex.json").read_text())
+    doc["reward"] = {"k_T": 20, "k_obs": 0.5}
+    path = tmp_path / "mine.json"
+    path.write_text(json.dumps(doc))
+    out = tmp_path / "mine"
+    assert main(["train", "--init-from", str(source), "--scenario", str(path), "--episodes", "1", "--max-steps", "20",
+                 "--out", str(out), *QUIET]) == 0
+    err = capsys.readouterr().err
+    assert ("with the map's own reward: k_T=20, k_obs=0.5 (its reward section sets them; the agent trained with "
+            "k_T=30.0, k_obs=1.5") in err
+    config = json.loads((out / "config.json").read_text())
+    assert config["env_settings"] == {"detect_walls": True}  # k_T not applied over the map's own
+    assert config["scenario_dict"]["reward"]["k_T"] == 20 and config["scenario_dict"]["reward"]["k_obs"] == 0.5
+    assert config["scenario_dict"]["lidar"]["detect_walls"] is True
 
 
 def test_a_networks_file_is_a_source_and_an_actor_file_is_refused(source, tmp_path, capsys):

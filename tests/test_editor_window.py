@@ -8,12 +8,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from uavsim.app.editor.view import MARGIN, MARKED
 from uavsim.render import BACKGROUND, GRID, OBSTACLE
-
-from conftest import HEADLESS  # the xvfb fixture is in conftest.py too
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -19,7 +19,6 @@ The transitions are stored as the env ends them (a timeout bootstraps); for a ti
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 

@@ -165,6 +165,30 @@ def trained_settings(trained: dict[str, Any], tested: Any = None, *, given: dict
     return out
 
 
+def stated_reward(scenario: Any) -> dict[str, Any]:
+    """The reward weights the map's own documents set in their ``reward`` section, as flat names
+    (``k_obs``...): what a user wrote for a run to train with, which fine-tuning keeps over the
+    source agent's (``trained_settings``'s ``given``). ``scenario`` as ``--scenario`` gives it: a
+    bundled name, a path, a dict, or a list of those (a family). {} for anything unreadable here
+    (building the env reports what is wrong with it)."""
+    from uavsim import params as P
+    from uavsim.scenario.reading import read_source
+
+    flat = {key: name for name, (section, key) in P.OVERRIDES.items() if section == "reward"}
+    out: dict[str, Any] = {}
+    for source in scenario if isinstance(scenario, (list, tuple)) else [scenario]:
+        if source is None or hasattr(source, "reward"):  # a built Scenario: every field is filled in
+            continue
+        try:
+            data = read_source(source)[0]
+        except (ValueError, OSError):
+            continue
+        reward = data.get("reward")
+        if isinstance(reward, dict):
+            out.update({flat[k]: v for k, v in reward.items() if k in flat})
+    return out
+
+
 def trained_map(trained: dict[str, Any]):
     """``trained_scenario`` with the run's recorded noise flag (runs that stored only the map's
     name trained with noise given as a flag); a map a run names relative to the checkout it trained
