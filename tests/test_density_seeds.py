@@ -47,6 +47,27 @@ def test_seed_and_arm_differences_are_the_hand_computed_ones(tmp_path, capsys):
     assert "seed-mean paired" in capsys.readouterr().out
 
 
+def test_an_arm_as_the_reference_is_paired_by_its_seed_mean(tmp_path):
+    a = _bench(tmp_path / "a.json", ["ref", "a0", "a1", "a2"])
+    out = tmp_path / "arms.json"
+    assert ds.main([str(a), "--reference", "base=ref,a0", "--arm", "arm=a1,a2", "--out", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["reference"] == "base" and result["reference_models"] == ["ref", "a0"]
+    whole = next(p for p in result["parts"] if p["part"] == "all")
+    base = [(r + s) / 2 for r, s in zip(RATES["ref"], RATES["a0"])]  # 1.0, .95, .6, .35
+    assert whole["reference_mean"] == pytest.approx(sum(base) / 4)
+    arm = whole["arms"]["arm"]
+    # a1 - base: -.1, -.05, 0, .15; the arm's seed mean (.95, .85, .55, .55) - base: -.05, -.1, -.05, .2
+    assert arm["seeds"][0]["diff"] == pytest.approx(0.0)
+    assert (arm["seeds"][0]["better"], arm["seeds"][0]["worse"]) == (1, 2)
+    assert arm["paired_seed_mean"]["diff"] == pytest.approx(0.0)
+    # the reference arm's own interval comes from its two seeds: not a point
+    rr = whole["reference_rliable"]["mean"]
+    assert rr["point"] == pytest.approx(sum(base) / 4) and rr["low"] < rr["point"] < rr["high"]
+    with pytest.raises(SystemExit):
+        ds.main([str(a), "--reference", "base=", "--arm", "arm=a1"])
+
+
 def test_another_suite_or_a_missing_model_is_refused_by_name(tmp_path):
     a = _bench(tmp_path / "a.json", ["ref", "a0"])
     other = _bench(tmp_path / "o.json", ["a1"], suite="other")

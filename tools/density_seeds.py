@@ -13,6 +13,10 @@ models named for each arm, and prints, for all layouts, those up to 30 % covered
 - the paired difference of the arm's seed-mean, layout by layout, from the reference, with its
   95 % paired bootstrap interval: the arm beats the reference when that interval lies above 0.
 
+The reference may be an arm too (``--reference NAME=MODEL,MODEL,...``): its seed-mean per layout
+is what the others are paired with, and its own intervals come from its seeds. That compares two
+recipes, each over its seeds, on the same layouts.
+
     python tools/density_seeds.py runs/finetune/validation/benchmark.json \\
         --reference mptd3-kT30-walls-simple \\
         --arm guided=walls-family-dense-guided-s0,walls-family-dense-guided-s1,walls-family-dense-guided-s2 \\
@@ -65,23 +69,32 @@ def paired(diff: np.ndarray, rng: np.random.Generator) -> tuple[float, float, fl
     return float(diff.mean()), float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))
 
 
-def compare(by, reference: str, arms: dict[str, list[str]], rate: str = "success", seed: int = 0) -> dict:
+def compare(by, reference: str, arms: dict[str, list[str]], rate: str = "success", seed: int = 0,
+            reference_models: list[str] | None = None) -> dict:
+    """``reference``: a model label, or with ``reference_models`` an arm's name and its seeds'."""
     from uavsim.app.stats.intervals import interval_estimates
 
-    for name in [reference, *(m for ms in arms.values() for m in ms)]:
+    ref_models = list(reference_models) if reference_models else [reference]
+    for name in [*ref_models, *(m for ms in arms.values() for m in ms)]:
         if name not in by:
             raise SystemExit(f"model {name!r} is not in the results; models there: {', '.join(sorted(by))}")
     out: dict = {"reference": reference, "rate": rate, "arms": {a: list(ms) for a, ms in arms.items()}, "parts": []}
+    if reference_models:
+        out["reference_models"] = ref_models
     for part, keep in PARTS:
-        keys = sorted(k for k, row in by[reference].items() if keep(float(row["density"])))
+        keys = sorted(k for k, row in by[ref_models[0]].items() if keep(float(row["density"])))
+        missing = [m for m in ref_models if any(k not in by[m] for k in keys)]
+        if missing:
+            raise SystemExit(f"--reference {reference}: {', '.join(missing)} not flown on every layout of {ref_models[0]}")
         for arm, models in arms.items():
             missing = [m for m in models if any(k not in by[m] for k in keys)]
             if missing:
                 raise SystemExit(f"--arm {arm}: {', '.join(missing)} not flown on every layout of the reference")
         if not keys:
             continue
-        ref = np.array([layout_rate(by[reference][k], rate) for k in keys])
-        scores = {reference: ref[None, :]}
+        ref_mat = np.array([[layout_rate(by[m][k], rate) for k in keys] for m in ref_models])
+        ref = ref_mat.mean(axis=0)
+        scores = {reference: ref_mat}
         entry: dict = {"part": part, "layouts": len(keys), "reference_mean": float(ref.mean()), "arms": {}}
         rng = np.random.default_rng(seed)
         for arm, models in arms.items():
@@ -124,7 +137,8 @@ def lines(result: dict) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("benchmarks", nargs="+", type=Path, help="benchmark.json files of one suite")
-    ap.add_argument("--reference", required=True, help="the model to compare against, e.g. mptd3-kT30-walls-simple")
+    ap.add_argument("--reference", required=True, metavar="MODEL | NAME=MODEL,MODEL,...",
+                    help="the model to compare against, e.g. mptd3-kT30-walls-simple, or an arm (its seed mean)")
     ap.add_argument("--arm", action="append", required=True, metavar="NAME=MODEL,MODEL,...",
                     help="an arm and its seeds' model labels as the benchmark names them")
     ap.add_argument("--rate", choices=("success", "tracking"), default="success")
@@ -136,7 +150,11 @@ def main(argv: list[str] | None = None) -> int:
         if not sep or not name or not models:
             ap.error(f"--arm {spec!r}: give NAME=MODEL,MODEL,...")
         arms[name] = [m for m in models.split(",") if m]
-    result = compare(read_results(args.benchmarks), args.reference, arms, rate=args.rate)
+    reference, sep, ref_models = args.reference.partition("=")
+    if sep and (not reference or not ref_models.strip(",")):
+        ap.error(f"--reference {args.reference!r}: give MODEL or NAME=MODEL,MODEL,...")
+    result = compare(read_results(args.benchmarks), reference, arms, rate=args.rate,
+                     reference_models=[m for m in ref_models.split(",") if m] if sep else None)
     print("\n".join(lines(result)))
     if args.out:
         atomic_write_text(args.out, json.dumps(result, indent=2) + "\n")
