@@ -29,15 +29,15 @@ SHIPPED_MODELS = Path(resources.files("uavsim.models"))
 or editable install, ``uavsim/models/`` in an installed wheel (pyproject.toml maps the one to the other)."""
 POLICY_FILES = modelpath.POLICY_FILES
 
-RECOMMENDED = "mptd3-kT30-walls-guided-dense"
+RECOMMENDED = "mptd3-kT30-walls-guided-dense-softobs"
 """The agent recommended for maps a user draws: ``mptd3-kT30-walls-simple`` (k_T = 30, a lidar that
 sees the arena walls) fine-tuned for 1000 episodes on a family of dense drawn maps with the memory
-guide on (``uavsim.guide``: the evader entries describe a waypoint planned on its own lidar hits),
-which it trained with and is flown with. On the held-out density suite it catches 3.7 points more
-than the plain walls agent and 1.5 more than the walls agent flown with the guide untrained
-(``mptd3-kT30-walls-guided``), paired over 45 layouts (+2.1 to +5.4 and +0.2 to +2.9), and 99.8 % /
-100.0 % on simple-walls / complex-walls (its card). Every command flies it with its training
-settings (``envs.trained_settings``)."""
+guide on (``uavsim.guide``: the evader entries describe a waypoint planned on its own lidar hits)
+and a softer obstacle term (k_obs = 0.5, r_clip = 0.2), which it trained with and is flown with.
+On the held-out density suite it catches 7.3 points more than the plain walls agent and
+3.6 more than ``mptd3-kT30-walls-guided-dense`` (the same fine-tune with the paper's
+obstacle term), paired over 45 layouts (+5.1 to +9.6 and +2.0 to +5.2), and 99.7 % / 100.0 % on simple-walls / complex-walls (its
+card). Every command flies it with its training settings (``envs.trained_settings``)."""
 PAPERS = "mptd3-simple"
 """The paper's setting: MPTD3 on the simple map, k_T = 10, walls invisible to the lidar, the
 critic's gradient clipped element-wise by value (Sec. 4.3's wording, the default config): seed 0
@@ -175,8 +175,8 @@ def format_listing(infos: list[ModelInfo]) -> str:
                  "(captured or still tracking at the time limit, the paper's reading of success).")
     if RECOMMENDED in names:
         lines.append(f"Recommended for drawn maps: {RECOMMENDED} (k_T = 30, the lidar sees the arena walls, and a "
-                     "waypoint planned on its own lidar hits in place of the evader, fine-tuned so on dense maps; "
-                     "every command flies it so).")
+                     "waypoint planned on its own lidar hits in place of the evader, fine-tuned so on dense maps with "
+                     "a softer obstacle term; every command flies it so).")
     if PAPERS in names:
         lines.append(f"The paper's setting: {PAPERS} (k_T = 10, walls invisible to the lidar, gradient clipping "
                      f"by value). {NAMES_NOTE}.")
