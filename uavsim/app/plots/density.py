@@ -76,8 +76,11 @@ def density_figure(rows: Sequence[dict[str, Any]], *, title: str = "", reference
                 ax.plot(x, y, marker="s", ms=4, lw=2.2, ls="--", color="k", label=PLANNER_LEGEND, zorder=5)
                 ax.fill_between(x, lo, hi, color="k", alpha=0.08, lw=0)
                 continue
-            color = f"C{agents.index(model) % 10}"
-            ax.plot(x, y, marker="o", ms=3.5, lw=1.5, color=color, label=model)
+            i = agents.index(model)
+            color = f"C{i % 10}"
+            # the colour cycle has ten; past them a line keeps its colour apart by dash and marker
+            ls, marker = (("-", "o"), ("-.", "^"), (":", "s"))[(i // 10) % 3]
+            ax.plot(x, y, marker=marker, ms=3.5, lw=1.5, ls=ls, color=color, label=model)
             ax.fill_between(x, lo, hi, color=color, alpha=0.15, lw=0)
         for name, d in (references or {}).items():
             ax.axvline(100 * d, color="0.5", ls=":", lw=1)
