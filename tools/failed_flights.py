@@ -113,9 +113,27 @@ def draw(flights: list[dict[str, Any]], doc: dict[str, Any], title: str, path: P
     tmp.replace(path)
 
 
-def main(argv: list[str] | None = None) -> int:
+def read_suite_and_flyer(ap: argparse.ArgumentParser, suite: Path, model: str, planner_note: str):
+    """(the benchmark result at ``suite``, the flyer of ``model``), or ``ap.error`` naming the flag
+    that is wrong; ``planner_note`` is the error for the planner, which flies without observations."""
     from uavsim.app.density.flying import resolve_flyer
 
+    try:
+        data = json.loads(suite.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        ap.error(f"--suite {suite}: {exc}")
+    if data.get("kind") != "uavsim maps benchmark":
+        ap.error(f"--suite {suite}: not a uavsim maps benchmark result")
+    try:
+        flyer = resolve_flyer(model)
+    except ValueError as exc:
+        ap.error(str(exc))
+    if flyer.knows_map:
+        ap.error(planner_note)
+    return data, flyer
+
+
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("model", help="a shipped model name or a policy file, as the result names it")
     ap.add_argument("--suite", type=Path, required=True, help="a uavsim maps benchmark result (benchmark.json)")
@@ -127,19 +145,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.most < 1:
         ap.error(f"--most: must be at least 1, got {args.most}")
-    try:
-        data = json.loads(args.suite.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        ap.error(f"--suite {args.suite}: {exc}")
-    if data.get("kind") != "uavsim maps benchmark":
-        ap.error(f"--suite {args.suite}: not a uavsim maps benchmark result")
-    try:
-        flyer = resolve_flyer(args.model)
-    except ValueError as exc:
-        ap.error(str(exc))
-    if flyer.knows_map:
-        ap.error("the planner is flown from the env's state, not an observation: record its flights with "
-                 "uavsim record --policy planner")
+    data, flyer = read_suite_and_flyer(
+        ap, args.suite, args.model, "the planner is flown from the env's state, not an observation: record its "
+        "flights with uavsim record --policy planner")
     doc, layout = suite_layout(data, args.map)
     failures = [f for f in recorded_failures(data, flyer.label, args.map)
                 if args.outcome is None or f["outcome"] == args.outcome][:args.most]

@@ -32,7 +32,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from failed_flights import recorded_failures, refly, suite_layout  # noqa: E402
+from failed_flights import read_suite_and_flyer, recorded_failures, refly, suite_layout  # noqa: E402
 
 
 def segment_clearance(p: np.ndarray, w: np.ndarray, circles: np.ndarray) -> float:
@@ -65,8 +65,6 @@ def flight_marks(flight: dict, circles: np.ndarray, *, last: int, margin: float,
 
 
 def main(argv: list[str] | None = None) -> int:
-    from uavsim.app.density.flying import resolve_flyer
-
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("model", help="a shipped model name or a policy file flown with the memory guide")
     ap.add_argument("--suite", type=Path, required=True, help="a uavsim maps benchmark result (benchmark.json)")
@@ -83,18 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     for flag, value in (("--most", args.most), ("--last", args.last)):
         if value < 1:
             ap.error(f"{flag}: must be at least 1, got {value}")
-    try:
-        data = json.loads(args.suite.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        ap.error(f"--suite {args.suite}: {exc}")
-    if data.get("kind") != "uavsim maps benchmark":
-        ap.error(f"--suite {args.suite}: not a uavsim maps benchmark result")
-    try:
-        flyer = resolve_flyer(args.model)
-    except ValueError as exc:
-        ap.error(str(exc))
-    if flyer.knows_map:
-        ap.error("the planner flies without the memory guide: nothing to judge")
+    data, flyer = read_suite_and_flyer(ap, args.suite, args.model,
+                                       "the planner flies without the memory guide: nothing to judge")
     rows = []
     for level in data["suite"]["levels"]:
         if level["count"] < args.min_circles:

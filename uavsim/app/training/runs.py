@@ -59,9 +59,9 @@ def train_run(*, algo: str | None = None, scenario: str | None = None, noise: bo
         # the source's sensor and reward on the new map: what its networks were trained for; but a
         # reward weight the map's own file states is the objective its author chose, and stays
         stated = {k: v for k, v in envs.stated_reward(scenario).items() if k not in settings}
-        kept = envs.trained_settings(source["run"], env.unwrapped.scenario, given=settings)
-        applied = {k: v for k, v in kept.items() if k not in stated}
-        kept = {k: v for k, v in kept.items() if k in stated}
+        trained = envs.trained_settings(source["run"], env.unwrapped.scenario, given=settings)
+        applied = {k: v for k, v in trained.items() if k not in stated}
+        kept = {k: v for k, v in trained.items() if k in stated}
         if kept:
             print(f"fine-tuning {init_from} with the map's own reward: "
                   f"{', '.join(f'{k}={json.dumps(stated[k])}' for k in kept)} (its reward section sets them; "
