@@ -31,7 +31,8 @@ def test_models_lists_every_shipped_agent_with_its_card(capsys):
     assert main(["models"]) == 0
     out = capsys.readouterr().out
     for name in ("mptd3-simple", "mptd3-norm-simple", "td3-simple", "mptd3-kT30-walls-simple", "mptd3-kT30-walls-guided",
-                 "mptd3-kT30-walls-guided-dense", "mptd3-kT30-walls-guided-dense-softobs"):
+                 "mptd3-kT30-walls-guided-dense", "mptd3-kT30-walls-guided-dense-softobs",
+                 "mptd3-kT30-walls-guided-dense-softerobs"):
         line = next(ln for ln in out.splitlines() if ln.startswith(name + ":"))
         assert "capture / tracking rate:" in line and "scenarios/" in line
     walls = next(ln for ln in out.splitlines() if ln.startswith("mptd3-kT30-walls-simple:"))
@@ -41,14 +42,16 @@ def test_models_lists_every_shipped_agent_with_its_card(capsys):
     dense = next(ln for ln in out.splitlines() if ln.startswith("mptd3-kT30-walls-guided-dense:"))
     assert re.search(r"complex-walls \d+\.\d% / \d+\.\d%", dense) and "recommended for drawn maps" not in dense
     soft = next(ln for ln in out.splitlines() if ln.startswith("mptd3-kT30-walls-guided-dense-softobs:"))
-    assert re.search(r"complex-walls \d+\.\d% / \d+\.\d%", soft) and "recommended for drawn maps" in soft
+    assert re.search(r"complex-walls \d+\.\d% / \d+\.\d%", soft) and "recommended for drawn maps" not in soft
+    softer = next(ln for ln in out.splitlines() if ln.startswith("mptd3-kT30-walls-guided-dense-softerobs:"))
+    assert re.search(r"complex-walls \d+\.\d% / \d+\.\d%", softer) and "recommended for drawn maps" in softer
     paper = next(ln for ln in out.splitlines() if ln.startswith("mptd3-simple:"))
     assert "the paper's setting" in paper and 'grad_clip_mode="value"' in paper
     norm = next(ln for ln in out.splitlines() if ln.startswith("mptd3-norm-simple:"))
     assert "by total norm at 0.5" in norm and "the paper's setting" not in norm
     assert sum("[" in ln and "recommended for drawn maps" in ln for ln in out.splitlines()) == 1
     assert sum("[" in ln and "the paper's setting" in ln for ln in out.splitlines()) == 1
-    assert "The paper's setting: mptd3-simple" in out and "Recommended for drawn maps: mptd3-kT30-walls-guided-dense-softobs" in out
+    assert "The paper's setting: mptd3-simple" in out and "Recommended for drawn maps: mptd3-kT30-walls-guided-dense-softerobs" in out
     assert "The name mptd3-simple is the value-clipping agent" in out and "mptd3-value-simple" in out
     assert not any(ln.startswith("mptd3-value-simple:") for ln in out.splitlines())  # an old name, not an agent
 

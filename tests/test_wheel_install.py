@@ -101,7 +101,7 @@ def test_the_installed_package_is_the_wheels_not_the_checkout(installed):
 def test_uavsim_models_lists_the_shipped_agents(installed):
     out = _run(installed, "uavsim", "models").stdout
     assert any(ln.startswith("mptd3-simple: ") and "capture / tracking rate: simple " in ln for ln in out.splitlines())
-    assert "Recommended for drawn maps: mptd3-kT30-walls-guided-dense-softobs" in out
+    assert "Recommended for drawn maps: mptd3-kT30-walls-guided-dense-softerobs" in out
 
 
 def test_uavsim_demo_evaluates_and_records(installed):

@@ -23,7 +23,7 @@ from .fly import SCRIPTED
 FINETUNE_SOURCE = "mptd3-kT30-walls-simple"
 """What ``t`` fine-tunes when the agent flown has no critics or flies with the memory guide: the
 agent whose fine-tuning was measured (RESULTS finding 7), without the guide, which slows training."""
-GUIDED = (RECOMMENDED, "mptd3-kT30-walls-guided-dense", "mptd3-kT30-walls-guided")
+GUIDED = (RECOMMENDED, "mptd3-kT30-walls-guided-dense-softobs", "mptd3-kT30-walls-guided-dense", "mptd3-kT30-walls-guided")
 """The shipped agents flown with the memory guide (``t`` fine-tunes ``FINETUNE_SOURCE`` for them)."""
 
 EPISODES = 300

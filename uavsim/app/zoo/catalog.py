@@ -29,15 +29,16 @@ SHIPPED_MODELS = Path(resources.files("uavsim.models"))
 or editable install, ``uavsim/models/`` in an installed wheel (pyproject.toml maps the one to the other)."""
 POLICY_FILES = modelpath.POLICY_FILES
 
-RECOMMENDED = "mptd3-kT30-walls-guided-dense-softobs"
+RECOMMENDED = "mptd3-kT30-walls-guided-dense-softerobs"
 """The agent recommended for maps a user draws: ``mptd3-kT30-walls-simple`` (k_T = 30, a lidar that
 sees the arena walls) fine-tuned for 1000 episodes on a family of dense drawn maps with the memory
 guide on (``uavsim.guide``: the evader entries describe a waypoint planned on its own lidar hits)
-and a softer obstacle term (k_obs = 0.5, r_clip = 0.2), which it trained with and is flown with.
-On the held-out density suite it catches 7.3 points more than the plain walls agent and
-3.6 more than ``mptd3-kT30-walls-guided-dense`` (the same fine-tune with the paper's
-obstacle term), paired over 45 layouts (+5.1 to +9.6 and +2.0 to +5.2), and 99.7 % / 100.0 % on simple-walls / complex-walls (its
-card). Every command flies it with its training settings (``envs.trained_settings``)."""
+and a soft obstacle term (k_obs = 0.2, r_clip = 0.1; the paper's 1.5 and 0.5), which it trained with
+and is flown with. On the held-out density suite it catches 8.5 points more than the plain walls
+agent, paired over 45 layouts (+6.0 to +11.2); its arm beat the arm of
+``mptd3-kT30-walls-guided-dense-softobs`` (k_obs = 0.5, r_clip = 0.2) by 1.9 points on the validation
+suite (+1.2 to +2.7) and 1.0 on the held-out one (+0.1 to +2.0), three seeds each; 99.8 % / 100.0 % on
+simple-walls / complex-walls (its card). Every command flies it with its training settings (``envs.trained_settings``)."""
 PAPERS = "mptd3-simple"
 """The paper's setting: MPTD3 on the simple map, k_T = 10, walls invisible to the lidar, the
 critic's gradient clipped element-wise by value (Sec. 4.3's wording, the default config): seed 0
@@ -176,7 +177,7 @@ def format_listing(infos: list[ModelInfo]) -> str:
     if RECOMMENDED in names:
         lines.append(f"Recommended for drawn maps: {RECOMMENDED} (k_T = 30, the lidar sees the arena walls, and a "
                      "waypoint planned on its own lidar hits in place of the evader, fine-tuned so on dense maps with "
-                     "a softer obstacle term; every command flies it so).")
+                     "a soft obstacle term; every command flies it so).")
     if PAPERS in names:
         lines.append(f"The paper's setting: {PAPERS} (k_T = 10, walls invisible to the lidar, gradient clipping "
                      f"by value). {NAMES_NOTE}.")
